@@ -1,0 +1,185 @@
+"""Command line: ``sample``, ``skeleton``, ``synth`` (DESIGN.md §5).
+
+Bad input exits with status 2 and one line on stderr naming the file or argument and the problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SwellInputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _size(text):
+    try:
+        rows, cols = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 288x352, got {text!r}") from None
+    return rows, cols
+
+
+def build_parser():
+    p = _Parser(prog="python -m swell_addon", description="Coastal Swell: skeleton-driven swell synthesis.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("sample", help="write the built-in sample swell")
+    s.add_argument("--out", required=True, type=Path)
+    s.add_argument("--size", type=_size, default=(288, 352), help="rows x columns (default 288x352)")
+    s.add_argument("--frames", type=int, default=64)
+    s.add_argument("--seed", type=int, default=0)
+
+    k = sub.add_parser("skeleton", help="wave masks and crest skeletons")
+    k.add_argument("--heights", required=True, type=Path)
+    k.add_argument("--frames", type=Path, help="folder of gray video frames (foam bright)")
+    k.add_argument("--out", required=True, type=Path)
+    k.add_argument("--json", action="store_true", help="print timings as JSON on the last line")
+
+    y = sub.add_parser("synth", help="the whole pipeline")
+    y.add_argument("--heights", required=True, type=Path)
+    y.add_argument("--frames", type=Path)
+    y.add_argument("--target", type=Path, help='JSON {"points": [[col, row], ...]} in grid cells')
+    y.add_argument("--deform-frames", type=int, default=24)
+    y.add_argument("--mode", choices=("absolute", "follow"), default="absolute")
+    y.add_argument("--decay-ratio", type=float)
+    y.add_argument("--decay-start", type=int)
+    y.add_argument("--decay-end", type=int)
+    y.add_argument("--decay-schedule", choices=("linear", "smooth", "exponential"), default="linear")
+    y.add_argument("--alpha", type=float, default=0.85)
+    y.add_argument("--window", type=int, default=9)
+    y.add_argument("--seed", type=int, default=0)
+    y.add_argument("--out", required=True, type=Path)
+    y.add_argument("--json", action="store_true")
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return {"sample": cmd_sample, "skeleton": cmd_skeleton, "synth": cmd_synth}[args.command](args)
+    except SwellInputError as e:
+        sys.stderr.write(f"error: {e}\n")
+        return 2
+    except MemoryError:
+        sys.stderr.write("error: out of memory; use fewer frames or a smaller grid\n")
+        return 2
+
+
+def cmd_sample(args) -> int:
+    from PIL import Image
+
+    from .heightfield import ensure_writable_dir, save_npz
+    from .samples import make_sample
+
+    rows, cols = args.size
+    sample = make_sample(rows=rows, cols=cols, frames=args.frames, seed=args.seed)
+    out = args.out
+    ensure_writable_dir(out / "frames")
+    save_npz(out / "heights.npz", sample.seq)
+    np.savez_compressed(out / "truth.npz", crest=sample.crest)
+    for i, frame in enumerate(sample.video):
+        Image.fromarray(frame).save(out / "frames" / f"frame_{i + 1:04d}.png")
+    print(f"wrote {out / 'heights.npz'} ({sample.seq.frames} frames, {rows}x{cols}), frames/, truth.npz")
+    return 0
+
+
+def _load(args):
+    from .heightfield import load_heights
+    from .video import load_video
+
+    t0 = time.perf_counter()
+    seq = load_heights(args.heights)
+    frames = load_video(args.frames, seq.heights.shape) if args.frames else None
+    return seq, frames, time.perf_counter() - t0
+
+
+def _check_out(path: Path):
+    from .heightfield import ensure_writable_dir
+
+    if path.suffix.lower() != ".npz":
+        raise SwellInputError(f"{path}: output must be an .npz file")
+    ensure_writable_dir(path.parent if str(path.parent) else Path("."))
+    if path.exists() and path.is_dir():
+        raise SwellInputError(f"{path}: output is a folder")
+
+
+def _save(path: Path, **arrays):
+    try:
+        np.savez_compressed(path, **arrays)
+    except OSError as e:
+        raise SwellInputError(f"{path}: cannot write output ({e.strerror or e})") from None
+
+
+def cmd_skeleton(args) -> int:
+    from .skeleton import extract
+
+    _check_out(args.out)
+    seq, frames, t_load = _load(args)
+    t0 = time.perf_counter()
+    res = extract(seq.heights, video=frames)
+    t_sk = time.perf_counter() - t0
+    _save(args.out, masks=res.masks, labels=res.labels, skeletons=res.primary_skeleton)
+    _print_json(args, seq.heights.shape, {"load": t_load, "skeleton": t_sk, "deform": 0.0, "holefill": 0.0,
+                                          "decay": 0.0, "total": t_load + t_sk})
+    return 0
+
+
+def params_from_args(args, frames_total: int):
+    from .decay import DecayParams
+    from .holefill import FillParams
+    from .pipeline import SwellParams
+
+    ratio = 1.0 if args.decay_ratio is None else args.decay_ratio
+    start = args.decay_start if args.decay_start is not None else 0
+    end = args.decay_end if args.decay_end is not None else frames_total - 1
+    return SwellParams(
+        deform_frames=args.deform_frames, mode=args.mode, seed=args.seed,
+        fill=FillParams(window=args.window, alpha=args.alpha),
+        decay=DecayParams(ratio=ratio, start=start, end=end, schedule=args.decay_schedule.upper()),
+    ).validate()
+
+
+def cmd_synth(args) -> int:
+    from .pipeline import synthesize
+    from .target import columns_from_strokes, load_target_json
+
+    _check_out(args.out)
+    if args.decay_ratio is not None and not 0.0 <= args.decay_ratio <= 1.0:
+        raise SwellInputError(f"--decay-ratio must be in [0, 1], got {args.decay_ratio}")
+    strokes = load_target_json(args.target) if args.target else None
+    seq, frames, t_load = _load(args)
+    params = params_from_args(args, seq.frames)
+    target = None
+    if strokes is not None:
+        try:
+            target = columns_from_strokes(strokes, seq.grid_shape)
+        except SwellInputError as e:
+            raise SwellInputError(f"{args.target}: {e}") from None
+    res = synthesize(seq, params, frames=frames, target=target)
+    _save(args.out, heights=res.heights, masks=res.masks, skeletons=res.skeletons,
+          cell_size=np.float32(seq.cell_size))
+    sec = dict(res.seconds)
+    sec["load"] = t_load
+    sec["total"] = sec["total"] + t_load
+    _print_json(args, seq.heights.shape, sec)
+    return 0
+
+
+def _print_json(args, shape, seconds):
+    if not args.json:
+        print(f"wrote {args.out}")
+        return
+    keys = ("load", "skeleton", "deform", "holefill", "decay", "total")
+    print(json.dumps({"frames": int(shape[0]), "shape": [int(v) for v in shape],
+                      "seconds": {k: round(float(seconds.get(k, 0.0)), 6) for k in keys}}))

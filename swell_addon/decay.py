@@ -1,0 +1,155 @@
+"""Height decay (paper §5, eq. 14–20): the wave dies down to the water around it and keeps its detail.
+
+``h = h_base + h_detail`` with a Gaussian base (eq. 14). For each wave, the level it decays to, ``h_end``, is
+the mean base height on a ring around its mask (eq. 15). Each row loses
+``(h_base[j, S(j)] - h_end)(1 - ratio)`` at the crest, fading with a Gaussian of the distance to the crest
+(eq. 16–18), and the base never drops below ``h_end`` (eq. 19–20). The weight uses a feathered mask so the
+decayed base meets the surrounding water without a seam.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from .errors import SwellInputError
+
+SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
+
+
+@dataclass
+class DecayParams:
+    """Settings of the decay.
+
+    Attributes
+    ----------
+    ratio : float
+        Final height ratio in [0, 1]: 1 keeps the wave, 0 flattens it to the surrounding level.
+    start, end : int
+        Frames (0-based) over which the ratio goes from 1 to ``ratio``; after ``end`` it stays.
+    schedule : {'LINEAR', 'SMOOTH', 'EXPONENTIAL'}
+    sigma_base : float
+        Gaussian sigma (cells) that splits base from detail (eq. 14).
+    sigma : float or None
+        Across-crest Gaussian sigma (cells) of eq. 18; None: half the wave's width.
+    ring : int
+        Width (cells) of the ring around the mask where ``h_end`` is measured (eq. 15).
+    grow : int
+        Cells the wave's mask is grown by first, so the decay covers the wave's skirt (the mask of §3.1 holds
+        only the top of the crest) and the ring lies on calm water.
+    """
+
+    ratio: float = 1.0
+    start: int = 0
+    end: int = 0
+    schedule: str = "LINEAR"
+    sigma_base: float = 3.0
+    sigma: float | None = None
+    ring: int = 4
+    grow: int = 12
+
+    def validate(self):
+        if not (0.0 <= self.ratio <= 1.0):
+            raise SwellInputError(f"decay ratio must be in [0, 1], got {self.ratio!r}")
+        if self.start < 0 or self.end < self.start:
+            raise SwellInputError(f"decay frames must satisfy 0 <= start <= end, got {self.start}..{self.end}")
+        if self.schedule.upper() not in SCHEDULES:
+            raise SwellInputError(f"decay schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+        if self.sigma_base <= 0 or (self.sigma is not None and self.sigma <= 0) or self.ring < 1 or self.grow < 0:
+            raise SwellInputError("decay sigma_base, sigma and ring must be > 0")
+        return self
+
+
+def ratio_at(frame: int, params: DecayParams) -> float:
+    """The height ratio at ``frame``: 1 before ``start``, ``params.ratio`` from ``end`` on, monotonic between."""
+    if frame < params.start:
+        return 1.0
+    span = params.end - params.start
+    u = 1.0 if span <= 0 else min(max((frame - params.start) / span, 0.0), 1.0)
+    kind = params.schedule.upper()
+    if kind == "SMOOTH":
+        u = u * u * (3 - 2 * u)
+    elif kind == "EXPONENTIAL":
+        u = (1 - np.exp(-4.0 * u)) / (1 - np.exp(-4.0))
+    return float(1.0 + (params.ratio - 1.0) * u)
+
+
+def split(height: np.ndarray, sigma_base: float):
+    """``(base, detail)`` with ``base = Gaussian(height, sigma_base)`` (eq. 14)."""
+    base = ndi.gaussian_filter(height, sigma_base, mode="nearest")
+    return base, height - base
+
+
+def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: float,
+                params: DecayParams) -> np.ndarray:
+    """Decay every wave of one frame by ``ratio``.
+
+    Parameters
+    ----------
+    height : (H, W) ndarray of float32
+    labels : (H, W) ndarray of int
+        Wave ids (0 = water), at the wave's current place.
+    skeletons : dict of int to (H,) ndarray of float
+        Crest column per row of each wave id in this frame, NaN where absent.
+    ratio : float
+        1 = unchanged (returns the input untouched), 0 = flattened.
+
+    Returns
+    -------
+    (H, W) ndarray of float32
+    """
+    if ratio >= 1.0 or not labels.any():
+        return height
+    ids = [w for w in np.unique(labels) if w > 0 and w in skeletons]
+    if not ids:
+        return height
+    rows, cols = height.shape
+    ys, xs = np.nonzero(labels)
+    pad = int(3 * params.sigma_base + params.ring + params.grow + 4 * (params.sigma or 6))
+    r0, r1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, rows)
+    c0, c1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, cols)
+    h = height[r0:r1, c0:c1]
+    base, detail = split(h, params.sigma_base)
+    lab = labels[r0:r1, c0:c1]
+    dec = np.zeros_like(base)
+    floor = np.full_like(base, -np.inf)
+    cgrid = np.arange(c0, c1, dtype=np.float32)[None, :]
+    for w in ids:
+        mask = lab == w
+        if params.grow > 0:
+            mask = ndi.distance_transform_edt(~mask) <= params.grow
+        grown = ndi.binary_dilation(mask, iterations=params.ring)
+        ring = grown & ~mask
+        if not ring.any():
+            continue
+        h_end = float(base[ring].mean())
+        crest = np.asarray(skeletons[w][r0:r1], np.float64)
+        ok = ~np.isnan(crest)
+        if not ok.any():
+            continue
+        crest = np.where(ok, crest, np.interp(np.arange(crest.size), np.flatnonzero(ok), crest[ok]))
+        ci = np.clip(np.rint(crest).astype(np.int64) - c0, 0, c1 - c0 - 1)
+        h_diff = (base[np.arange(base.shape[0]), ci] - h_end) * (1.0 - ratio)
+        h_diff = np.maximum(h_diff, 0.0)  # a crest below its surroundings has nothing to lose
+        width = mask.sum(axis=1)
+        sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])) / 2, 1.0)
+        dist2 = (cgrid - crest[:, None].astype(np.float32)) ** 2
+        soft = _feather(mask, grown)
+        weight = soft * np.exp(-dist2 / np.float32(2 * sigma * sigma))
+        dec = np.maximum(dec, weight * h_diff[:, None].astype(np.float32))
+        floor = np.where(soft > 0, np.maximum(floor, np.float32(h_end)), floor)
+    lowered = base - dec
+    # eq. 20: never below the ring level, and never raise cells that already were below it
+    clamped = np.where(dec > 0, np.maximum(lowered, np.minimum(base, floor)), base)
+    out = height.copy()
+    out[r0:r1, c0:c1] = clamped + detail
+    return out
+
+
+def _feather(mask, grown):
+    """1 inside the mask, falling smoothly to 0 across the ring, so the decay has no edge."""
+    outside = ndi.distance_transform_edt(~mask)
+    reach = max(float(outside[grown].max()), 1.0)
+    return np.clip(1.0 - outside / reach, 0.0, 1.0).astype(np.float32) ** 2

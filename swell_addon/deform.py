@@ -1,0 +1,154 @@
+"""Skeleton-driven deformation (paper §4.2, eq. 8–10).
+
+The crest goes from its own shape to the target over ``N`` frames: ``T_t = S_0 + (t/N)(T - S_0)`` (absolute)
+or ``T_t = S_t + (t/N)(T - S_0)`` (follow: the wave keeps its own travel). Each row of the wave region moves
+by ``D_t = S_t - T_t`` (eq. 9): a cell at column ``c`` goes to ``c - D_t[j]`` (eq. 10), with linear
+interpolation so that sub-cell offsets give a smooth crest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from .errors import SwellInputError
+
+MODES = ("absolute", "follow")
+
+
+def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mode: str = "absolute") -> np.ndarray:
+    """The crest shape ``T_t`` of every frame (eq. 8).
+
+    Parameters
+    ----------
+    skeletons : (T, H) ndarray of float
+        The wave's own crest ``S_t``, NaN where absent.
+    target : (H,) ndarray of float
+        The target crest, NaN where the curve does not reach.
+    frames : int
+        ``N`` ≥ 1: the frame at which the target is reached (held after).
+    mode : {'absolute', 'follow'}
+
+    Returns
+    -------
+    (T, H) ndarray of float64
+    """
+    mode = mode.lower()
+    if mode not in MODES:
+        raise SwellInputError(f"deformation mode must be 'absolute' or 'follow', got {mode!r}")
+    if frames < 1:
+        raise SwellInputError(f"deform frames must be >= 1, got {frames}")
+    s = np.asarray(skeletons, np.float64)
+    s0 = _first_valid(s)
+    u = np.minimum(np.arange(s.shape[0]) / frames, 1.0)[:, None]
+    base = s0[None, :] if mode == "absolute" else s
+    return base + u * (target[None, :] - s0[None, :])
+
+
+def _first_valid(s):
+    """Per row, the skeleton at the first frame where it exists (``S_0``)."""
+    ok = ~np.isnan(s)
+    first = np.argmax(ok, axis=0)
+    out = s[first, np.arange(s.shape[1])]
+    out[~ok.any(axis=0)] = np.nan
+    return out
+
+
+def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 6.0) -> np.ndarray:
+    """Offsets ``D_t = S_t - T_t`` per row (eq. 9), smooth everywhere.
+
+    Rows where either curve is missing take the offset of the nearest defined row, faded linearly to 0 over
+    ``feather`` rows, then everything is lightly smoothed along the rows, so there is never a step.
+
+    Returns
+    -------
+    (H,) ndarray of float64
+    """
+    d = np.asarray(skeleton, np.float64) - np.asarray(shape_t, np.float64)
+    ok = np.isfinite(d)
+    if not ok.any():
+        return np.zeros_like(d)
+    if not ok.all():
+        dist, (idx,) = ndi.distance_transform_edt(~ok, return_indices=True)
+        fade = np.clip(1.0 - dist / max(feather, 1e-9), 0.0, 1.0)
+        d = np.where(ok, d, d[idx] * fade)
+    return ndi.gaussian_filter1d(d, 1.0, mode="nearest")
+
+
+def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0) -> np.ndarray:
+    """Sample ``field`` at ``(j, c + offsets[j])`` with linear interpolation: row ``j`` moves by ``-offsets[j]``.
+
+    Parameters
+    ----------
+    field : (H, W) ndarray
+    offsets : (H,) ndarray of float
+    fill : float
+        Value for samples that fall off the grid.
+
+    Returns
+    -------
+    (H, W) ndarray of float32
+    """
+    rows, cols = field.shape
+    src = np.arange(cols, dtype=np.float32)[None, :] + offsets.astype(np.float32)[:, None]
+    left = np.floor(src)
+    frac = src - left
+    left = left.astype(np.int64)
+    inside = (left >= 0) & (left + 1 <= cols - 1)
+    edge = (left == cols - 1) & (frac < 1e-6)
+    li = np.clip(left, 0, cols - 1)
+    ri = np.clip(left + 1, 0, cols - 1)
+    a = np.take_along_axis(field, li, axis=1).astype(np.float32)
+    b = np.take_along_axis(field, ri, axis=1).astype(np.float32)
+    out = a + (b - a) * frac
+    return np.where(inside | edge, out, np.float32(fill))
+
+
+def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
+    """The cells that move with the wave: its mask grown by ``margin`` cells (the wave's skirt)."""
+    if margin <= 0 or not label_mask.any():
+        return label_mask.copy()
+    dist = ndi.distance_transform_edt(~label_mask)
+    return dist <= margin
+
+
+def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, eps: float = 1e-3):
+    """Move the wave region of one frame by its row offsets (eq. 10).
+
+    Parameters
+    ----------
+    height : (H, W) ndarray of float32
+    region : (H, W) ndarray of bool
+        Cells that belong to the moving wave.
+    offsets : (H,) ndarray of float
+        ``D_t`` per row.
+
+    Returns
+    -------
+    moved : (H, W) ndarray of float32
+        Heights with the wave in its new place; cells in ``hole`` still hold the old heights.
+    hole : (H, W) ndarray of bool
+        Water the wave left and does not cover any more: to be synthesised.
+    new_region : (H, W) ndarray of bool
+        Where the wave is now.
+    """
+    active = np.abs(offsets) > eps
+    if not active.any() or not region.any():
+        return height.copy(), np.zeros(region.shape, bool), region.copy()
+    shifted = shift_rows(height, offsets)
+    coverage = shift_rows(region.astype(np.float32), offsets)
+    new_region = coverage >= 0.5
+    # rows that do not move keep their cells exactly
+    new_region[~active] = region[~active]
+    moved = np.where(new_region & active[:, None], shifted, height).astype(np.float32)
+    hole = region & ~new_region
+    return moved, hole, new_region
+
+
+def level_fill(moved: np.ndarray, hole: np.ndarray, calm: np.ndarray) -> np.ndarray:
+    """Fill holes with the mean calm-water level (the cheap fallback of the hole-fill stage)."""
+    out = moved.copy()
+    if hole.any():
+        ref = moved[calm & ~hole] if np.any(calm & ~hole) else moved[~hole]
+        out[hole] = float(ref.mean()) if ref.size else 0.0
+    return out

@@ -1,0 +1,227 @@
+"""Spatio-temporal Efros–Leung hole filling (paper §4.3, eq. 11–13).
+
+The hole is filled onion-peel fashion from its rim inwards. For a rim cell ``p`` the distance to a candidate
+window ``ω`` of calm water is ``s = α·d(ω_t(p), ω) + (1-α)·d(ω_{t-1}(p), ω)`` (eq. 12): Gaussian-weighted
+SSD over the known cells of ``p``'s window in this frame, plus the same SSD against the previous output
+frame's window at ``p``. Both terms share the candidate, so they fold into one weighted SSD
+``Σ W (c - z)²`` with ``W = αGM + (1-α)G`` and ``z = (αGMq + (1-α)Gr) / W``; expanded, a whole peel against the
+whole candidate set is two matrix products. One candidate is drawn uniformly among those within
+``(1+ε)·s_best`` (eq. 13) by a seeded generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy import ndimage as ndi
+
+from .errors import SwellInputError
+
+CROSS = ndi.generate_binary_structure(2, 1)
+
+
+@dataclass
+class FillParams:
+    """Settings of the hole fill.
+
+    Attributes
+    ----------
+    window : int
+        Odd window width ``w`` in cells (≥ 3).
+    alpha : float
+        Weight of spatial likeness against temporal likeness, in [0, 1] (paper: 0.85).
+    epsilon : float
+        Candidates within ``(1 + epsilon)`` of the best distance are equally likely (≥ 0).
+    candidates : int
+        Most candidate windows per frame, sampled from calm water near the hole.
+    band : int
+        Candidates come from within this many cells of the hole (0 = anywhere).
+    seam : float
+        Gaussian sigma of the seam blend in cells (0 = none).
+    """
+
+    window: int = 9
+    alpha: float = 0.85
+    epsilon: float = 0.1
+    candidates: int = 400
+    band: int = 48
+    seam: float = 1.0
+
+    def validate(self):
+        if not isinstance(self.window, (int, np.integer)) or self.window < 3 or self.window % 2 == 0:
+            raise SwellInputError(f"window must be an odd integer >= 3, got {self.window!r}")
+        if not 0.0 <= self.alpha <= 1.0:
+            raise SwellInputError(f"alpha must be in [0, 1], got {self.alpha!r}")
+        if self.epsilon < 0:
+            raise SwellInputError(f"epsilon must be >= 0, got {self.epsilon!r}")
+        if self.candidates < 1:
+            raise SwellInputError(f"candidates must be >= 1, got {self.candidates!r}")
+        return self
+
+
+def gaussian_window(window: int) -> np.ndarray:
+    """Efros–Leung's Gaussian weights of a ``window``×``window`` patch, sigma = window / 6.4, flattened."""
+    r = window // 2
+    y, x = np.mgrid[-r : r + 1, -r : r + 1]
+    g = np.exp(-(x * x + y * y) / (2 * (window / 6.4) ** 2))
+    return (g / g.sum()).astype(np.float32).ravel()
+
+
+def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: int, limit: int, rng,
+                      preferred: np.ndarray | None = None) -> np.ndarray:
+    """Flat indices of candidate window centres: whole window in calm, known water, near the hole.
+
+    ``preferred`` (flat indices, e.g. the previous frame's picks) are kept first when they are still valid.
+    """
+    r = window // 2
+    ok = ndi.binary_erosion(calm & ~hole, np.ones((window, window), bool), border_value=0)
+    if band > 0 and hole.any():
+        near = ndi.binary_dilation(hole, iterations=band) if band < 16 else ndi.distance_transform_edt(~hole) <= band
+        ok_near = ok & near
+        ok = ok_near if ok_near.sum() >= min(limit, 64) else ok
+    ok[:r, :] = ok[-r:, :] = False
+    ok[:, :r] = ok[:, -r:] = False
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return idx
+    keep = np.empty(0, np.int64)
+    if preferred is not None and preferred.size:
+        keep = np.unique(preferred[ok.ravel()[preferred]])[: limit // 2]
+    rest = np.setdiff1d(idx, keep, assume_unique=False)
+    take = min(limit - keep.size, rest.size)
+    pick = rng.choice(rest, size=take, replace=False) if take < rest.size else rest
+    return np.concatenate([keep, np.sort(pick)])
+
+
+def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
+         params: FillParams | None = None, rng=None, preferred: np.ndarray | None = None):
+    """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
+
+    Parameters
+    ----------
+    frame : (H, W) ndarray of float32
+        Heights; values inside ``hole`` are ignored.
+    hole : (H, W) ndarray of bool
+        Cells to synthesise.
+    calm : (H, W) ndarray of bool
+        Water the candidates may be taken from (known, no wave).
+    prev : (H, W) ndarray of float32, optional
+        The previous OUTPUT frame, for the temporal term; None uses the spatial term alone.
+    params : FillParams, optional
+    rng : numpy.random.Generator, optional
+        Source of the random choices (seeded by the caller for reproducible output).
+    preferred : ndarray of int, optional
+        Candidate centres to try first (the previous frame's picks).
+
+    Returns
+    -------
+    filled : (H, W) ndarray of float32
+    picks : ndarray of int
+        Flat indices of the candidate centres used (feed back as ``preferred`` next frame).
+    """
+    params = (params or FillParams()).validate()
+    rng = rng if rng is not None else np.random.default_rng(0)
+    out = np.asarray(frame, np.float32).copy()
+    hole = hole.copy()
+    if not hole.any():
+        return out, np.empty(0, np.int64)
+    if hole.all():
+        raise SwellInputError("the hole covers the whole frame: there is no water to synthesise from")
+    w, r = params.window, params.window // 2
+    rows, cols = out.shape
+    centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
+                                preferred=preferred)
+    if centres.size == 0:
+        centres = candidate_centres(~hole, hole, window=w, band=0, limit=params.candidates, rng=rng)
+    if centres.size == 0:
+        out[hole] = float(out[~hole].mean())
+        return out, np.empty(0, np.int64)
+    cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
+    cand_sq = (cand * cand).T.copy()
+    cand_t = cand.T.copy()
+    centre_vals = cand[:, (w * w) // 2]
+    gauss = gaussian_window(w)
+    alpha = params.alpha if prev is not None else 1.0
+    known = ~hole
+    pad_val = np.pad(out, r, mode="reflect")
+    pad_known = np.pad(known, r, constant_values=False)
+    pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
+    dr, dc = np.mgrid[0:w, 0:w]
+    dr, dc = dr.ravel(), dc.ravel()
+    used = []
+    while hole.any():
+        rim = hole & ndi.binary_dilation(known, CROSS)
+        if not rim.any():
+            rim = hole
+        rr, cc = np.nonzero(rim)
+        wr, wc = rr[:, None] + dr[None, :], cc[:, None] + dc[None, :]
+        q = pad_val[wr, wc]
+        m = pad_known[wr, wc].astype(np.float32)
+        weight = (alpha * gauss) * m
+        target = weight * q
+        if alpha < 1.0:
+            weight = weight + (1 - alpha) * gauss
+            target = target + ((1 - alpha) * gauss) * pad_prev[wr, wc]
+        # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z²; the last term is constant per row and drops out
+        dist = weight @ cand_sq - 2.0 * (target @ cand_t)
+        norm = np.maximum(weight.sum(axis=1, keepdims=True), 1e-12)
+        const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1, keepdims=True)
+        dist = np.maximum((dist + const) / norm, 0.0)
+        best = dist.min(axis=1, keepdims=True)
+        ok = dist <= best * (1.0 + params.epsilon) + 1e-12
+        choice = np.argmax(np.where(ok, rng.random(dist.shape, dtype=np.float32), -1.0), axis=1)
+        vals = centre_vals[choice]
+        out[rr, cc] = vals
+        pad_val[rr + r, cc + r] = vals
+        pad_known[rr + r, cc + r] = True
+        known[rr, cc] = True
+        hole[rr, cc] = False
+        used.append(centres[choice])
+    return out, np.unique(np.concatenate(used))
+
+
+def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarray:
+    """Replace ``field`` on ``band`` by its Gaussian blur, feathered, so a pasted region meets its surround."""
+    if sigma <= 0 or not band.any():
+        return field
+    blurred = ndi.gaussian_filter(field, sigma, mode="nearest")
+    weight = np.clip(ndi.gaussian_filter(band.astype(np.float32), sigma, mode="nearest") * 2.0, 0.0, 1.0)
+    return (field + weight * (blurred - field)).astype(np.float32)
+
+
+def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None):
+    """The straightforward per-pixel Efros–Leung reference, for benchmarks and cross-checks.
+
+    Same distance and the same kind of candidate set as :func:`fill`, but one hole cell at a time: each cell's
+    window is compared with every candidate window by broadcasting, with no batching, expansion or reuse.
+    Never used by the pipeline.
+    """
+    params = (params or FillParams()).validate()
+    rng = rng if rng is not None else np.random.default_rng(0)
+    out = np.asarray(frame, np.float32).copy()
+    hole = hole.copy()
+    w, r = params.window, params.window // 2
+    rows, cols = out.shape
+    centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng)
+    cand = np.stack([out[c // cols - r : c // cols + r + 1, c % cols - r : c % cols + r + 1] for c in centres])
+    gauss = gaussian_window(w).reshape(w, w)
+    alpha = params.alpha if prev is not None else 1.0
+    pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
+    known = ~hole
+    while hole.any():
+        rim = hole & ndi.binary_dilation(known, CROSS)
+        pad_val = np.pad(out, r, mode="reflect")
+        pad_known = np.pad(known, r, constant_values=False)
+        for i, j in zip(*np.nonzero(rim)):
+            q = pad_val[i : i + w, j : j + w]
+            m = pad_known[i : i + w, j : j + w]
+            d = alpha * np.sum(gauss * m * (q - cand) ** 2, axis=(1, 2))
+            if pad_prev is not None:
+                d += (1 - alpha) * np.sum(gauss * (pad_prev[i : i + w, j : j + w] - cand) ** 2, axis=(1, 2))
+            ok = np.flatnonzero(d <= d.min() * (1 + params.epsilon) + 1e-12)
+            out[i, j] = cand[ok[rng.integers(ok.size)], r, r]
+        known |= rim
+        hole &= ~rim
+    return out

@@ -1,0 +1,264 @@
+"""The whole synthesis: skeleton → target → deformation → hole fill → decay (DESIGN.md §2)."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from . import decay as decay_mod
+from . import deform, holefill, skeleton
+from .errors import SwellCancelled, SwellInputError
+from .heightfield import HeightSequence, validate_heights
+from .target import check_overlap
+
+BYTES_PER_CELL = 26  # input + result + deformed copy + masks, labels, holes, skeleton scratch (measured peak)
+
+
+@dataclass
+class SwellParams:
+    """Every setting of the synthesis, with the defaults the N-panel shows.
+
+    Attributes
+    ----------
+    deform_frames : int
+        Frames the crest takes to reach the target (``N``, eq. 8).
+    mode : {'absolute', 'follow'}
+        Absolute: the crest settles on the curve. Follow: it takes the curve's shape and keeps travelling.
+    margin : int or None
+        Cells around the wave's mask that move with it (its skirt); None: 3 × the mask disk radius.
+    seed : int
+        Seed of the hole fill's random choices.
+    skeleton : SkeletonParams
+    fill : FillParams
+    decay : DecayParams
+    """
+
+    deform_frames: int = 24
+    mode: str = "absolute"
+    margin: int | None = None
+    seed: int = 0
+    skeleton: skeleton.SkeletonParams = field(default_factory=skeleton.SkeletonParams)
+    fill: holefill.FillParams = field(default_factory=holefill.FillParams)
+    decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
+
+    def validate(self, shape=None):
+        if self.deform_frames < 1:
+            raise SwellInputError(f"deform frames must be >= 1, got {self.deform_frames}")
+        if self.mode.lower() not in deform.MODES:
+            raise SwellInputError(f"mode must be 'absolute' or 'follow', got {self.mode!r}")
+        if self.margin is not None and self.margin < 0:
+            raise SwellInputError(f"margin must be >= 0, got {self.margin}")
+        self.fill.validate()
+        self.decay.validate()
+        if shape is not None:
+            self.skeleton.resolved(shape)
+        return self
+
+
+@dataclass
+class SynthResult:
+    """What :func:`synthesize` returns.
+
+    Attributes
+    ----------
+    heights : (T, H, W) ndarray of float32
+        The result.
+    deformed : (T, H, W) ndarray of float32
+        The result before decay (the slider previews decay of these).
+    masks, labels : (T, H, W) ndarray
+        Of the input (as :func:`skeleton.extract` gives them).
+    skeletons : (T, H) ndarray of float64
+        The input's primary crest.
+    out_labels : (T, H, W) ndarray of int32
+        Wave ids at their place in the result (the moved wave at its new place).
+    out_skeletons : dict of int to (T, H) ndarray
+        Crest lines in the result.
+    holes : (T, H, W) ndarray of bool
+        Cells synthesised by the hole fill.
+    moved : int
+        Id of the wave that was moved (0 = none).
+    seconds : dict of str to float
+        Wall seconds per stage, summed over frames.
+    """
+
+    heights: np.ndarray
+    deformed: np.ndarray
+    masks: np.ndarray
+    labels: np.ndarray
+    skeletons: np.ndarray
+    out_labels: np.ndarray
+    out_skeletons: dict
+    holes: np.ndarray
+    moved: int
+    seconds: dict
+
+
+def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL) -> None:
+    """Refuse a job whose arrays would not fit in the memory this machine has free."""
+    need = int(np.prod(shape, dtype=np.int64)) * bytes_per_cell
+    avail = available_memory()
+    if avail is not None and need > avail:
+        raise SwellInputError(
+            f"a {shape[0]}x{shape[1]}x{shape[2]} job needs about {need / 2**30:.1f} GiB, but only "
+            f"{avail / 2**30:.1f} GiB of memory is free; use fewer frames or a smaller grid"
+        )
+
+
+def available_memory():
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
+    """The wave whose crest is nearest to the target at its first frame (mean distance over shared rows)."""
+    best, best_d = 0, np.inf
+    for w, sk in skeletons.items():
+        s0 = deform._first_valid(sk)
+        both = ~np.isnan(s0) & ~np.isnan(target)
+        if both.sum() < 3:
+            continue
+        d = float(np.mean(np.abs(s0[both] - target[both])))
+        if d < best_d:
+            best, best_d = w, d
+    return best
+
+
+def synthesize(seq, params: SwellParams | None = None, frames=None, target=None, progress=None,
+               skeleton_result: skeleton.SkeletonResult | None = None) -> SynthResult:
+    """Run the pipeline on a sequence.
+
+    Parameters
+    ----------
+    seq : HeightSequence or (T, H, W) ndarray of float32
+    params : SwellParams, optional
+    frames : (T, H, W) ndarray of float in [0, 1], optional
+        Gray video frames for the mask (foam bright); None uses the heights.
+    target : (H,) ndarray of float, optional
+        Target crest column per row (NaN where absent); None: no deformation.
+    progress : callable(fraction, message) -> bool, optional
+        Called between frames; returning False raises :class:`SwellCancelled` and nothing is returned.
+    skeleton_result : SkeletonResult, optional
+        A cached skeleton of the same input, to skip that stage.
+
+    Returns
+    -------
+    SynthResult
+    """
+    heights = seq.heights if isinstance(seq, HeightSequence) else validate_heights(seq)
+    params = (params or SwellParams()).validate(heights.shape[1:])
+    check_memory(heights.shape)
+    t_total = time.perf_counter()
+    n = heights.shape[0]
+    seconds = dict.fromkeys(("skeleton", "deform", "holefill", "decay"), 0.0)
+
+    def report(fraction, message):
+        if progress is not None and progress(min(max(fraction, 0.0), 1.0), message) is False:
+            raise SwellCancelled("cancelled")
+
+    t0 = time.perf_counter()
+    if skeleton_result is None:
+        skeleton_result = skeleton.extract(heights, video=frames, params=params.skeleton,
+                                           progress=lambda f, m: report(0.3 * f, m))
+    seconds["skeleton"] = time.perf_counter() - t0
+    sk = skeleton_result
+    out_labels = sk.labels.copy()
+    out_skel = {w: s.copy() for w, s in sk.skeletons.items()}
+    deformed = heights.copy()
+    holes = np.zeros(heights.shape, bool)
+    moved = 0
+
+    if target is not None:
+        target = np.asarray(target, np.float64)
+        if target.shape != (heights.shape[1],):
+            raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
+        moved = nearest_wave(sk.skeletons, target)
+        if moved == 0:
+            raise SwellInputError("no wave crosses the target's rows; nothing to deform")
+        check_overlap(target, deform._first_valid(sk.skeletons[moved]))
+        _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel, seconds,
+                         lambda f, m: report(0.3 + 0.6 * f, m))
+
+    result = deformed
+    if params.decay.ratio < 1.0:
+        t0 = time.perf_counter()
+        result = deformed.copy()
+        for i in range(n):
+            r = decay_mod.ratio_at(i, params.decay)
+            if r < 1.0:
+                result[i] = decay_mod.decay_frame(deformed[i], out_labels[i], _frame_skeletons(out_skel, i), r,
+                                                  params.decay)
+            report(0.9 + 0.1 * (i + 1) / n, f"decay {i + 1}/{n}")
+        seconds["decay"] = time.perf_counter() - t0
+    seconds["total"] = time.perf_counter() - t_total
+    return SynthResult(
+        heights=result, deformed=deformed, masks=sk.masks, labels=sk.labels, skeletons=sk.primary_skeleton,
+        out_labels=out_labels, out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds,
+    )
+
+
+def _frame_skeletons(skeletons: dict, i: int) -> dict:
+    return {w: s[i] for w, s in skeletons.items()}
+
+
+def default_margin(params: SwellParams, shape) -> int:
+    radius, _ = params.skeleton.resolved(shape)
+    return params.margin if params.margin is not None else 3 * radius
+
+
+def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel, seconds, report):
+    n = heights.shape[0]
+    own = sk.skeletons[moved]
+    shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
+    margin = default_margin(params, heights.shape[1:])
+    prev_out, picks = None, None
+    for i in range(n):
+        t0 = time.perf_counter()
+        mine = sk.labels[i] == moved
+        if not mine.any():
+            prev_out = deformed[i]
+            report((i + 1) / n, f"deform {i + 1}/{n}")
+            continue
+        region = deform.wave_region(mine, margin=margin)
+        offsets = deform.row_offsets(own[i], shapes[i])
+        moved_h, hole, new_region = deform.move_wave(heights[i], region, offsets)
+        new_mask = deform.shift_rows(mine.astype(np.float32), offsets) >= 0.5
+        others = (sk.labels[i] > 0) & ~mine
+        calm = ~ndi.binary_dilation(others | region | new_region, iterations=2)
+        t1 = time.perf_counter()
+        frame_rng = np.random.default_rng([params.seed, i])
+        filled, picks = holefill.fill(moved_h, hole, calm, prev=prev_out, params=params.fill, rng=frame_rng,
+                                      preferred=picks)
+        band = _seam_band(hole, new_region, offsets)
+        filled = holefill.blend_seam(filled, band, sigma=params.fill.seam)
+        t2 = time.perf_counter()
+        deformed[i] = filled
+        holes[i] = hole
+        lab = out_labels[i]
+        lab[mine] = 0
+        lab[new_mask & (lab == 0)] = moved
+        out_skel[moved][i] = np.where(np.isnan(own[i]), np.nan, own[i] - offsets)
+        prev_out = filled
+        seconds["deform"] += (t1 - t0)
+        seconds["holefill"] += (t2 - t1)
+        report((i + 1) / n, f"deform + fill {i + 1}/{n}")
+
+
+def _seam_band(hole, new_region, offsets, width: int = 1):
+    """Cells on the outline of the moved wave and of the filled hole, on rows that moved."""
+    edges = (new_region ^ ndi.binary_erosion(new_region)) | (hole ^ ndi.binary_erosion(hole))
+    edges = ndi.binary_dilation(edges, iterations=width)
+    edges[np.abs(offsets) <= 1e-3] = False
+    return edges
