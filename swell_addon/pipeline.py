@@ -83,6 +83,8 @@ class SynthResult:
         Id of the wave that was moved (0 = none).
     seconds : dict of str to float
         Wall seconds per stage, summed over frames.
+    input : SkeletonResult
+        The input's masks, labels and skeletons (to cache for the next run).
     """
 
     heights: np.ndarray
@@ -95,6 +97,7 @@ class SynthResult:
     holes: np.ndarray
     moved: int
     seconds: dict
+    input: skeleton.SkeletonResult | None = None
 
 
 def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL) -> None:
@@ -205,7 +208,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     seconds["total"] = time.perf_counter() - t_total
     return SynthResult(
         heights=result, deformed=deformed, masks=sk.masks, labels=sk.labels, skeletons=sk.primary_skeleton,
-        out_labels=out_labels, out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds,
+        out_labels=out_labels, out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk,
     )
 
 

@@ -1,8 +1,9 @@
 """The built-in sample: a procedural coastal swell with its foam video and ground truth.
 
 The primary wave is one crest line that bends along ``y`` and travels along ``+x`` with an asymmetric
-cross-section (sharp crest, steep shoreward face, long gentle back). Two weaker parallel swells follow it, and a dispersive
-directional spectrum (deep-water ``omega = sqrt(g k)``) adds small moving detail. The "video" is what a camera
+cross-section (sharp crest, steep shoreward face, long gentle back). Two weaker parallel swells follow it,
+and a dispersive directional spectrum (deep-water ``omega = sqrt(g k)``) adds small moving detail.
+The "video" is what a camera
 looking down would see: dark water, bright foam on the crest.
 """
 

@@ -1,0 +1,78 @@
+"""Per-grid cache of arrays (source heights, skeleton, result) in an .npz beside the .blend.
+
+Kept in memory too, so the decay slider's preview does not touch the disk. The file sits at
+``//swell_cache/<object>.npz`` when the .blend is saved (a relative path, so the shot moves between machines),
+else in the extension's user cache folder.
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+_MEMORY: dict = {}
+
+
+def _user_cache_dir() -> Path:
+    pkg = __package__.rsplit(".", 1)[0]
+    try:
+        return Path(bpy.utils.extension_path_user(pkg, path="cache", create=True))
+    except (ValueError, AttributeError, RuntimeError):
+        d = Path(tempfile.gettempdir()) / "coastal_swell_cache"
+        d.mkdir(parents=True, exist_ok=True)
+        return d
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+
+
+def cache_file(ob) -> Path:
+    if ob.swell.cache_path:
+        return Path(bpy.path.abspath(ob.swell.cache_path))
+    return new_cache_path(ob)
+
+
+def new_cache_path(ob) -> Path:
+    if bpy.data.filepath:
+        return Path(bpy.path.abspath("//swell_cache")) / f"{_safe(ob.name)}.npz"
+    return _user_cache_dir() / f"{_safe(ob.name)}_{os.getpid()}.npz"
+
+
+def load(ob) -> dict:
+    path = cache_file(ob)
+    key = str(path)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    if not path.is_file():
+        return {}
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    _MEMORY[key] = data
+    return data
+
+
+def store(ob, **arrays) -> None:
+    """Merge ``arrays`` into the grid's cache (None removes a key) and write it."""
+    data = dict(load(ob))
+    for k, v in arrays.items():
+        if v is None:
+            data.pop(k, None)
+        else:
+            data[k] = np.asarray(v)
+    path = cache_file(ob)
+    if bpy.data.filepath and not ob.swell.cache_path.startswith("//"):
+        path = new_cache_path(ob)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **data)
+    os.replace(tmp, path)
+    _MEMORY.pop(str(cache_file(ob)), None)
+    ob.swell.cache_path = bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
+    _MEMORY[str(path)] = data
+
+
+def forget(ob) -> None:
+    _MEMORY.pop(str(cache_file(ob)), None)

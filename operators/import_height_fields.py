@@ -1,0 +1,40 @@
+from pathlib import Path
+
+import bpy
+from bpy.props import FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from ..swell_addon.errors import SwellInputError
+from ..swell_addon.heightfield import load_heights
+from ..swell_addon.pipeline import check_memory
+from .common import fail, make_grid
+
+
+class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
+    """Import a height-field sequence (.npz, .npy, or a folder of EXR / 16-bit PNG frames) as an animated grid"""
+
+    bl_idname = "swell.import_height_fields"
+    bl_label = "Import Height Fields"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.npz;*.npy;*.exr;*.png", options={"HIDDEN"})
+    cell_size: FloatProperty(name="Cell Size", default=0.0, min=0.0, unit="LENGTH",
+                             description="Distance between grid vertices; 0 uses the file's (else 1 m)")
+    height_scale: FloatProperty(name="Height Scale", default=1.0,
+                                description="Multiplies the heights (16-bit PNG: metres at full scale)")
+    frame_start: IntProperty(name="Frame Start", default=1, description="Scene frame of the first height frame")
+
+    def execute(self, context):
+        path = Path(self.filepath)
+        # picking one frame of an EXR/PNG sequence loads its whole folder
+        if path.suffix.lower() in (".exr", ".png"):
+            path = path.parent
+        try:
+            seq = load_heights(path, cell_size=self.cell_size or None)
+            check_memory(seq.heights.shape, bytes_per_cell=16)
+            make_grid(context, seq, name=path.stem or "Swell Grid", frame_start=self.frame_start,
+                      height_scale=self.height_scale)
+        except SwellInputError as e:
+            return fail(self, e)
+        self.report({"INFO"}, f"Imported {seq.frames} frames of {seq.grid_shape[0]}x{seq.grid_shape[1]}")
+        return {"FINISHED"}

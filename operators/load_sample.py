@@ -1,0 +1,29 @@
+import bpy
+from bpy.props import IntProperty
+
+from ..swell_addon.errors import SwellInputError
+from ..swell_addon.samples import make_sample
+from .common import fail, make_grid
+
+
+class SWELL_OT_load_sample(bpy.types.Operator):
+    """Create a grid animated with the built-in sample swell (a bending crest travelling to the shore)"""
+
+    bl_idname = "swell.load_sample"
+    bl_label = "Load Sample Swell"
+    bl_options = {"REGISTER", "UNDO"}
+
+    rows: IntProperty(name="Rows", default=288, min=32, max=2048)
+    cols: IntProperty(name="Columns", default=352, min=32, max=2048)
+    frames: IntProperty(name="Frames", default=64, min=1, max=2000)
+    seed: IntProperty(name="Seed", default=0, min=0)
+
+    def execute(self, context):
+        try:
+            sample = make_sample(rows=self.rows, cols=self.cols, frames=self.frames, seed=self.seed)
+            make_grid(context, sample.seq, name="Swell Grid", frame_start=context.scene.frame_start,
+                      height_scale=1.0, video=sample.video)
+        except SwellInputError as e:
+            return fail(self, e)
+        self.report({"INFO"}, f"Sample swell: {self.rows}x{self.cols}, {self.frames} frames")
+        return {"FINISHED"}

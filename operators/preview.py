@@ -1,0 +1,38 @@
+"""Live preview of the decay slider: decay the current frame of the cached, deformed result in place."""
+
+import numpy as np
+
+from ..swell_addon import decay
+from . import cache, grid
+from .settings import decay_params
+
+
+def cached_result(ob):
+    data = cache.load(ob)
+    if "deformed" not in data:
+        return None
+    skels = {int(i): data["out_skeleton_lines"][k] for k, i in enumerate(data["out_skeleton_ids"])}
+    return data["deformed"], data["out_labels"], skels
+
+
+def preview_decay(ob, scene) -> bool:
+    """Update the shape key of the scene's current frame to the slider's decay; False if nothing to preview."""
+    s = ob.swell
+    if not s.is_grid:
+        return False
+    res = cached_result(ob)
+    if res is None:
+        return False
+    deformed, labels, skels = res
+    i = scene.frame_current - s.frame_start
+    if not 0 <= i < deformed.shape[0]:
+        return False
+    kb = grid.frame_key(ob, scene.frame_current)
+    if kb is None:
+        return False
+    params = decay_params(s)
+    ratio = decay.ratio_at(i, params)
+    frame = decay.decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()}, ratio, params)
+    grid.write_key_heights(kb, np.asarray(frame), cell_size=s.cell_size, height_scale=s.height_scale)
+    ob.data.update()
+    return True

@@ -1,0 +1,141 @@
+import threading
+
+import bpy
+import numpy as np
+
+from ..swell_addon import pipeline
+from ..swell_addon.errors import SwellCancelled, SwellInputError
+from . import cache, grid
+from .common import active_grid, fail, poll_grid, source_heights
+from .extract_skeleton import cached_skeleton, show_skeleton, store_skeleton, video_for
+from .settings import swell_params
+from .target_input import target_columns
+
+
+def gather(context, ob):
+    """Everything the pipeline needs, read from Blender on the main thread."""
+    heights = source_heights(ob)
+    params = swell_params(ob.swell)
+    video = video_for(ob, heights.shape)
+    sk = cached_skeleton(ob)
+    if sk is not None and (sk.labels.shape != heights.shape or bool(cache.load(ob).get("skeleton_video", False))
+                           != bool(ob.swell.video_dir)):
+        sk = None
+    tgt = None
+    if ob.swell.target is not None or ob.swell.target_source == "FORMULA":
+        tgt = target_columns(ob, context)
+    return heights, params, video, tgt, sk
+
+
+def apply_result(context, ob, res, sk_was_cached):
+    """Write the result: shape keys and cache. Runs only after the pipeline fully succeeded."""
+    s = ob.swell
+    grid.write_frame_keys(ob, res.heights, frame_start=s.frame_start, cell_size=s.cell_size,
+                          height_scale=s.height_scale)
+    ids = np.array(sorted(res.out_skeletons), np.int32)
+    lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
+    cache.store(ob, result=res.heights, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
+                out_skeleton_lines=lines)
+    if not sk_was_cached:
+        store_skeleton(ob, res.input)
+    if res.moved:
+        show_skeleton(context, ob, res.out_skeletons[res.moved])
+    grid.set_scene_range(context.scene, s.frame_start, s.frames)
+
+
+class SWELL_OT_synthesize(bpy.types.Operator):
+    """Bend the crest onto the target, fill the water it leaves, apply the height decay, and bake one shape key
+    per frame (Esc cancels; a cancelled run changes nothing)"""
+
+    bl_idname = "swell.synthesize"
+    bl_label = "Synthesize"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return poll_grid(cls, context)
+
+    def execute(self, context):
+        ob = active_grid(context)
+        wm = context.window_manager
+        try:
+            inputs = gather(context, ob)
+            wm.progress_begin(0, 100)
+            try:
+                res = run(inputs, lambda f, m: wm.progress_update(int(100 * f)) or True)
+            finally:
+                wm.progress_end()
+        except SwellInputError as e:
+            return fail(self, e)
+        except SwellCancelled:
+            self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
+            return {"CANCELLED"}
+        apply_result(context, ob, res, inputs[4] is not None)
+        self.report({"INFO"}, summary(res))
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        ob = active_grid(context)
+        try:
+            self._inputs = gather(context, ob)
+        except SwellInputError as e:
+            return fail(self, e)
+        self._ob_name = ob.name
+        self._fraction, self._message, self._cancel = 0.0, "starting", False
+        self._result, self._error = None, None
+        self._thread = threading.Thread(target=self._work, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _work(self):
+        def progress(f, m):
+            self._fraction, self._message = f, m
+            return not self._cancel
+
+        try:
+            self._result = run(self._inputs, progress)
+        except (SwellInputError, SwellCancelled, MemoryError) as e:
+            self._error = e
+
+    def modal(self, context, event):
+        wm = context.window_manager
+        if event.type == "ESC":
+            self._cancel = True
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        wm.progress_update(int(100 * self._fraction))
+        context.workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
+        if self._thread.is_alive():
+            return {"RUNNING_MODAL"}
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+        if isinstance(self._error, SwellCancelled):
+            self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
+            return {"CANCELLED"}
+        if self._error is not None:
+            return fail(self, self._error)
+        ob = bpy.data.objects.get(self._ob_name)
+        if ob is None:
+            return fail(self, f"{self._ob_name}: the grid was deleted during synthesis")
+        apply_result(context, ob, self._result, self._inputs[4] is not None)
+        self.report({"INFO"}, summary(self._result))
+        return {"FINISHED"}
+
+
+def run(inputs, progress):
+    heights, params, video, tgt, sk = inputs
+    return pipeline.synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk)
+
+
+def summary(res):
+    sec = res.seconds
+    t = res.heights.shape[0]
+    return (f"Synthesized {t} frames in {sec['total']:.1f} s "
+            f"(deform {1000 * sec['deform'] / t:.0f} ms, fill {1000 * sec['holefill'] / t:.0f} ms per frame)")

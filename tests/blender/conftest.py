@@ -1,0 +1,46 @@
+"""Blender tests through the bpy wheel: the built zip is installed into a throw-away user folder.
+
+Inside a real Blender (tests/run_blender.py) the extension is installed the same way unless it already is.
+"""
+
+import glob
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if "bpy" not in sys.modules:
+    os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="swell_blender_user_")
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import bpy  # noqa: E402
+
+
+def _install_extension():
+    if hasattr(bpy.ops.swell, "load_sample") and "coastal_swell" in str(bpy.context.preferences.addons.keys()):
+        return
+    zips = sorted(glob.glob(str(ROOT / "dist" / "coastal_swell-*linux*.zip")))
+    if not zips:
+        pytest.exit("no extension zip in dist/: run `make extension` first", returncode=2)
+    bpy.ops.extensions.package_install_files(filepath=zips[-1], repo="user_default", enable_on_install=True)
+    assert "bl_ext.user_default.coastal_swell" in bpy.context.preferences.addons.keys()
+
+
+_install_extension()
+
+
+@pytest.fixture
+def empty_scene():
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return bpy.context.scene
+
+
+@pytest.fixture
+def sample_grid(empty_scene):
+    """A small sample grid (fast): 64×80, 12 frames."""
+    assert bpy.ops.swell.load_sample(rows=64, cols=80, frames=12, seed=0) == {"FINISHED"}
+    return bpy.context.active_object

@@ -1,0 +1,76 @@
+"""The grid object's settings, ``Object.swell`` (DESIGN.md §6)."""
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+
+def _target_poll(self, ob):
+    return ob.type in {"GREASEPENCIL", "GPENCIL", "CURVE"}
+
+
+def _decay_update(self, context):
+    from ..operators import preview
+
+    preview.preview_decay(self.id_data, context.scene)
+
+
+class SWELL_PG_settings(bpy.types.PropertyGroup):
+    is_grid: BoolProperty(name="Swell Grid", description="This object is a Coastal Swell grid", default=False)
+    rows: IntProperty(name="Rows", min=0)
+    cols: IntProperty(name="Columns", min=0)
+    frames: IntProperty(name="Frames", min=0)
+    frame_start: IntProperty(name="Frame Start", default=1, description="Scene frame of the sequence's first frame")
+    cell_size: FloatProperty(name="Cell Size", default=0.25, min=1e-4, unit="LENGTH",
+                             description="Distance between neighbouring grid vertices")
+    height_scale: FloatProperty(name="Height Scale", default=1.0, description="Multiplies the heights")
+    cache_path: StringProperty(name="Cache", subtype="FILE_PATH",
+                               description="File holding this grid's source heights, skeleton and result")
+    video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH",
+                              description="Optional folder of gray video frames (foam bright) for the wave mask")
+    target: PointerProperty(name="Target", type=bpy.types.Object, poll=_target_poll,
+                            description="Grease Pencil or curve object whose stroke is where the crest should go")
+    target_source: EnumProperty(
+        name="Target From",
+        items=(("OBJECT", "Object", "A Grease Pencil stroke or curve drawn over the grid"),
+               ("FORMULA", "Formula", "A parametric curve: line, arc or sine")),
+        default="OBJECT",
+    )
+    formula: EnumProperty(name="Formula", items=(("LINE", "Line", "Straight line across the rows"),
+                                                 ("ARC", "Arc", "A bow, its middle pushed ahead"),
+                                                 ("SINE", "Sine", "A sine wave along the crest")), default="ARC")
+    formula_column: FloatProperty(name="Column", default=0.55, min=0.0, max=1.0, subtype="FACTOR",
+                                  description="Base position of the formula curve across the grid (0 = left edge)")
+    formula_amplitude: FloatProperty(name="Amplitude", default=0.06, min=-0.5, max=0.5, subtype="FACTOR",
+                                     description="Bend of the formula curve as a fraction of the grid width")
+    formula_periods: FloatProperty(name="Periods", default=1.0, min=0.1, max=10.0,
+                                   description="Number of sine periods along the crest")
+    deform_frames: IntProperty(name="Deform Frames", default=24, min=1,
+                               description="Frames the crest takes to reach the target")
+    mode: EnumProperty(
+        name="Mode",
+        items=(("ABSOLUTE", "Absolute", "The crest settles on the drawn curve and stays there"),
+               ("FOLLOW", "Follow", "The crest takes the curve's shape and keeps travelling")),
+        default="ABSOLUTE",
+    )
+    alpha: FloatProperty(name="Alpha", default=0.85, min=0.0, max=1.0,
+                         description="Hole fill: spatial likeness vs. temporal smoothness. Low values freeze the "
+                                     "filled water, high values make it flicker; 0.85 balances them")
+    window: IntProperty(name="Window", default=9, min=3, max=31, step=2,
+                        description="Hole fill: width of the matched neighbourhood in cells (odd). Larger copies "
+                                    "bigger structures, slower")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the hole fill's random choices")
+    decay_ratio: FloatProperty(name="Height Decay", default=1.0, min=0.0, max=1.0, subtype="FACTOR",
+                               update=_decay_update,
+                               description="Final wave height as a fraction of the original: 1 keeps the wave, "
+                                           "0 lets it die down to the surrounding water")
+    decay_start: IntProperty(name="Decay Start", default=1, description="Scene frame where the decay begins")
+    decay_end: IntProperty(name="Decay End", default=64, description="Scene frame where the decay is complete")
+    decay_schedule: EnumProperty(
+        name="Schedule",
+        items=(("LINEAR", "Linear", "Constant rate"), ("SMOOTH", "Smooth", "Ease in and out"),
+               ("EXPONENTIAL", "Exponential", "Fast at first, then settling")),
+        default="SMOOTH", update=_decay_update,
+    )
+
+
+classes = (SWELL_PG_settings,)
