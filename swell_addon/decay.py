@@ -45,7 +45,7 @@ class DecayParams:
     start: int = 0
     end: int = 0
     schedule: str = "LINEAR"
-    sigma_base: float = 3.0
+    sigma_base: float = 2.5
     sigma: float | None = None
     ring: int = 4
     grow: int = 12

@@ -1,7 +1,8 @@
 """Skeleton-driven deformation (paper §4.2, eq. 8–10).
 
 The crest goes from its own shape to the target over ``N`` frames: ``T_t = S_0 + (t/N)(T - S_0)`` (absolute)
-or ``T_t = S_t + (t/N)(T - S_0)`` (follow: the wave keeps its own travel). Each row of the wave region moves
+or, in follow mode, the same plus the wave's own travel ``median_j(S_t - S_0)`` (it keeps moving, with
+the target's shape; DESIGN.md's ``S_t + (t/N)(T - S_0)`` would also keep the wave's own bending). Each row of the wave region moves
 by ``D_t = S_t - T_t`` (eq. 9): a cell at column ``c`` goes to ``c - D_t[j]`` (eq. 10), with linear
 interpolation so that sub-cell offsets give a smooth crest.
 """
@@ -41,8 +42,14 @@ def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mo
     s = np.asarray(skeletons, np.float64)
     s0 = _first_valid(s)
     u = np.minimum(np.arange(s.shape[0]) / frames, 1.0)[:, None]
-    base = s0[None, :] if mode == "absolute" else s
-    return base + u * (target[None, :] - s0[None, :])
+    shapes = s0[None, :] + u * (target[None, :] - s0[None, :])
+    if mode == "follow":
+        # The wave's own travel, as one shift per frame: its shape is the target's, its motion its own.
+        with np.errstate(all="ignore"):
+            travel = np.nanmedian(s - s0[None, :], axis=1)
+        travel = np.nan_to_num(travel, nan=0.0)
+        shapes = shapes + travel[:, None]
+    return shapes
 
 
 def _first_valid(s):

@@ -96,7 +96,8 @@ def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: 
 
 
 def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
-         params: FillParams | None = None, rng=None, preferred: np.ndarray | None = None):
+         params: FillParams | None = None, rng=None, preferred: np.ndarray | None = None,
+         prev_water: np.ndarray | None = None):
     """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
 
     Parameters
@@ -114,6 +115,8 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         Source of the random choices (seeded by the caller for reproducible output).
     preferred : ndarray of int, optional
         Candidate centres to try first (the previous frame's picks).
+    prev_water : (H, W) ndarray of bool, optional
+        Where ``prev`` was water (not a wave); its windows there join the candidates (temporal candidates).
 
     Returns
     -------
@@ -139,6 +142,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         out[hole] = float(out[~hole].mean())
         return out, np.empty(0, np.int64)
     cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
+    if prev is not None and prev_water is not None and params.alpha < 1.0:
+        where = ndi.binary_erosion(hole & prev_water, iterations=1) | (hole & prev_water)
+        cand, centres = _with_temporal_candidates(cand, centres, prev, where, w, params.candidates // 2, rng)
     cand_sq = (cand * cand).T.copy()
     cand_t = cand.T.copy()
     centre_vals = cand[:, (w * w) // 2]
@@ -148,6 +154,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     pad_val = np.pad(out, r, mode="reflect")
     pad_known = np.pad(known, r, constant_values=False)
     pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
+    # the temporal term only counts where the previous frame was water: where the wave stood, it says nothing
+    water = np.ones(out.shape, bool) if prev_water is None else prev_water
+    pad_water = np.pad(water, r, constant_values=False)
     dr, dc = np.mgrid[0:w, 0:w]
     dr, dc = dr.ravel(), dc.ravel()
     used = []
@@ -162,8 +171,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         weight = (alpha * gauss) * m
         target = weight * q
         if alpha < 1.0:
-            weight = weight + (1 - alpha) * gauss
-            target = target + ((1 - alpha) * gauss) * pad_prev[wr, wc]
+            tw = ((1 - alpha) * gauss) * pad_water[wr, wc]
+            weight = weight + tw
+            target = target + tw * pad_prev[wr, wc]
         # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z²; the last term is constant per row and drops out
         dist = weight @ cand_sq - 2.0 * (target @ cand_t)
         norm = np.maximum(weight.sum(axis=1, keepdims=True), 1e-12)
@@ -179,7 +189,28 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         known[rr, cc] = True
         hole[rr, cc] = False
         used.append(centres[choice])
-    return out, np.unique(np.concatenate(used))
+    picks = np.unique(np.concatenate(used))
+    return out, picks[picks >= 0]
+
+
+def _with_temporal_candidates(cand, centres, prev, where, w, limit, rng):
+    """Add the previous output frame's windows at the hole to the candidates.
+
+    With them, the temporal term can pick "the same water as last frame": α = 0 freezes the fill and α = 1
+    ignores them, which is the trade-off of the paper's Fig. 8.
+    """
+    rows, cols = prev.shape
+    r = w // 2
+    inner = where.copy()
+    inner[:r, :] = inner[-r:, :] = False
+    inner[:, :r] = inner[:, -r:] = False
+    idx = np.flatnonzero(inner)
+    if idx.size == 0 or limit < 1:
+        return cand, centres
+    if idx.size > limit:
+        idx = np.sort(rng.choice(idx, size=limit, replace=False))
+    extra = sliding_window_view(np.asarray(prev, np.float32), (w, w))[idx // cols - r, idx % cols - r]
+    return np.concatenate([cand, extra.reshape(idx.size, -1)]), np.concatenate([centres, -1 - idx])
 
 
 def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarray:

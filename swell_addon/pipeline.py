@@ -29,7 +29,7 @@ class SwellParams:
     mode : {'absolute', 'follow'}
         Absolute: the crest settles on the curve. Follow: it takes the curve's shape and keeps travelling.
     margin : int or None
-        Cells around the wave's mask that move with it (its skirt); None: 3 × the mask disk radius.
+        Cells around the wave's mask that move with it (its skirt); None: 5 × the mask disk radius.
     seed : int
         Seed of the hole fill's random choices.
     skeleton : SkeletonParams
@@ -218,7 +218,7 @@ def _frame_skeletons(skeletons: dict, i: int) -> dict:
 
 def default_margin(params: SwellParams, shape) -> int:
     radius, _ = params.skeleton.resolved(shape)
-    return params.margin if params.margin is not None else 3 * radius
+    return params.margin if params.margin is not None else 5 * radius
 
 
 def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel, seconds, report):
@@ -226,12 +226,12 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
     own = sk.skeletons[moved]
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
-    prev_out, picks = None, None
+    prev_out, picks, prev_water = None, None, None
     for i in range(n):
         t0 = time.perf_counter()
         mine = sk.labels[i] == moved
         if not mine.any():
-            prev_out = deformed[i]
+            prev_out, prev_water = deformed[i], sk.labels[i] == 0
             report((i + 1) / n, f"deform {i + 1}/{n}")
             continue
         region = deform.wave_region(mine, margin=margin)
@@ -243,11 +243,13 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         t1 = time.perf_counter()
         frame_rng = np.random.default_rng([params.seed, i])
         filled, picks = holefill.fill(moved_h, hole, calm, prev=prev_out, params=params.fill, rng=frame_rng,
-                                      preferred=picks)
+                                      preferred=picks, prev_water=prev_water)
+        prev_water = (calm | hole) & ~new_region
         band = _seam_band(hole, new_region, offsets)
-        filled = holefill.blend_seam(filled, band, sigma=params.fill.seam)
         t2 = time.perf_counter()
-        deformed[i] = filled
+        # the temporal term reads the unblended fill: blending what the next frame copies would blur it a
+        # little more every frame
+        deformed[i] = holefill.blend_seam(filled, band, sigma=params.fill.seam)
         holes[i] = hole
         lab = out_labels[i]
         lab[mine] = 0

@@ -1,0 +1,193 @@
+"""The stages end to end on the sample: the crest lands on the curve, the holes are filled, the wave decays."""
+
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+
+from swell_addon import decay, holefill, pipeline, skeleton, target
+from swell_addon.errors import SwellCancelled, SwellInputError
+
+N = 16
+
+
+@pytest.fixture(scope="module")
+def bent(sample):
+    sk = skeleton.extract(sample.seq.heights)
+    s0 = sk.primary_skeleton[0]
+    base = float(np.nanmean(s0)) + 20  # a 15-25 cell shift, bent into an arc
+    strokes = target.formula_strokes("ARC", (288, 352), column=base, amplitude=12, row_start=25, row_end=262)
+    tgt = target.columns_from_strokes(strokes, (288, 352))
+    params = pipeline.SwellParams(deform_frames=N)
+    res = pipeline.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
+    return sample, sk, tgt, res
+
+
+def test_crest_lands_on_the_target_after_n_frames(bent):
+    sample, _, tgt, res = bent
+    again = skeleton.extract(res.heights)
+    rows = ~np.isnan(tgt) & ~np.isnan(sample.crest[0])
+    for t in range(N, sample.seq.frames, 6):
+        err = np.abs(again.primary_skeleton[t] - tgt)[rows]
+        assert np.mean(err <= 1.5) >= 0.9, t
+        assert np.nanmedian(err) <= 1.0, t
+
+
+def test_follow_mode_keeps_travelling_with_the_targets_shape(sample):
+    sk = skeleton.extract(sample.seq.heights)
+    s0 = sk.primary_skeleton[0]
+    tgt = target.columns_from_strokes(
+        target.formula_strokes("SINE", (288, 352), column=float(np.nanmean(s0)), amplitude=8, periods=1.5,
+                               row_start=25, row_end=262), (288, 352))
+    res = pipeline.synthesize(sample.seq, pipeline.SwellParams(deform_frames=8, mode="follow"), target=tgt,
+                              skeleton_result=sk)
+    line = res.out_skeletons[res.moved]
+    rows = ~np.isnan(tgt) & ~np.isnan(line[8]) & ~np.isnan(line[-1])
+    assert np.nanmean(line[-1][rows]) - np.nanmean(line[8][rows]) > 10  # still moving along +x
+    shape_err = (line[-1] - np.nanmean(line[-1][rows])) - (tgt - np.nanmean(tgt[rows]))
+    assert np.nanmedian(np.abs(shape_err[rows])) < 1.0
+
+
+def _detail(h):
+    return h - ndi.gaussian_filter(h, 2.0)
+
+
+def test_filled_water_does_not_flicker_and_stays_in_range(bent):
+    sample, sk, _, res = bent
+    ff, cf = [], []
+    for t in range(N, sample.seq.frames - 1):
+        hole = res.holes[t] & res.holes[t + 1]
+        calm = ~ndi.binary_dilation(res.out_labels[t] > 0, iterations=25) & ~ndi.binary_dilation(
+            res.holes[t] | (sk.labels[t] > 0), iterations=25)
+        ff.append(np.abs(res.heights[t + 1] - res.heights[t])[ndi.binary_erosion(hole, iterations=2)])
+        cf.append(np.abs(res.heights[t + 1] - res.heights[t])[calm])
+    flicker = np.concatenate(ff).mean() / np.concatenate(cf).mean()
+    assert flicker <= 1.5, flicker
+    assert np.isfinite(res.heights).all()
+    lo, hi = sample.seq.heights.min(), sample.seq.heights.max()
+    assert res.heights.min() >= lo - 0.05 and res.heights.max() <= hi + 0.05
+
+
+@pytest.mark.xfail(strict=True, reason="known gap (issue 5): with alpha=0.85 the fill loses fine detail over frames")
+def test_filled_water_keeps_calm_waters_fine_detail(bent):
+    sample, sk, _, res = bent
+    fd, cd = [], []
+    for t in range(N, sample.seq.frames):
+        calm = ~ndi.binary_dilation((res.out_labels[t] > 0) | res.holes[t] | (sk.labels[t] > 0), iterations=25)
+        fd.append(_detail(res.heights[t])[ndi.binary_erosion(res.holes[t], iterations=2)])
+        cd.append(_detail(res.heights[t])[calm])
+    ratio = np.concatenate(fd).std() / np.concatenate(cd).std()
+    assert 0.67 <= ratio <= 1.5, ratio
+
+
+def _fill_flicker(sample, sk, tgt, alpha):
+    params = pipeline.SwellParams(deform_frames=4)
+    params.fill.alpha = alpha
+    seq = sample.seq.heights[:12]
+    sub = skeleton.SkeletonResult(sk.masks[:12], sk.labels[:12], {w: s[:12] for w, s in sk.skeletons.items()},
+                                  sk.primary)
+    res = pipeline.synthesize(seq, params, target=tgt, skeleton_result=sub)
+    diffs = [np.abs(res.heights[t + 1] - res.heights[t])[res.holes[t] & res.holes[t + 1]].mean()
+             for t in range(5, 11)]
+    return float(np.mean(diffs))
+
+
+def test_alpha_trades_flicker_for_freezing(bent):
+    sample, sk, tgt, _ = bent
+    f0, f85, f1 = (_fill_flicker(sample, sk, tgt, a) for a in (0.0, 0.85, 1.0))
+    assert f1 > 1.1 * f85, (f1, f85)
+    assert f0 < f85, (f0, f85)
+
+
+def test_seam_is_no_rougher_than_calm_water(bent):
+    sample, sk, _, res = bent
+    t = sample.seq.frames - 1
+    g = np.hypot(*np.gradient(ndi.gaussian_filter(res.heights[t], 0.7)))
+    band = ndi.binary_dilation(res.holes[t], iterations=1) & ~ndi.binary_erosion(res.holes[t], iterations=1)
+    band &= ~ndi.binary_dilation(res.out_labels[t] > 0, iterations=14)
+    calm = ~ndi.binary_dilation((res.out_labels[t] > 0) | res.holes[t] | (sk.labels[t] > 0), iterations=25)
+    assert np.percentile(g[band], 50) <= np.percentile(g[calm], 95)
+
+
+def test_same_seed_same_output_bitwise(bent):
+    sample, sk, tgt, res = bent
+    again = pipeline.synthesize(sample.seq, pipeline.SwellParams(deform_frames=N), target=tgt, skeleton_result=sk)
+    assert np.array_equal(again.heights, res.heights)
+
+
+def test_batched_fill_matches_the_naive_reference_statistically(rng):
+    field = ndi.gaussian_filter(rng.normal(size=(48, 48)), 1.5).astype(np.float32)
+    hole = np.zeros_like(field, bool)
+    hole[20:26, 20:26] = True
+    params = holefill.FillParams(candidates=200, band=0)
+    fast, _ = holefill.fill(field, hole, ~hole, params=params, rng=np.random.default_rng(0))
+    slow = holefill.naive_fill(field, hole, ~hole, params=params, rng=np.random.default_rng(0))
+    assert np.isfinite(fast).all() and np.isfinite(slow).all()
+    assert abs(fast[hole].std() - slow[hole].std()) < 0.5 * field.std()
+
+
+def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
+    sk = skeleton.extract(sample.seq.heights[:1])
+    h = sample.seq.heights[0]
+    p = decay.DecayParams(ratio=0.0)
+    out = decay.decay_frame(h, sk.labels[0], {w: s[0] for w, s in sk.skeletons.items()}, 0.0, p)
+    w = sk.primary
+    mask = sk.labels[0] == w
+    ring = ndi.binary_dilation(mask, iterations=20) & ~ndi.binary_dilation(mask, iterations=16)
+    level_in, level_out = h[ring].mean(), out[ring].mean()
+    before = np.percentile(h[mask], 95) - level_in
+    after = np.percentile(out[mask], 95) - level_out
+    assert after <= 0.2 * before
+    d_in, d_out = _detail(h)[ndi.binary_erosion(mask, iterations=2)], _detail(out)[ndi.binary_erosion(mask, iterations=2)]
+    assert 0.7 <= d_out.std() / d_in.std() <= 1.5
+
+
+def test_decay_ratio_one_is_identity_and_schedules_are_monotonic(sample):
+    sk = skeleton.extract(sample.seq.heights[:1])
+    h = sample.seq.heights[0]
+    skels = {w: s[0] for w, s in sk.skeletons.items()}
+    assert decay.decay_frame(h, sk.labels[0], skels, 1.0, decay.DecayParams()) is h
+    for kind in decay.SCHEDULES:
+        p = decay.DecayParams(ratio=0.2, start=5, end=25, schedule=kind)
+        r = [decay.ratio_at(t, p) for t in range(40)]
+        assert r[:5] == [1.0] * 5 and abs(r[25] - 0.2) < 1e-12 and np.all(np.diff(r) <= 1e-12)
+
+
+def test_frames_before_decay_start_are_untouched(sample):
+    params = pipeline.SwellParams()
+    params.decay = decay.DecayParams(ratio=0.0, start=6, end=9)
+    h = sample.seq.heights[:10]
+    res = pipeline.synthesize(h, params)
+    assert np.array_equal(res.heights[:6], h[:6])
+    assert not np.array_equal(res.heights[9], h[9])
+
+
+def test_cancel_stops_with_nothing_returned(small_sample):
+    calls = []
+
+    def progress(f, m):
+        calls.append(f)
+        return len(calls) < 3
+
+    with pytest.raises(SwellCancelled):
+        pipeline.synthesize(small_sample.seq, progress=progress)
+
+
+def test_target_off_the_grid_is_a_clear_error():
+    with pytest.raises(SwellInputError, match="misses the 50x60 grid"):
+        target.columns_from_strokes([[[500, 1], [510, 40]]], (50, 60))
+
+
+def test_strokes_in_any_direction_and_pieces_join(rng):
+    down = [[10.0, 0.0], [14.0, 49.0]]
+    up = down[::-1]
+    pieces = [[[10.0, 0.0], [12.0, 24.5]], [[14.0, 49.0], [12.0, 24.5]]]
+    a, b, c = (target.columns_from_strokes(s, (50, 30)) for s in ([down], [up], pieces))
+    np.testing.assert_allclose(a, b)
+    np.testing.assert_allclose(a, c, atol=1e-9)
+
+
+def test_scribbled_stroke_is_thinned_to_one_column_per_row():
+    r = np.linspace(0, 39, 200)
+    c = 15 + 1.2 * np.sin(r * 3.0)  # back-and-forth scribble
+    line = target.columns_from_strokes([np.stack([c, np.r_[r[:100], r[100:][::-1] * 0 + r[100:]]], 1)], (40, 30))
+    assert np.nanmax(np.abs(line - 15)) <= 2.5 and np.isnan(line).mean() < 0.2
