@@ -137,7 +137,8 @@ def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     before = np.percentile(h[mask], 95) - level_in
     after = np.percentile(out[mask], 95) - level_out
     assert after <= 0.2 * before
-    d_in, d_out = _detail(h)[ndi.binary_erosion(mask, iterations=2)], _detail(out)[ndi.binary_erosion(mask, iterations=2)]
+    inner = ndi.binary_erosion(mask, iterations=2)
+    d_in, d_out = _detail(h)[inner], _detail(out)[inner]
     assert 0.7 <= d_out.std() / d_in.std() <= 1.5
 
 
