@@ -22,7 +22,7 @@ class SWELL_OT_load_sample(bpy.types.Operator):
         try:
             sample = make_sample(rows=self.rows, cols=self.cols, frames=self.frames, seed=self.seed)
             make_grid(context, sample.seq, name="Swell Grid", frame_start=context.scene.frame_start,
-                      height_scale=1.0, video=sample.video)
+                      height_scale=1.0)
         except SwellInputError as e:
             return fail(self, e)
         self.report({"INFO"}, f"Sample swell: {self.rows}x{self.cols}, {self.frames} frames")

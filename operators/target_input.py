@@ -109,5 +109,7 @@ def target_columns(grid_ob, context) -> np.ndarray:
 
 def new_grease_pencil(name: str):
     """A Grease Pencil data-block of the running Blender line (4.5: grease_pencils_v3, 5.x: grease_pencils)."""
-    coll = getattr(bpy.data, "grease_pencils_v3", None) or bpy.data.grease_pencils
+    coll = getattr(bpy.data, "grease_pencils_v3", None)  # an empty collection is falsy: test for None
+    if coll is None:
+        coll = bpy.data.grease_pencils
     return coll.new(name)

@@ -1,0 +1,125 @@
+"""The artist's path headless: load, extract, GP target by script, synthesize, decay, render, save, reopen."""
+
+import sys
+
+import bpy
+import numpy as np
+import pytest
+
+from swell_addon import target as target_core
+
+
+def synth_module():
+    return sys.modules["bl_ext.user_default.coastal_swell.operators.synthesize"]
+
+
+def gp_target(grid_ob, cells):
+    """A Grease Pencil object with one stroke through ``cells`` ((col, row) pairs), built as an artist would."""
+    bpy.context.view_layer.objects.active = grid_ob
+    assert bpy.ops.swell.draw_target() == {"FINISHED"}
+    ob = grid_ob.swell.target
+    layer = ob.data.layers[0]
+    frame = layer.current_frame() or layer.get_frame_at(bpy.context.scene.frame_current)
+    drawing = frame.drawing
+    drawing.add_strokes([len(cells)])
+    stroke = drawing.strokes[0]
+    cs = grid_ob.swell.cell_size
+    for p, (c, r) in zip(stroke.points, cells):
+        p.position = (c * cs, r * cs, 0.0)
+        p.opacity = 1.0
+    bpy.context.view_layer.objects.active = grid_ob
+    return ob
+
+
+CELLS = [(48.0, 6.0), (55.0, 32.0), (48.0, 58.0)]
+
+
+def test_full_artist_path(sample_grid, tmp_path):
+    ob = sample_grid
+    user_key = ob.shape_key_add(name="my key", from_mix=False)
+    assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
+    skel = bpy.data.objects[f"{ob.name} Skeleton"]
+    assert skel.parent == ob and skel.data.shape_keys is not None
+    gp_target(ob, CELLS)
+    ob.swell.deform_frames = 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    keys = [k.name for k in ob.data.shape_keys.key_blocks if k.name.startswith("swell_")]
+    assert len(keys) == ob.swell.frames
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # a second run replaces, not adds
+    assert len([k for k in ob.data.shape_keys.key_blocks if k.name.startswith("swell_")]) == ob.swell.frames
+    assert ob.data.shape_keys.key_blocks.get("my key") is not None and user_key.name == "my key"
+
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 80, 60
+    scene.cycles.samples = 2
+    scene.render.filepath = str(tmp_path / "frame.png")
+    scene.frame_set(10)
+    bpy.ops.render.render(write_still=True)
+    assert (tmp_path / "frame.png").stat().st_size > 0
+
+    path = tmp_path / "shot.blend"
+    name = ob.name
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    ob = bpy.data.objects[name]
+    assert len([k for k in ob.data.shape_keys.key_blocks if k.name.startswith("swell_")]) == ob.swell.frames
+
+
+def test_gp_curve_and_formula_give_the_same_target_rows(sample_grid):
+    ob = sample_grid
+    gp_target(ob, CELLS)
+    mod = sys.modules["bl_ext.user_default.coastal_swell.operators.target_input"]
+    from_gp = mod.target_columns(ob, bpy.context)
+    curve = bpy.data.curves.new("c", "CURVE")
+    spline = curve.splines.new("POLY")
+    spline.points.add(len(CELLS) - 1)
+    cs = ob.swell.cell_size
+    for p, (c, r) in zip(spline.points, CELLS):
+        p.co = (c * cs, r * cs, 0.0, 1.0)
+    cob = bpy.data.objects.new("curve target", curve)
+    bpy.context.scene.collection.objects.link(cob)
+    ob.swell.target = cob
+    from_curve = mod.target_columns(ob, bpy.context)
+    expected = target_core.columns_from_strokes([np.array(CELLS)], (ob.swell.rows, ob.swell.cols))
+    np.testing.assert_allclose(from_gp, expected, atol=1e-4)
+    np.testing.assert_allclose(from_curve, expected, atol=1e-4)
+
+
+def test_cancel_leaves_the_grid_byte_identical(sample_grid, monkeypatch):
+    ob = sample_grid
+    gp_target(ob, CELLS)
+    grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
+    before = grid.state_hash(ob)
+    mod = synth_module()
+    real = mod.run
+    monkeypatch.setattr(mod, "run", lambda inputs, progress: real(inputs, lambda f, m: f < 0.5))
+    assert bpy.ops.swell.synthesize() == {"CANCELLED"}
+    assert grid.state_hash(ob) == before
+
+
+def test_target_off_the_grid_is_reported_and_nothing_changes(sample_grid):
+    ob = sample_grid
+    gp_target(ob, [(500.0, 5.0), (520.0, 50.0)])
+    grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
+    before = grid.state_hash(ob)
+    with pytest.raises(RuntimeError, match="misses the 64x80 grid"):
+        bpy.ops.swell.synthesize()
+    assert grid.state_hash(ob) == before
+
+
+def test_decay_slider_previews_the_current_frame_and_restores_exactly(sample_grid):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    bpy.context.scene.frame_set(10)
+    kb = ob.data.shape_keys.key_blocks["swell_0010"]
+    co0 = np.empty(len(kb.data) * 3, np.float32)
+    kb.data.foreach_get("co", co0)
+    ob.swell.decay_ratio = 0.0
+    co1 = np.empty_like(co0)
+    kb.data.foreach_get("co", co1)
+    assert np.abs(co1 - co0).max() > 0.05  # the wave came down
+    ob.swell.decay_ratio = 1.0
+    kb.data.foreach_get("co", co1)
+    assert np.array_equal(co1, co0)
