@@ -82,8 +82,11 @@ def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 6
     return ndi.gaussian_filter1d(d, 1.0, mode="nearest")
 
 
-def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0) -> np.ndarray:
-    """Sample ``field`` at ``(j, c + offsets[j])`` with linear interpolation: row ``j`` moves by ``-offsets[j]``.
+def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cubic: bool = True) -> np.ndarray:
+    """Sample ``field`` at ``(j, c + offsets[j])``: row ``j`` moves by ``-offsets[j]``.
+
+    Cubic convolution (Keys, a = -0.5) keeps the water's fine detail through a sub-cell shift, where linear
+    interpolation would blur it by up to half; ``cubic=False`` is linear (for masks).
 
     Parameters
     ----------
@@ -99,16 +102,31 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0) -> 
     rows, cols = field.shape
     src = np.arange(cols, dtype=np.float32)[None, :] + offsets.astype(np.float32)[:, None]
     left = np.floor(src)
-    frac = src - left
+    u = src - left
     left = left.astype(np.int64)
-    inside = (left >= 0) & (left + 1 <= cols - 1)
-    edge = (left == cols - 1) & (frac < 1e-6)
-    li = np.clip(left, 0, cols - 1)
-    ri = np.clip(left + 1, 0, cols - 1)
-    a = np.take_along_axis(field, li, axis=1).astype(np.float32)
-    b = np.take_along_axis(field, ri, axis=1).astype(np.float32)
-    out = a + (b - a) * frac
-    return np.where(inside | edge, out, np.float32(fill))
+    inside = (src >= 0) & (src <= cols - 1)
+    f = np.asarray(field, np.float32)
+    if cubic:
+        taps = (-1, 0, 1, 2)
+        weights = _keys_weights(u)
+    else:
+        taps = (0, 1)
+        weights = (1 - u, u)
+    out = np.zeros(src.shape, np.float32)
+    for k, wk in zip(taps, weights):
+        out += wk * np.take_along_axis(f, np.clip(left + k, 0, cols - 1), axis=1)
+    return np.where(inside, out, np.float32(fill))
+
+
+def _keys_weights(u):
+    """Cubic convolution weights of taps -1, 0, 1, 2 for fractional positions ``u`` (a = -0.5)."""
+    u2, u3 = u * u, u * u * u
+    return (
+        -0.5 * u3 + u2 - 0.5 * u,
+        1.5 * u3 - 2.5 * u2 + 1.0,
+        -1.5 * u3 + 2.0 * u2 + 0.5 * u,
+        0.5 * u3 - 0.5 * u2,
+    )
 
 
 def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
@@ -143,7 +161,7 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, ep
     if not active.any() or not region.any():
         return height.copy(), np.zeros(region.shape, bool), region.copy()
     shifted = shift_rows(height, offsets)
-    coverage = shift_rows(region.astype(np.float32), offsets)
+    coverage = shift_rows(region.astype(np.float32), offsets, cubic=False)
     new_region = coverage >= 0.5
     # rows that do not move keep their cells exactly
     new_region[~active] = region[~active]

@@ -237,8 +237,9 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         region = deform.wave_region(mine, margin=margin)
         offsets = deform.row_offsets(own[i], shapes[i])
         moved_h, hole, new_region = deform.move_wave(heights[i], region, offsets)
-        new_mask = deform.shift_rows(mine.astype(np.float32), offsets) >= 0.5
-        others = (sk.labels[i] > 0) & ~mine
+        new_mask = deform.shift_rows(mine.astype(np.float32), offsets, cubic=False) >= 0.5
+        # calm water: away from every wave's whole body (a skirt is smooth and would be copied as flat water)
+        others = deform.wave_region((sk.labels[i] > 0) & ~mine, margin=margin)
         calm = ~ndi.binary_dilation(others | region | new_region, iterations=2)
         t1 = time.perf_counter()
         frame_rng = np.random.default_rng([params.seed, i])
