@@ -40,6 +40,9 @@ class FillParams:
         Candidates come from within this many cells of the hole (0 = anywhere).
     seam : float
         Gaussian sigma of the seam blend in cells (0 = none).
+    coherence : float
+        A cell keeps copying from last frame's source while that is within ``(1 + coherence)`` of the best
+        distance (≥ 0). Larger keeps the filled water evolving like real water for longer; 0 is eq. 13 alone.
     """
 
     window: int = 9
@@ -48,6 +51,7 @@ class FillParams:
     candidates: int = 400
     band: int = 48
     seam: float = 1.0
+    coherence: float = 3.0
 
     def validate(self):
         if not isinstance(self.window, (int, np.integer)) or self.window < 3 or self.window % 2 == 0:
@@ -56,6 +60,8 @@ class FillParams:
             raise SwellInputError(f"alpha must be in [0, 1], got {self.alpha!r}")
         if self.epsilon < 0:
             raise SwellInputError(f"epsilon must be >= 0, got {self.epsilon!r}")
+        if self.coherence < 0:
+            raise SwellInputError(f"coherence must be >= 0, got {self.coherence!r}")
         if self.candidates < 1:
             raise SwellInputError(f"candidates must be >= 1, got {self.candidates!r}")
         return self
@@ -96,7 +102,7 @@ def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: 
 
 
 def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
-         params: FillParams | None = None, rng=None, preferred: np.ndarray | None = None,
+         params: FillParams | None = None, rng=None, sources: np.ndarray | None = None,
          prev_water: np.ndarray | None = None):
     """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
 
@@ -113,43 +119,50 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     params : FillParams, optional
     rng : numpy.random.Generator, optional
         Source of the random choices (seeded by the caller for reproducible output).
-    preferred : ndarray of int, optional
-        Candidate centres to try first (the previous frame's picks).
+    sources : (H, W) ndarray of int64, optional
+        The previous frame's source map (flat index of the window each cell was copied from, -1 = none).
+        While the temporal term is on, a cell's own previous source, taken in this frame, competes as a
+        candidate: where it is within ``(1+ε)·s_best`` it wins, so the filled water evolves as the water it
+        was copied from does, instead of freezing or flickering.
     prev_water : (H, W) ndarray of bool, optional
-        Where ``prev`` was water (not a wave); its windows there join the candidates (temporal candidates).
+        Where ``prev`` was water (not a wave); the temporal term ignores the other cells.
 
     Returns
     -------
     filled : (H, W) ndarray of float32
-    picks : ndarray of int
-        Flat indices of the candidate centres used (feed back as ``preferred`` next frame).
+    sources : (H, W) ndarray of int64
+        This frame's source map (feed back next frame).
     """
     params = (params or FillParams()).validate()
     rng = rng if rng is not None else np.random.default_rng(0)
     out = np.asarray(frame, np.float32).copy()
     hole = hole.copy()
+    src_map = np.full(out.shape, -1, np.int64)
     if not hole.any():
-        return out, np.empty(0, np.int64)
+        return out, src_map
     if hole.all():
         raise SwellInputError("the hole covers the whole frame: there is no water to synthesise from")
     w, r = params.window, params.window // 2
     rows, cols = out.shape
+    preferred = None
+    if sources is not None:
+        preferred = np.unique(sources[hole & (sources >= 0)])
     centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
                                 preferred=preferred)
     if centres.size == 0:
         centres = candidate_centres(~hole, hole, window=w, band=0, limit=params.candidates, rng=rng)
     if centres.size == 0:
         out[hole] = float(out[~hole].mean())
-        return out, np.empty(0, np.int64)
+        return out, src_map
     cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
-    if prev is not None and prev_water is not None and params.alpha < 1.0:
-        where = ndi.binary_erosion(hole & prev_water, iterations=1) | (hole & prev_water)
-        cand, centres = _with_temporal_candidates(cand, centres, prev, where, w, params.candidates // 2, rng)
     cand_sq = (cand * cand).T.copy()
     cand_t = cand.T.copy()
     centre_vals = cand[:, (w * w) // 2]
     gauss = gaussian_window(w)
     alpha = params.alpha if prev is not None else 1.0
+    coherent = sources is not None and 0.0 < alpha < 1.0  # alpha = 0 asks for a frozen fill, 1 for none
+    if coherent:
+        usable = ndi.binary_erosion(calm & ~hole, np.ones((w, w), bool), border_value=0).ravel()
     known = ~hole
     pad_val = np.pad(out, r, mode="reflect")
     pad_known = np.pad(known, r, constant_values=False)
@@ -159,7 +172,6 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     pad_water = np.pad(water, r, constant_values=False)
     dr, dc = np.mgrid[0:w, 0:w]
     dr, dc = dr.ravel(), dc.ravel()
-    used = []
     while hole.any():
         rim = hole & ndi.binary_dilation(known, CROSS)
         if not rim.any():
@@ -174,43 +186,41 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             tw = ((1 - alpha) * gauss) * pad_water[wr, wc]
             weight = weight + tw
             target = target + tw * pad_prev[wr, wc]
-        # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z²; the last term is constant per row and drops out
-        dist = weight @ cand_sq - 2.0 * (target @ cand_t)
-        norm = np.maximum(weight.sum(axis=1, keepdims=True), 1e-12)
-        const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1, keepdims=True)
-        dist = np.maximum((dist + const) / norm, 0.0)
-        best = dist.min(axis=1, keepdims=True)
-        ok = dist <= best * (1.0 + params.epsilon) + 1e-12
+        # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z²; the last term is the same for every candidate
+        norm = np.maximum(weight.sum(axis=1), 1e-12)
+        const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
+        dist = np.maximum((weight @ cand_sq - 2.0 * (target @ cand_t) + const[:, None]) / norm[:, None], 0.0)
+        best = dist.min(axis=1)
+        ok = dist <= (best * (1.0 + params.epsilon) + 1e-12)[:, None]
         choice = np.argmax(np.where(ok, rng.random(dist.shape, dtype=np.float32), -1.0), axis=1)
         vals = centre_vals[choice]
+        picked = centres[choice]
+        if coherent:
+            _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const, norm,
+                               best * (1.0 + params.coherence) + 1e-12, dr, dc)
         out[rr, cc] = vals
         pad_val[rr + r, cc + r] = vals
         pad_known[rr + r, cc + r] = True
         known[rr, cc] = True
         hole[rr, cc] = False
-        used.append(centres[choice])
-    picks = np.unique(np.concatenate(used))
-    return out, picks[picks >= 0]
+        src_map[rr, cc] = picked
+    return out, src_map
 
 
-def _with_temporal_candidates(cand, centres, prev, where, w, limit, rng):
-    """Add the previous output frame's windows at the hole to the candidates.
-
-    With them, the temporal term can pick "the same water as last frame": α = 0 freezes the fill and α = 1
-    ignores them, which is the trade-off of the paper's Fig. 8.
-    """
-    rows, cols = prev.shape
-    r = w // 2
-    inner = where.copy()
-    inner[:r, :] = inner[-r:, :] = False
-    inner[:, :r] = inner[:, -r:] = False
-    idx = np.flatnonzero(inner)
-    if idx.size == 0 or limit < 1:
-        return cand, centres
-    if idx.size > limit:
-        idx = np.sort(rng.choice(idx, size=limit, replace=False))
-    extra = sliding_window_view(np.asarray(prev, np.float32), (w, w))[idx // cols - r, idx % cols - r]
-    return np.concatenate([cand, extra.reshape(idx.size, -1)]), np.concatenate([centres, -1 - idx])
+def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, norm, limit, dr, dc):
+    """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
+    cols = out.shape[1]
+    valid = own >= 0
+    valid[valid] = usable[own[valid]]
+    if not valid.any():
+        return
+    o = own[valid]
+    win = pad_val[(o // cols)[:, None] + dr[None, :], (o % cols)[:, None] + dc[None, :]]
+    wv, tv = weight[valid], target[valid]
+    d_own = ((wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]) / norm[valid]
+    take = np.flatnonzero(valid)[d_own <= limit[valid]]
+    vals[take] = out.ravel()[own[take]]
+    picked[take] = own[take]
 
 
 def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarray:

@@ -226,7 +226,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
     own = sk.skeletons[moved]
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
-    prev_out, picks, prev_water = None, None, None
+    prev_out, sources, prev_water = None, None, None
     for i in range(n):
         t0 = time.perf_counter()
         mine = sk.labels[i] == moved
@@ -243,8 +243,8 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         calm = ~ndi.binary_dilation(others | region | new_region, iterations=2)
         t1 = time.perf_counter()
         frame_rng = np.random.default_rng([params.seed, i])
-        filled, picks = holefill.fill(moved_h, hole, calm, prev=prev_out, params=params.fill, rng=frame_rng,
-                                      preferred=picks, prev_water=prev_water)
+        filled, sources = holefill.fill(moved_h, hole, calm, prev=prev_out, params=params.fill, rng=frame_rng,
+                                        sources=sources, prev_water=prev_water)
         prev_water = (calm | hole) & ~new_region
         band = _seam_band(hole, new_region, offsets)
         t2 = time.perf_counter()

@@ -67,7 +67,7 @@ def test_filled_water_does_not_flicker_and_stays_in_range(bent):
     assert res.heights.min() >= lo - 0.05 and res.heights.max() <= hi + 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (issue 5): with alpha=0.85 the fill loses fine detail over frames")
+
 def test_filled_water_keeps_calm_waters_fine_detail(bent):
     sample, sk, _, res = bent
     fd, cd = [], []
