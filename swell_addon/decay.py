@@ -15,6 +15,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
+from .morph import distance_outside, grow
 
 SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
 
@@ -119,8 +120,8 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     for w in ids:
         mask = lab == w
         if params.grow > 0:
-            mask = ndi.distance_transform_edt(~mask) <= params.grow
-        grown = ndi.binary_dilation(mask, iterations=params.ring)
+            mask = grow(mask, params.grow)
+        grown = grow(mask, params.ring)
         ring = grown & ~mask
         if not ring.any():
             continue
@@ -136,7 +137,7 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
         width = mask.sum(axis=1)
         sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])) / 2, 1.0)
         dist2 = (cgrid - crest[:, None].astype(np.float32)) ** 2
-        soft = _feather(mask, grown)
+        soft = _feather(mask, grown, params.ring)
         weight = soft * np.exp(-dist2 / np.float32(2 * sigma * sigma))
         dec = np.maximum(dec, weight * h_diff[:, None].astype(np.float32))
         floor = np.where(soft > 0, np.maximum(floor, np.float32(h_end)), floor)
@@ -148,8 +149,8 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     return out
 
 
-def _feather(mask, grown):
+def _feather(mask, grown, ring):
     """1 inside the mask, falling smoothly to 0 across the ring, so the decay has no edge."""
-    outside = ndi.distance_transform_edt(~mask)
+    outside = distance_outside(mask, ring + 1)
     reach = max(float(outside[grown].max()), 1.0)
     return np.clip(1.0 - outside / reach, 0.0, 1.0).astype(np.float32) ** 2

@@ -13,6 +13,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
+from .morph import grow
 
 MODES = ("absolute", "follow")
 
@@ -131,10 +132,7 @@ def _keys_weights(u):
 
 def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
     """The cells that move with the wave: its mask grown by ``margin`` cells (the wave's skirt)."""
-    if margin <= 0 or not label_mask.any():
-        return label_mask.copy()
-    dist = ndi.distance_transform_edt(~label_mask)
-    return dist <= margin
+    return grow(label_mask, margin)
 
 
 def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, eps: float = 1e-3):

@@ -18,6 +18,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
+from .morph import grow
 
 CROSS = ndi.generate_binary_structure(2, 1)
 
@@ -75,6 +76,11 @@ def gaussian_window(window: int) -> np.ndarray:
     return (g / g.sum()).astype(np.float32).ravel()
 
 
+def whole_windows(mask: np.ndarray, window: int) -> np.ndarray:
+    """Cells whose whole ``window``×``window`` neighbourhood lies in ``mask`` (a separable erosion)."""
+    return ndi.minimum_filter(mask.view(np.uint8), size=window, mode="constant", cval=0).astype(bool)
+
+
 def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: int, limit: int, rng,
                       preferred: np.ndarray | None = None) -> np.ndarray:
     """Flat indices of candidate window centres: whole window in calm, known water, near the hole.
@@ -82,9 +88,9 @@ def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: 
     ``preferred`` (flat indices, e.g. the previous frame's picks) are kept first when they are still valid.
     """
     r = window // 2
-    ok = ndi.binary_erosion(calm & ~hole, np.ones((window, window), bool), border_value=0)
+    ok = whole_windows(calm & ~hole, window)
     if band > 0 and hole.any():
-        near = ndi.binary_dilation(hole, iterations=band) if band < 16 else ndi.distance_transform_edt(~hole) <= band
+        near = grow(hole, band)
         ok_near = ok & near
         ok = ok_near if ok_near.sum() >= min(limit, 64) else ok
     ok[:r, :] = ok[-r:, :] = False
@@ -162,21 +168,25 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     alpha = params.alpha if prev is not None else 1.0
     coherent = sources is not None and 0.0 < alpha < 1.0  # alpha = 0 asks for a frozen fill, 1 for none
     if coherent:
-        usable = ndi.binary_erosion(calm & ~hole, np.ones((w, w), bool), border_value=0).ravel()
-    known = ~hole
+        usable = whole_windows(calm & ~hole, w).ravel()
     pad_val = np.pad(out, r, mode="reflect")
-    pad_known = np.pad(known, r, constant_values=False)
+    pad_known = np.pad(~hole, r, constant_values=False)
     pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
     # the temporal term only counts where the previous frame was water: where the wave stood, it says nothing
     water = np.ones(out.shape, bool) if prev_water is None else prev_water
     pad_water = np.pad(water, r, constant_values=False)
     dr, dc = np.mgrid[0:w, 0:w]
     dr, dc = dr.ravel(), dc.ravel()
-    while hole.any():
-        rim = hole & ndi.binary_dilation(known, CROSS)
-        if not rim.any():
-            rim = hole
-        rr, cc = np.nonzero(rim)
+    # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
+    layers = ndi.distance_transform_cdt(hole, metric="taxicab")
+    order = np.argsort(layers[hole], kind="stable")
+    h_r, h_c = np.nonzero(hole)
+    h_r, h_c = h_r[order], h_c[order]
+    bounds = np.searchsorted(layers[h_r, h_c], np.arange(1, layers.max() + 2))
+    for k in range(len(bounds) - 1):
+        rr, cc = h_r[bounds[k] : bounds[k + 1]], h_c[bounds[k] : bounds[k + 1]]
+        if rr.size == 0:
+            continue
         wr, wc = rr[:, None] + dr[None, :], cc[:, None] + dc[None, :]
         q = pad_val[wr, wc]
         m = pad_known[wr, wc].astype(np.float32)
@@ -201,8 +211,6 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         out[rr, cc] = vals
         pad_val[rr + r, cc + r] = vals
         pad_known[rr + r, cc + r] = True
-        known[rr, cc] = True
-        hole[rr, cc] = False
         src_map[rr, cc] = picked
     return out, src_map
 
