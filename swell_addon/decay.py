@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
-from .morph import distance_outside, grow
+from .morph import bbox
 
 SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
 
@@ -103,7 +103,7 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     """
     if ratio >= 1.0 or not labels.any():
         return height
-    ids = [w for w in np.unique(labels) if w > 0 and w in skeletons]
+    ids = [w for w in np.flatnonzero(np.bincount(labels.ravel())) if w > 0 and w in skeletons]
     if not ids:
         return height
     rows, cols = height.shape
@@ -118,39 +118,39 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     floor = np.full_like(base, -np.inf)
     cgrid = np.arange(c0, c1, dtype=np.float32)[None, :]
     for w in ids:
-        mask = lab == w
-        if params.grow > 0:
-            mask = grow(mask, params.grow)
-        grown = grow(mask, params.ring)
-        ring = grown & ~mask
+        core = lab == w
+        box = bbox(core, params.grow + params.ring + 2)
+        if box is None:
+            continue
+        y0, y1, x0, x1 = box
+        sub = (slice(y0, y1), slice(x0, x1))
+        # one distance map gives the grown mask (the wave's skirt), the ring around it and the feather
+        dist = ndi.distance_transform_edt(~core[sub]).astype(np.float32)
+        mask = dist <= params.grow
+        ring = (dist <= params.grow + params.ring) & ~mask
         if not ring.any():
             continue
-        h_end = float(base[ring].mean())
-        crest = np.asarray(skeletons[w][r0:r1], np.float64)
+        bsub = base[sub]
+        h_end = float(bsub[ring].mean())
+        crest = np.asarray(skeletons[w][r0 + y0 : r0 + y1], np.float64)
         ok = ~np.isnan(crest)
         if not ok.any():
             continue
         crest = np.where(ok, crest, np.interp(np.arange(crest.size), np.flatnonzero(ok), crest[ok]))
-        ci = np.clip(np.rint(crest).astype(np.int64) - c0, 0, c1 - c0 - 1)
-        h_diff = (base[np.arange(base.shape[0]), ci] - h_end) * (1.0 - ratio)
+        ci = np.clip(np.rint(crest).astype(np.int64) - c0 - x0, 0, x1 - x0 - 1)
+        h_diff = (bsub[np.arange(bsub.shape[0]), ci] - h_end) * (1.0 - ratio)
         h_diff = np.maximum(h_diff, 0.0)  # a crest below its surroundings has nothing to lose
         width = mask.sum(axis=1)
         sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])) / 2, 1.0)
-        dist2 = (cgrid - crest[:, None].astype(np.float32)) ** 2
-        soft = _feather(mask, grown, params.ring)
+        dist2 = (cgrid[:, x0:x1] - crest[:, None].astype(np.float32)) ** 2
+        beyond = np.maximum(dist - np.float32(params.grow), 0)
+        soft = np.clip(1 - beyond / np.float32(params.ring), 0, 1) ** 2  # no edge where the decay ends
         weight = soft * np.exp(-dist2 / np.float32(2 * sigma * sigma))
-        dec = np.maximum(dec, weight * h_diff[:, None].astype(np.float32))
-        floor = np.where(soft > 0, np.maximum(floor, np.float32(h_end)), floor)
+        dec[sub] = np.maximum(dec[sub], weight * h_diff[:, None].astype(np.float32))
+        floor[sub] = np.where(soft > 0, np.maximum(floor[sub], np.float32(h_end)), floor[sub])
     lowered = base - dec
     # eq. 20: never below the ring level, and never raise cells that already were below it
     clamped = np.where(dec > 0, np.maximum(lowered, np.minimum(base, floor)), base)
     out = height.copy()
     out[r0:r1, c0:c1] = clamped + detail
     return out
-
-
-def _feather(mask, grown, ring):
-    """1 inside the mask, falling smoothly to 0 across the ring, so the decay has no edge."""
-    outside = distance_outside(mask, ring + 1)
-    reach = max(float(outside[grown].max()), 1.0)
-    return np.clip(1.0 - outside / reach, 0.0, 1.0).astype(np.float32) ** 2
