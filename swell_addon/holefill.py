@@ -205,7 +205,12 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         choice = np.argmax(np.where(ok, rng.random(dist.shape, dtype=np.float32), -1.0), axis=1)
         vals = centre_vals[choice]
         picked = centres[choice]
-        if coherent:
+        if alpha == 0.0 and prev is not None:
+            # pure temporal likeness: last frame's own water at p is the exact best match, a frozen fill
+            was_water = water[rr, cc]
+            vals[was_water] = pad_prev[rr[was_water] + r, cc[was_water] + r]
+            picked[was_water] = -1
+        elif coherent:
             _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const, norm,
                                best * (1.0 + params.coherence) + 1e-12, dr, dc)
         out[rr, cc] = vals

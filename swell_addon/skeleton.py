@@ -43,7 +43,7 @@ class SkeletonParams:
     h: float = 0.3
     level: float = 0.35
     min_area: int | None = None
-    downsample: int = 2
+    downsample: int = 4
 
     def resolved(self, shape):
         rows, cols = shape
@@ -320,29 +320,39 @@ def smooth_along_rows(columns: np.ndarray, *, sigma: float) -> np.ndarray:
 
 
 def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray, *, search: int = 3) -> np.ndarray:
-    """Move each row's column to the sub-pixel maximum of ``height`` near it (parabolic fit), inside the mask."""
+    """Move each row's column to the sub-pixel crest of ``height`` within ``search`` cells, inside the mask.
+
+    The crest of a swell is sharp and lopsided (steep front, long back), so a parabola through the top three
+    samples leans half a cell towards the back. Instead the two flanks are taken as straight lines (through
+    the samples one and two cells either side of the top) and the crest is where they meet; a parabola is the
+    fallback where a flank is missing.
+    """
     rows, cols = height.shape
     valid = np.flatnonzero(~np.isnan(columns))
     if valid.size == 0:
         return columns
     centre = np.rint(columns[valid]).astype(np.int64)
-    offs = np.arange(-search, search + 1)
+    offs = np.arange(-search - 2, search + 3)
     cc = np.clip(centre[:, None] + offs[None, :], 0, cols - 1)
     vals = height[valid[:, None], cc].astype(np.float64)
-    inside = region[valid[:, None], cc]
-    vals = np.where(inside, vals, -np.inf)
-    k = np.argmax(vals, axis=1)
-    best = cc[np.arange(valid.size), k].astype(np.float64)
-    left = vals[np.arange(valid.size), np.maximum(k - 1, 0)]
-    mid = vals[np.arange(valid.size), k]
-    right = vals[np.arange(valid.size), np.minimum(k + 1, offs.size - 1)]
-    interior = (k > 0) & (k < offs.size - 1) & np.isfinite(left) & np.isfinite(right)
-    denom = left - 2 * mid + right
+    inside = region[valid[:, None], cc] & (np.abs(offs) <= search)[None, :]
+    k = np.argmax(np.where(inside, vals, -np.inf), axis=1)
+    n = np.arange(valid.size)
+    best = cc[n, k].astype(np.float64)
+    at = lambda d: vals[n, np.clip(k + d, 0, offs.size - 1)]  # noqa: E731
+    l2, l1, mid, r1, r2 = at(-2), at(-1), at(0), at(1), at(2)
+    rise, fall = l1 - l2, r2 - r1
     shift = np.zeros(valid.size)
-    ok = interior & (denom < -1e-12)
-    shift[ok] = 0.5 * (left[ok] - right[ok]) / denom[ok]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        meet = ((r1 - l1) + rise * -1 - fall * 1) / (rise - fall)
+        good = (rise > 0) & (fall < 0) & np.isfinite(meet)
+        denom = l1 - 2 * mid + r1
+        parabola = 0.5 * (l1 - r1) / denom
+        fallback = ~good & (denom < -1e-12) & np.isfinite(parabola)
+    shift[good] = meet[good]
+    shift[fallback] = parabola[fallback]
     out = columns.copy()
-    out[valid] = best + np.clip(shift, -0.5, 0.5)
+    out[valid] = best + np.clip(shift, -1.0, 1.0)
     return out
 
 
@@ -386,7 +396,7 @@ def extract(
         ids = np.unique(labels[i])
         for w in ids[ids > 0]:
             sk = skeletons.setdefault(int(w), np.full(heights.shape[:2], np.nan))
-            sk[i] = skeleton_columns(labels[i] == w, ridge[i])
+            sk[i] = skeleton_columns(labels[i] == w, ridge[i], search=max(3, 2 * params.downsample))
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
     return SkeletonResult(masks=masks, labels=labels, skeletons=skeletons, primary=primary)
 

@@ -137,7 +137,11 @@ def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     before = np.percentile(h[mask], 95) - level_in
     after = np.percentile(out[mask], 95) - level_out
     assert after <= 0.2 * before
-    inner = ndi.binary_erosion(mask, iterations=2)
+    # surface detail: the mask's texture away from the crest line itself (the crest's sharpness is its shape)
+    line = sk.skeletons[w][0]
+    cols = np.arange(h.shape[1])[None, :]
+    off_crest = np.abs(cols - np.nan_to_num(line, nan=-99)[:, None]) > 3
+    inner = ndi.binary_erosion(mask, iterations=2) & off_crest
     d_in, d_out = _detail(h)[inner], _detail(out)[inner]
     assert 0.7 <= d_out.std() / d_in.std() <= 1.5
 
