@@ -1,0 +1,167 @@
+"""Benchmarks: per-stage milliseconds per frame on the sample at the paper's resolution (288x352).
+
+Prints one JSON object on the last line of stdout. Each stage is timed against a plain reference in the same
+run, so the ratio is what to compare across machines:
+
+- skeleton: ours (morphology at 1/4 resolution, edge refined at full) vs. the same scikit-image calls at full
+  resolution;
+- hole fill: ours (a whole onion peel against the candidate matrix with BLAS) vs. a per-pixel loop
+  (:func:`swell_addon.holefill.naive_fill`) on the same frames and holes;
+- decay, and inside Blender (with --blender): grid load, shape-key write per frame, the decay slider's round trip,
+  and a 100-frame shot end to end with peak memory.
+
+    python bench/run.py [--frames 48] [--naive-frames 2] [--blender] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from swell_addon import decay, deform, holefill, pipeline, skeleton, target  # noqa: E402
+from swell_addon.samples import make_sample  # noqa: E402
+
+
+def ms(seconds, frames):
+    return round(1000.0 * seconds / max(frames, 1), 3)
+
+
+def bench_core(frames: int, naive_frames: int) -> dict:
+    sample = make_sample(frames=frames, seed=0)
+    h = sample.seq.heights
+    t0 = time.perf_counter()
+    sk = skeleton.extract(h)
+    t_ours = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    skeleton.extract(h[: max(frames // 4, 4)], params=skeleton.SkeletonParams(downsample=1))
+    t_ref = (time.perf_counter() - t0) / max(frames // 4, 4) * frames
+
+    s0 = sk.primary_skeleton[0]
+    column = float(np.nanmean(s0)) + 20  # a 15-25 cell shift into a bend, as in the hole-fill issue
+    strokes = target.formula_strokes("ARC", h.shape[1:], column=column, amplitude=12, row_start=25, row_end=262)
+    tgt = target.columns_from_strokes(strokes, h.shape[1:])
+    params = pipeline.SwellParams(deform_frames=min(16, frames - 1))
+    params.decay = decay.DecayParams(ratio=0.2, start=0, end=frames - 1)
+    res = pipeline.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
+    sec = res.seconds
+
+    naive_s, fast_s = _fill_side_by_side(h, sk, tgt, params, naive_frames)
+    return {
+        "grid": list(h.shape[1:]),
+        "frames": frames,
+        "ms_per_frame": {
+            "skeleton": ms(t_ours, frames),
+            "skeleton_reference": ms(t_ref, frames),
+            "deform": ms(sec["deform"], frames),
+            "holefill": ms(sec["holefill"], frames),
+            "deform_plus_holefill": ms(sec["deform"] + sec["holefill"], frames),
+            "decay": ms(sec["decay"], frames),
+            "holefill_same_frames_ours": ms(fast_s, naive_frames),
+            "holefill_same_frames_naive": ms(naive_s, naive_frames),
+        },
+        "ratios": {
+            "skeleton_reference_over_ours": round(t_ref / t_ours, 2),
+            "holefill_naive_over_ours": round(naive_s / fast_s, 1),
+        },
+        "hole_cells_per_frame": int(res.holes.sum() / frames),
+    }
+
+
+def _fill_side_by_side(h, sk, tgt, params, n):
+    """Fill the holes of ``n`` late frames with both implementations (spatial term only, same candidates)."""
+    own = sk.skeletons[pipeline.nearest_wave(sk.skeletons, tgt)]
+    shapes = deform.shape_sequence(own, tgt, params.deform_frames)
+    margin = pipeline.default_margin(params, h.shape[1:])
+    fast = naive = 0.0
+    for i in range(h.shape[0] - n, h.shape[0]):
+        mine = sk.labels[i] == pipeline.nearest_wave(sk.skeletons, tgt)
+        region = deform.wave_region(mine, margin=margin)
+        moved, hole, new_region = deform.move_wave(h[i], region, deform.row_offsets(own[i], shapes[i]))
+        calm = ~deform.wave_region((sk.labels[i] > 0) | region | new_region, margin=2)
+        t0 = time.perf_counter()
+        holefill.fill(moved, hole, calm, params=params.fill, rng=np.random.default_rng(i))
+        fast += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        holefill.naive_fill(moved, hole, calm, params=params.fill, rng=np.random.default_rng(i))
+        naive += time.perf_counter() - t0
+    return naive, fast
+
+
+def bench_blender(frames_long: int = 100) -> dict:
+    import glob
+    import tempfile
+
+    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swell_bench_user_"))
+    import bpy
+
+    zips = sorted(glob.glob(str(ROOT / "dist" / "coastal_swell-*linux*.zip")))
+    if not zips:
+        raise SystemExit("error: no extension zip in dist/ (run make extension)")
+    bpy.ops.extensions.package_install_files(filepath=zips[-1], repo="user_default", enable_on_install=True)
+    grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    t0 = time.perf_counter()
+    bpy.ops.swell.load_sample(rows=288, cols=352, frames=frames_long)
+    t_load = time.perf_counter() - t0
+    ob = bpy.context.active_object
+    heights = make_sample(frames=frames_long).seq.heights
+    t0 = time.perf_counter()
+    grid.write_frame_keys(ob, heights, frame_start=1, cell_size=ob.swell.cell_size)
+    t_keys = time.perf_counter() - t0
+    s = ob.swell
+    s.target_source, s.formula, s.formula_column, s.formula_amplitude = "FORMULA", "ARC", 0.5, 0.07
+    s.deform_frames, s.decay_ratio, s.decay_start, s.decay_end = 24, 0.3, 60, frames_long
+    t0 = time.perf_counter()
+    bpy.ops.swell.synthesize()
+    t_shot = time.perf_counter() - t0
+    bpy.context.scene.frame_set(80)
+    t0 = time.perf_counter()
+    for v in (0.2, 0.5, 0.8, 1.0, 0.4):
+        s.decay_ratio = v
+    t_slider = (time.perf_counter() - t0) / 5
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {
+        "blender": bpy.app.version_string,
+        "frames": frames_long,
+        "load_sample_s": round(t_load, 3),
+        "shape_key_write_ms_per_frame": ms(t_keys, frames_long),
+        "shot_end_to_end_s": round(t_shot, 2),
+        "slider_round_trip_ms": round(1000 * t_slider, 2),
+        "peak_rss_over_sequence_bytes": round(peak / heights.nbytes, 2),
+    }
+
+
+def machine() -> dict:
+    return {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(), "numpy": np.__version__}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=48)
+    ap.add_argument("--naive-frames", type=int, default=2)
+    ap.add_argument("--blender", action="store_true", help="also time the Blender side (needs the bpy wheel)")
+    ap.add_argument("--json", action="store_true", help="only the JSON line")
+    args = ap.parse_args(argv)
+    out = {"machine": machine(), "core": bench_core(args.frames, args.naive_frames)}
+    if args.blender:
+        out["blender"] = bench_blender()
+    if not args.json:
+        print(json.dumps(out, indent=2))
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
