@@ -1,10 +1,12 @@
 """Height decay (paper §5, eq. 14–20): the wave dies down to the water around it and keeps its detail.
 
 ``h = h_base + h_detail`` with a Gaussian base (eq. 14). For each wave, the level it decays to, ``h_end``, is
-the mean base height on a ring around its mask (eq. 15). Each row loses
-``(h_base[j, S(j)] - h_end)(1 - ratio)`` at the crest, fading with a Gaussian of the distance to the crest
-(eq. 16–18), and the base never drops below ``h_end`` (eq. 19–20). The weight uses a feathered mask so the
-decayed base meets the surrounding water without a seam.
+the mean base height on a ring around its mask (eq. 15). At the crest the base loses
+``(h_base[j, S(j)] - h_end)(1 - ratio)`` (eq. 16), fading with a Gaussian of the distance to the crest
+(eq. 17–18); every other cell of the wave likewise moves ``(1 - ratio)`` of its own way to ``h_end``, so the base
+never crosses ``h_end`` (eq. 19–20) and troughs rise as crests fall. The weight uses a feathered mask so the
+decayed base meets the surrounding water without a seam, and the crest's sharp tip, which eq. 14 files under
+detail, goes with the wave.
 """
 
 from __future__ import annotations
@@ -115,7 +117,6 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     base, detail = split(h, params.sigma_base)
     lab = labels[r0:r1, c0:c1]
     dec = np.zeros_like(base)
-    floor = np.full_like(base, -np.inf)
     cgrid = np.arange(c0, c1, dtype=np.float32)[None, :]
     for w in ids:
         core = lab == w
@@ -131,26 +132,44 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
         if not ring.any():
             continue
         bsub = base[sub]
-        h_end = float(bsub[ring].mean())
+        h_end = float(bsub[ring].mean())  # eq. 15
         crest = np.asarray(skeletons[w][r0 + y0 : r0 + y1], np.float64)
         ok = ~np.isnan(crest)
         if not ok.any():
             continue
         crest = np.where(ok, crest, np.interp(np.arange(crest.size), np.flatnonzero(ok), crest[ok]))
-        ci = np.clip(np.rint(crest).astype(np.int64) - c0 - x0, 0, x1 - x0 - 1)
-        h_diff = (bsub[np.arange(bsub.shape[0]), ci] - h_end) * (1.0 - ratio)
-        h_diff = np.maximum(h_diff, 0.0)  # a crest below its surroundings has nothing to lose
         width = mask.sum(axis=1)
-        sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])) / 2, 1.0)
-        dist2 = (cgrid[:, x0:x1] - crest[:, None].astype(np.float32)) ** 2
+        sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])), 1.0)
+        across = cgrid[:, x0:x1] - crest[:, None].astype(np.float32)
         beyond = np.maximum(dist - np.float32(params.grow), 0)
         soft = np.clip(1 - beyond / np.float32(params.ring), 0, 1) ** 2  # no edge where the decay ends
-        weight = soft * np.exp(-dist2 / np.float32(2 * sigma * sigma))
-        dec[sub] = np.maximum(dec[sub], weight * h_diff[:, None].astype(np.float32))
-        floor[sub] = np.where(soft > 0, np.maximum(floor[sub], np.float32(h_end)), floor[sub])
-    lowered = base - dec
-    # eq. 20: never below the ring level, and never raise cells that already were below it
-    clamped = np.where(dec > 0, np.maximum(lowered, np.minimum(base, floor)), base)
+        weight = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
+        # eq. 16 per cell: every cell of the wave moves (1 - ratio) of its way to h_end; at the crest this is
+        # the paper's h_diff, on the flanks it never overshoots h_end, so eq. 19-20's clamp holds by itself
+        # and the trough in front of the crest rises as the crest falls (no dark line is left behind)
+        dec[sub] += weight * (bsub - np.float32(h_end)) * np.float32(1.0 - ratio)
+        detail[sub] -= _crest_profile(detail[sub], across, mask) * soft * np.float32(1.0 - ratio)
+    out_base = base - dec
     out = height.copy()
-    out[r0:r1, c0:c1] = clamped + detail
+    out[r0:r1, c0:c1] = out_base + detail
+    return out
+
+
+def _crest_profile(detail, across, mask, reach: int = 6):
+    """The detail every row shares at the same distance from the crest (its sharp tip), as a field.
+
+    The detail of eq. 14 also holds the crest's own sharp tip, the same in every row; left in, a flattened
+    wave would leave a thin ridge behind. Averaged along the crest the random surface texture cancels out and
+    the tip remains, so only that shared part is taken away with the wave.
+    """
+    offset = np.rint(across).astype(np.int64)
+    near = mask & (np.abs(offset) <= reach)
+    if not near.any():
+        return np.zeros_like(detail)
+    idx = offset[near] + reach
+    sums = np.bincount(idx, weights=detail[near], minlength=2 * reach + 1)
+    counts = np.bincount(idx, minlength=2 * reach + 1)
+    profile = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0).astype(np.float32)
+    out = np.zeros_like(detail)
+    out[near] = profile[idx]
     return out

@@ -62,7 +62,7 @@ def _first_valid(s):
     return out
 
 
-def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 6.0) -> np.ndarray:
+def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0) -> np.ndarray:
     """Offsets ``D_t = S_t - T_t`` per row (eq. 9), smooth everywhere.
 
     Rows where either curve is missing take the offset of the nearest defined row, faded linearly to 0 over
