@@ -129,24 +129,57 @@ def load_heights(path, *, cell_size: float | None = None, height_scale: float = 
 
 
 def _load_npz(p: Path):
+    if not zipfile.is_zipfile(p):
+        raise SwellInputError(f"{p}: not a readable .npz archive (not a zip file)")
     try:
         with np.load(p, allow_pickle=False) as z:
             if not isinstance(z, np.lib.npyio.NpzFile):
                 raise SwellInputError(f"{p}: not an .npz archive")
             if "heights" not in z.files:
                 raise SwellInputError(f"{p}: no array named 'heights' (found: {', '.join(z.files) or 'none'})")
+            with z.zip.open("heights.npy") as member:
+                _check_npy_header(member, p)
             heights = z["heights"]
             cell = _scalar(z, "cell_size", p)
             fps = _scalar(z, "fps", p)
     except SwellInputError:
         raise
-    except ValueError as e:
-        if "pickle" in str(e).lower():
-            raise SwellInputError(f"{p}: holds pickled objects, which are refused for safety") from None
-        raise SwellInputError(f"{p}: unreadable .npz ({e})") from None
-    except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError) as e:
-        raise SwellInputError(f"{p}: not a readable .npz archive ({type(e).__name__}: {e})") from None
+    except Exception as e:  # untrusted bytes: zip, header and array parsing fail in many ways
+        raise _unreadable(p, ".npz archive", e) from None
     return heights, cell, fps
+
+
+def _unreadable(p, what, e):
+    if isinstance(e, ValueError) and "pickle" in str(e).lower():
+        return SwellInputError(f"{p}: holds pickled objects, which are refused for safety")
+    detail = str(e).splitlines()[0][:160] if str(e) else type(e).__name__
+    return SwellInputError(f"{p}: not a readable {what} ({detail})")
+
+
+def _check_npy_header(f, p):
+    """Read an .npy header and refuse object arrays and arrays too large for memory, before loading."""
+    version = np.lib.format.read_magic(f)
+    if version == (1, 0):
+        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+    else:
+        shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+    if dtype.hasobject:
+        raise SwellInputError(f"{p}: holds pickled objects, which are refused for safety")
+    need = int(np.prod(shape, dtype=np.int64)) * max(dtype.itemsize, 1)
+    free = free_memory()
+    if free is not None and need > free:
+        raise SwellInputError(f"{p}: the array {shape} needs {need / 2**30:.1f} GiB, more than the free memory")
+
+
+def free_memory():
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
 
 
 def _scalar(z, key, p):
@@ -162,14 +195,17 @@ def _scalar(z, key, p):
 
 
 def _load_npy(p: Path):
+    with open(p, "rb") as f:
+        if f.read(6) != b"\x93NUMPY":
+            raise SwellInputError(f"{p}: not a readable .npy file (no NumPy header)")
     try:
+        with open(p, "rb") as f:
+            _check_npy_header(f, p)
         return np.load(p, allow_pickle=False)
-    except ValueError as e:
-        if "pickle" in str(e).lower():
-            raise SwellInputError(f"{p}: holds pickled objects, which are refused for safety") from None
-        raise SwellInputError(f"{p}: unreadable .npy ({e})") from None
-    except (OSError, EOFError) as e:
-        raise SwellInputError(f"{p}: not a readable .npy file ({type(e).__name__}: {e})") from None
+    except SwellInputError:
+        raise
+    except Exception as e:  # untrusted bytes: the header is parsed as a Python literal
+        raise _unreadable(p, ".npy file", e) from None
 
 
 def frame_files(folder: Path, suffixes) -> list[Path]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -12,7 +11,7 @@ from scipy import ndimage as ndi
 from . import decay as decay_mod
 from . import deform, holefill, skeleton
 from .errors import SwellCancelled, SwellInputError
-from .heightfield import HeightSequence, validate_heights
+from .heightfield import HeightSequence, free_memory, validate_heights
 from .target import check_overlap
 
 BYTES_PER_CELL = 26  # input + result + deformed copy + masks, labels, holes, skeleton scratch (measured peak)
@@ -112,17 +111,8 @@ def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL) -> None:
 
 
 def available_memory():
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
+    """Bytes of memory free for a new job (None where the system does not say)."""
+    return free_memory()
 
 
 def nearest_wave(skeletons: dict, target: np.ndarray) -> int:

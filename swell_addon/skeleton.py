@@ -36,7 +36,8 @@ class SkeletonParams:
     min_area : int or None
         Smallest wave region in cells; None scales 0.2% of the grid.
     downsample : int
-        Work at 1/downsample resolution for the morphology (1 = full), the mask is upsampled back.
+        Work at up to 1/downsample resolution for the morphology (1 = full; never below 72 cells across),
+        the mask's edge is then refined at full resolution.
     """
 
     radius: int | None = None
@@ -131,7 +132,8 @@ def frame_masks(images: np.ndarray, params: SkeletonParams) -> np.ndarray:
     """Masks ``(T, H, W)`` bool of every frame, small regions removed."""
     t, rows, cols = images.shape
     radius, min_area = params.resolved((rows, cols))
-    f = params.downsample
+    # the coarse grid keeps at least 72 cells across, so small grids are not reduced to a few blobs
+    f = max(1, min(params.downsample, min(rows, cols) // 72))
     out = np.zeros(images.shape, bool)
     for i in range(t):
         img = normalise(images[i])

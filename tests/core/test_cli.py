@@ -1,0 +1,185 @@
+"""The command line: the contract of DESIGN.md §5 and one clear line for every bad input (README table)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from swell_addon import cli, pipeline
+from swell_addon.heightfield import save_exr_sequence
+
+
+@pytest.fixture(scope="module")
+def sample_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sample")
+    assert cli.main(["sample", "--out", str(d), "--size", "96x112", "--frames", "6"]) == 0
+    return d
+
+
+def run(args, capsys):
+    code = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_sample_writes_heights_frames_and_truth(sample_dir):
+    with np.load(sample_dir / "heights.npz") as z:
+        assert z["heights"].shape == (6, 96, 112) and z["heights"].dtype == np.float32
+    with np.load(sample_dir / "truth.npz") as z:
+        assert z["crest"].shape == (6, 96)
+    assert len(list((sample_dir / "frames").glob("frame_*.png"))) == 6
+
+
+def test_synth_json_contract(sample_dir, tmp_path, capsys):
+    tgt = tmp_path / "t.json"
+    tgt.write_text(json.dumps({"points": [[60, 5], [66, 48], [60, 90]]}))
+    code, out, _ = run(["synth", "--heights", sample_dir / "heights.npz", "--frames", sample_dir / "frames",
+                        "--target", tgt, "--deform-frames", "3", "--decay-ratio", "0.5", "--out",
+                        tmp_path / "o.npz", "--json"], capsys)
+    assert code == 0
+    rec = json.loads(out.strip().splitlines()[-1])
+    assert rec["frames"] == 6 and rec["shape"] == [6, 96, 112]
+    assert set(rec["seconds"]) == {"load", "skeleton", "deform", "holefill", "decay", "total"}
+    with np.load(tmp_path / "o.npz") as z:
+        assert z["heights"].shape == (6, 96, 112) and z["masks"].dtype == bool and z["skeletons"].shape == (6, 96)
+
+
+def test_skeleton_command(sample_dir, tmp_path, capsys):
+    code, out, _ = run(["skeleton", "--heights", sample_dir / "heights.npz", "--out", tmp_path / "s.npz",
+                        "--json"], capsys)
+    assert code == 0 and json.loads(out.splitlines()[-1])["frames"] == 6
+    with np.load(tmp_path / "s.npz") as z:
+        assert z["labels"].dtype == np.int32 and z["masks"].any()
+
+
+def _bad_heights(tmp_path, kind):
+    p = tmp_path / "h.npy"
+    if kind == "2d":
+        np.save(p, np.zeros((8, 8), np.float32))
+    elif kind == "empty":
+        np.save(p, np.zeros((0, 8, 8), np.float32))
+    elif kind == "dtype":
+        np.save(p, np.full((2, 8, 8), "a"))
+    elif kind == "nan":
+        a = np.zeros((3, 8, 8), np.float32)
+        a[2, 0, 0] = np.inf
+        np.save(p, a)
+    elif kind == "pickle":
+        np.save(p, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    elif kind == "noheights":
+        p = tmp_path / "h.npz"
+        np.savez(p, depth=np.zeros((2, 8, 8)))
+    elif kind == "pickle_npz":
+        p = tmp_path / "h.npz"
+        np.savez(p, heights=np.array([None], dtype=object))
+    elif kind == "random":
+        p = tmp_path / "h.npz"
+        p.write_bytes(np.random.default_rng(0).bytes(300))
+    elif kind == "missing":
+        p = tmp_path / "nope.npz"
+    elif kind == "truncated_exr":
+        p = tmp_path / "exr"
+        save_exr_sequence(p, np.zeros((2, 9, 9), np.float32))
+        f = sorted(p.glob("*.exr"))[1]
+        f.write_bytes(f.read_bytes()[:50])
+    elif kind == "not_exr":
+        p = tmp_path / "exr"
+        save_exr_sequence(p, np.zeros((1, 9, 9), np.float32))
+        (p / "height_0002.exr").write_text("hello")
+    elif kind == "exr_sizes":
+        p = tmp_path / "exr"
+        save_exr_sequence(p, np.zeros((1, 9, 9), np.float32), prefix="a_")
+        save_exr_sequence(p, np.zeros((1, 10, 9), np.float32), prefix="b_")
+    return p
+
+
+@pytest.mark.parametrize("kind, message", [
+    ("missing", "no such file"),
+    ("2d", "must be a \\(frames, rows, columns\\) array"),
+    ("empty", "no frames"),
+    ("dtype", "must be numeric"),
+    ("nan", "frame 2 has NaN or infinite"),
+    ("pickle", "pickled objects"),
+    ("pickle_npz", "pickled objects"),
+    ("noheights", "no array named 'heights'"),
+    ("random", "not a readable .npz"),
+    ("truncated_exr", "not a readable EXR"),
+    ("not_exr", "not a readable EXR"),
+    ("exr_sizes", "frame 1 is 10x9"),
+])
+def test_bad_heights_exit_2_with_one_line(tmp_path, capsys, kind, message):
+    p = _bad_heights(tmp_path, kind)
+    code, _, err = run(["synth", "--heights", p, "--out", tmp_path / "o.npz"], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(p.name) in lines[0]
+    assert pytest.importorskip("re").search(message, lines[0]), lines[0]
+
+
+@pytest.mark.parametrize("content, message", [
+    ('{"points": []}', "no points"),
+    ("{not json", "not valid JSON"),
+    ('{"points": [[900, 1], [950, 50]]}', "misses the 96x112 grid"),
+    ('{"points": [["a", 1]]}', "number pairs"),
+    ("[1, 2]", "expected an object"),
+])
+def test_bad_target_json(sample_dir, tmp_path, capsys, content, message):
+    t = tmp_path / "t.json"
+    t.write_text(content)
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--target", t, "--out",
+                        tmp_path / "o.npz"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and message in err and "t.json" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--decay-ratio", "1.5"], "--decay-ratio must be in [0, 1], got 1.5"),
+    (["--window", "8"], "window must be an odd integer >= 3, got 8"),
+    (["--window", "-3"], "window must be an odd integer >= 3, got -3"),
+    (["--alpha", "2"], "alpha must be in [0, 1], got 2.0"),
+])
+def test_out_of_range_parameters(sample_dir, tmp_path, capsys, args, message):
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", *args, "--out", tmp_path / "o.npz"],
+                       capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_video_that_does_not_match(sample_dir, tmp_path, capsys):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for f in sorted((sample_dir / "frames").glob("*.png"))[:4]:
+        (frames / f.name).write_bytes(f.read_bytes())
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--frames", frames, "--out",
+                        tmp_path / "o.npz"], capsys)
+    assert code == 2 and "4 video frames, but the height field has 6" in err
+
+    from PIL import Image
+
+    for f in frames.glob("*.png"):
+        Image.new("L", (50, 40)).save(f)
+    for i in (5, 6):
+        Image.new("L", (50, 40)).save(frames / f"frame_{i:04d}.png")
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--frames", frames, "--out",
+                        tmp_path / "o.npz"], capsys)
+    assert code == 2 and "does not match the 96x112 grid by a whole factor" in err
+
+
+def test_unwritable_output(sample_dir, tmp_path, capsys):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--out", blocker / "sub" / "o.npz"],
+                       capsys)
+    assert code == 2 and "cannot create output folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_job_larger_than_free_memory_is_refused_up_front(sample_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(pipeline, "available_memory", lambda: 1024)
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--out", tmp_path / "o.npz"], capsys)
+    assert code == 2 and "job needs about" in err and "GiB of memory is free" in err
+
+
+def test_bad_arguments_exit_2(capsys):
+    code = None
+    with pytest.raises(SystemExit) as e:
+        cli.main(["synth"])
+    code = e.value.code
+    assert code == 2
