@@ -87,13 +87,13 @@ def _fill_side_by_side(h, sk, tgt, params, n):
     for i in range(h.shape[0] - n, h.shape[0]):
         mine = sk.labels[i] == pipeline.nearest_wave(sk.skeletons, tgt)
         region = deform.wave_region(mine, margin=margin)
-        moved, hole, new_region = deform.move_wave(h[i], region, deform.row_offsets(own[i], shapes[i]))
-        calm = ~deform.wave_region((sk.labels[i] > 0) | region | new_region, margin=2)
+        mv = deform.move_wave(h[i], region, deform.row_offsets(own[i], shapes[i]))
+        calm = ~deform.wave_region((sk.labels[i] > 0) | region | mv.new_region, margin=2)
         t0 = time.perf_counter()
-        holefill.fill(moved, hole, calm, params=params.fill, rng=np.random.default_rng(i))
+        holefill.fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
         fast += time.perf_counter() - t0
         t0 = time.perf_counter()
-        holefill.naive_fill(moved, hole, calm, params=params.fill, rng=np.random.default_rng(i))
+        holefill.naive_fill(h[i], mv.hole | mv.ignore, calm, params=params.fill, rng=np.random.default_rng(i))
         naive += time.perf_counter() - t0
     return naive, fast
 

@@ -9,11 +9,13 @@ Each row of the wave region moves by ``D_t = S_t - T_t`` (eq. 9): a cell at colu
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
-from .morph import grow
+from .morph import bbox, grow
 
 MODES = ("absolute", "follow")
 
@@ -135,8 +137,58 @@ def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
     return grow(label_mask, margin)
 
 
-def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, eps: float = 1e-3):
-    """Move the wave region of one frame by its row offsets (eq. 10).
+def feather(region: np.ndarray, width: float) -> np.ndarray:
+    """1 deep inside ``region``, falling linearly to 0 over ``width`` cells towards its edge, 0 outside."""
+    if width <= 0:
+        return region.astype(np.float32)
+    inside = np.zeros(region.shape, np.float32)
+    box = bbox(region, 1)
+    if box is None:
+        return inside
+    r0, r1, c0, c1 = box
+    inside[r0:r1, c0:c1] = ndi.distance_transform_edt(region[r0:r1, c0:c1])
+    return np.clip(inside / np.float32(width), 0.0, 1.0)
+
+
+@dataclass
+class Move:
+    """One frame's moved wave, before compositing (see :func:`move_wave`).
+
+    Attributes
+    ----------
+    shifted : (H, W) ndarray of float32
+        The whole frame shifted by the row offsets.
+    alpha : (H, W) ndarray of float32
+        Opacity of ``shifted`` in the result: the wave region's feather, moved.
+    hole : (H, W) ndarray of bool
+        Cells of the old wave region where the water behind the wave shows: to be synthesised.
+    ignore : (H, W) ndarray of bool
+        Cells of the old region the moved wave covers fully: neither known water nor to be filled.
+    new_region : (H, W) ndarray of bool
+        Where the wave is now (alpha > 0).
+    active : (H,) ndarray of bool
+        Rows that move; the others stay exactly as they were.
+    """
+
+    shifted: np.ndarray
+    alpha: np.ndarray
+    hole: np.ndarray
+    ignore: np.ndarray
+    new_region: np.ndarray
+    active: np.ndarray
+
+    def composite(self, height: np.ndarray, background: np.ndarray) -> np.ndarray:
+        """``alpha·shifted + (1 - alpha)·background`` on rows that move, ``height`` elsewhere."""
+        out = background + self.alpha * (self.shifted - background)
+        return np.where(self.active[:, None], out, height).astype(np.float32)
+
+
+def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, soft: float = 8.0,
+              eps: float = 1e-3) -> Move:
+    """Move the wave region of one frame by its row offsets (eq. 10), with a feathered edge.
+
+    The region's edge fades over ``soft`` cells, so where the moved wave meets the water around it the two
+    blend instead of meeting at a step (a sea full of crests, like an Ocean bake, has no calm margin).
 
     Parameters
     ----------
@@ -148,24 +200,19 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, ep
 
     Returns
     -------
-    moved : (H, W) ndarray of float32
-        Heights with the wave in its new place; cells in ``hole`` still hold the old heights.
-    hole : (H, W) ndarray of bool
-        Water the wave left and does not cover any more: to be synthesised.
-    new_region : (H, W) ndarray of bool
-        Where the wave is now.
+    Move
     """
     active = np.abs(offsets) > eps
+    none = np.zeros(region.shape, bool)
     if not active.any() or not region.any():
-        return height.copy(), np.zeros(region.shape, bool), region.copy()
+        return Move(height, np.zeros(region.shape, np.float32), none, none.copy(), region.copy(), active)
     shifted = shift_rows(height, offsets)
-    coverage = shift_rows(region.astype(np.float32), offsets, cubic=False)
-    new_region = coverage >= 0.5
-    # rows that do not move keep their cells exactly
-    new_region[~active] = region[~active]
-    moved = np.where(new_region & active[:, None], shifted, height).astype(np.float32)
-    hole = region & ~new_region
-    return moved, hole, new_region
+    alpha = np.clip(shift_rows(feather(region, soft), offsets, cubic=False), 0.0, 1.0)
+    alpha[~active] = 0.0
+    full = alpha >= 1.0 - 1e-4
+    hole = region & ~full & active[:, None]
+    ignore = region & full
+    return Move(shifted, alpha, hole, ignore, alpha > 0, active)
 
 
 def level_fill(moved: np.ndarray, hole: np.ndarray, calm: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from .errors import SwellInputError
 from .morph import grow
 
 CROSS = ndi.generate_binary_structure(2, 1)
+MIN_CANDIDATES = 64
 
 
 @dataclass
@@ -109,7 +110,8 @@ def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: 
 
 def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
          params: FillParams | None = None, rng=None, sources: np.ndarray | None = None,
-         prev_water: np.ndarray | None = None):
+         prev_water: np.ndarray | None = None, fallback: np.ndarray | None = None,
+         ignore: np.ndarray | None = None):
     """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
 
     Parameters
@@ -132,6 +134,11 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         was copied from does, instead of freezing or flickering.
     prev_water : (H, W) ndarray of bool, optional
         Where ``prev`` was water (not a wave); the temporal term ignores the other cells.
+    ignore : (H, W) ndarray of bool, optional
+        Cells that are neither known water nor to be filled (covered by the moved wave).
+    fallback : (H, W) ndarray of bool, optional
+        Where candidates may come from when ``calm`` has fewer whole windows than the hole has cells (too little
+        to stand for the water), default: anywhere known.
 
     Returns
     -------
@@ -144,9 +151,10 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     out = np.asarray(frame, np.float32).copy()
     hole = hole.copy()
     src_map = np.full(out.shape, -1, np.int64)
+    unknown = hole if ignore is None else hole | ignore
     if not hole.any():
         return out, src_map
-    if hole.all():
+    if unknown.all():
         raise SwellInputError("the hole covers the whole frame: there is no water to synthesise from")
     w, r = params.window, params.window // 2
     rows, cols = out.shape
@@ -155,10 +163,13 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         preferred = np.unique(sources[hole & (sources >= 0)])
     centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
                                 preferred=preferred)
+    if centres.size < MIN_CANDIDATES or whole_windows(calm & ~unknown, w).sum() < hole.sum():
+        # a sea with crests everywhere (an Ocean bake) has little calm water: sample the waves around instead
+        calm = ~unknown if fallback is None else fallback & ~unknown
+        centres = candidate_centres(calm, hole, window=w, band=0, limit=params.candidates, rng=rng,
+                                    preferred=preferred)
     if centres.size == 0:
-        centres = candidate_centres(~hole, hole, window=w, band=0, limit=params.candidates, rng=rng)
-    if centres.size == 0:
-        out[hole] = float(out[~hole].mean())
+        out[hole] = float(out[~unknown].mean())
         return out, src_map
     cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
     cand_sq = (cand * cand).T.copy()
@@ -168,9 +179,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     alpha = params.alpha if prev is not None else 1.0
     coherent = sources is not None and 0.0 < alpha < 1.0  # alpha = 0 asks for a frozen fill, 1 for none
     if coherent:
-        usable = whole_windows(calm & ~hole, w).ravel()
+        usable = whole_windows(calm & ~unknown, w).ravel()
     pad_val = np.pad(out, r, mode="reflect")
-    pad_known = np.pad(~hole, r, constant_values=False)
+    pad_known = np.pad(~unknown, r, constant_values=False)
     pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
     # the temporal term only counts where the previous frame was water: where the wave stood, it says nothing
     water = np.ones(out.shape, bool) if prev_water is None else prev_water
@@ -178,7 +189,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     dr, dc = np.mgrid[0:w, 0:w]
     dr, dc = dr.ravel(), dc.ravel()
     # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
-    layers = ndi.distance_transform_cdt(hole, metric="taxicab")
+    layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
     order = np.argsort(layers[hole], kind="stable")
     h_r, h_c = np.nonzero(hole)
     h_r, h_c = h_r[order], h_c[order]

@@ -226,35 +226,38 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
             continue
         region = deform.wave_region(mine, margin=margin)
         offsets = deform.row_offsets(own[i], shapes[i])
-        moved_h, hole, new_region = deform.move_wave(heights[i], region, offsets)
+        mv = deform.move_wave(heights[i], region, offsets, soft=max(margin / 2, 2.0))
+        hole, new_region = mv.hole, mv.new_region
         new_mask = deform.shift_rows(mine.astype(np.float32), offsets, cubic=False) >= 0.5
         # calm water: away from every wave's whole body (a skirt is smooth and would be copied as flat water)
         others = deform.wave_region((sk.labels[i] > 0) & ~mine, margin=margin)
         calm = ~ndi.binary_dilation(others | region | new_region, iterations=2)
         t1 = time.perf_counter()
         frame_rng = np.random.default_rng([params.seed, i])
-        filled, sources = holefill.fill(moved_h, hole, calm, prev=prev_out, params=params.fill, rng=frame_rng,
-                                        sources=sources, prev_water=prev_water)
-        prev_water = (calm | hole) & ~new_region
-        band = _seam_band(hole, new_region, offsets)
+        # the fill synthesises the water behind the wave; the moved wave is then laid over it
+        background, sources = holefill.fill(heights[i], hole, calm, prev=prev_out, params=params.fill,
+                                            rng=frame_rng, sources=sources, prev_water=prev_water,
+                                            fallback=~region, ignore=mv.ignore)
+        prev_water = calm | hole
         t2 = time.perf_counter()
         # the temporal term reads the unblended fill: blending what the next frame copies would blur it a
         # little more every frame
-        deformed[i] = holefill.blend_seam(filled, band, sigma=params.fill.seam)
+        seam = holefill.blend_seam(background, _seam_band(hole, offsets), sigma=params.fill.seam)
+        deformed[i] = mv.composite(heights[i], np.where(mv.ignore, mv.shifted, seam))
         holes[i] = hole
         lab = out_labels[i]
         lab[mine] = 0
         lab[new_mask & (lab == 0)] = moved
         out_skel[moved][i] = np.where(np.isnan(own[i]), np.nan, own[i] - offsets)
-        prev_out = filled
+        prev_out = background
         seconds["deform"] += (t1 - t0)
         seconds["holefill"] += (t2 - t1)
         report((i + 1) / n, f"deform + fill {i + 1}/{n}")
 
 
-def _seam_band(hole, new_region, offsets, width: int = 1):
-    """Cells on the outline of the moved wave and of the filled hole, on rows that moved."""
-    edges = (new_region ^ ndi.binary_erosion(new_region)) | (hole ^ ndi.binary_erosion(hole))
+def _seam_band(hole, offsets, width: int = 1):
+    """Cells on the outline of the filled hole, on rows that moved."""
+    edges = hole ^ ndi.binary_erosion(hole)
     edges = ndi.binary_dilation(edges, iterations=width)
     edges[np.abs(offsets) <= 1e-3] = False
     return edges

@@ -19,6 +19,7 @@ from skimage import morphology
 from .errors import SwellInputError
 
 EIGHT = np.ones((3, 3), bool)
+MAX_COVER = 0.6  # a "wave" over more of the frame than this is the whole sea, not a crest
 
 
 @dataclass
@@ -41,8 +42,8 @@ class SkeletonParams:
     """
 
     radius: int | None = None
-    h: float = 0.3
-    level: float = 0.35
+    h: float = 0.7
+    level: float = 0.5
     min_area: int | None = None
     downsample: int = 4
 
@@ -97,7 +98,7 @@ def normalise(frame: np.ndarray) -> np.ndarray:
     return np.clip((frame - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
 
 
-def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.3, level: float = 0.35) -> np.ndarray:
+def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.7, level: float = 0.5) -> np.ndarray:
     """The wave mask of one gray frame (paper eq. 2–4).
 
     Parameters
@@ -125,7 +126,10 @@ def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.3, level: float = 
     dilated = ndi.grey_dilation(opened, footprint=disk)
     closed = 1.0 - morphology.reconstruction(1.0 - dilated, 1.0 - opened, method="dilation")
     dome = closed - morphology.reconstruction(closed - h, closed, method="dilation")
-    return dome >= level * h
+    mask = dome >= level * h
+    # a frame with no crest standing out (flat water, or detail the opening removed) is all within h of its
+    # top: that is no wave, not one wave everywhere
+    return mask if mask.mean() <= MAX_COVER else np.zeros(img.shape, bool)
 
 
 def frame_masks(images: np.ndarray, params: SkeletonParams) -> np.ndarray:

@@ -12,7 +12,7 @@ from swell_addon.heightfield import save_exr_sequence
 @pytest.fixture(scope="module")
 def sample_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("sample")
-    assert cli.main(["sample", "--out", str(d), "--size", "96x112", "--frames", "6"]) == 0
+    assert cli.main(["sample", "--out", str(d), "--size", "144x176", "--frames", "6"]) == 0
     return d
 
 
@@ -24,24 +24,24 @@ def run(args, capsys):
 
 def test_sample_writes_heights_frames_and_truth(sample_dir):
     with np.load(sample_dir / "heights.npz") as z:
-        assert z["heights"].shape == (6, 96, 112) and z["heights"].dtype == np.float32
+        assert z["heights"].shape == (6, 144, 176) and z["heights"].dtype == np.float32
     with np.load(sample_dir / "truth.npz") as z:
-        assert z["crest"].shape == (6, 96)
+        assert z["crest"].shape == (6, 144)
     assert len(list((sample_dir / "frames").glob("frame_*.png"))) == 6
 
 
 def test_synth_json_contract(sample_dir, tmp_path, capsys):
     tgt = tmp_path / "t.json"
-    tgt.write_text(json.dumps({"points": [[60, 5], [66, 48], [60, 90]]}))
+    tgt.write_text(json.dumps({"points": [[90, 8], [99, 72], [90, 136]]}))
     code, out, _ = run(["synth", "--heights", sample_dir / "heights.npz", "--frames", sample_dir / "frames",
                         "--target", tgt, "--deform-frames", "3", "--decay-ratio", "0.5", "--out",
                         tmp_path / "o.npz", "--json"], capsys)
     assert code == 0
     rec = json.loads(out.strip().splitlines()[-1])
-    assert rec["frames"] == 6 and rec["shape"] == [6, 96, 112]
+    assert rec["frames"] == 6 and rec["shape"] == [6, 144, 176]
     assert set(rec["seconds"]) == {"load", "skeleton", "deform", "holefill", "decay", "total"}
     with np.load(tmp_path / "o.npz") as z:
-        assert z["heights"].shape == (6, 96, 112) and z["masks"].dtype == bool and z["skeletons"].shape == (6, 96)
+        assert z["heights"].shape == (6, 144, 176) and z["masks"].dtype == bool and z["skeletons"].shape == (6, 144)
 
 
 def test_skeleton_command(sample_dir, tmp_path, capsys):
@@ -119,7 +119,7 @@ def test_bad_heights_exit_2_with_one_line(tmp_path, capsys, kind, message):
 @pytest.mark.parametrize("content, message", [
     ('{"points": []}', "no points"),
     ("{not json", "not valid JSON"),
-    ('{"points": [[900, 1], [950, 50]]}', "misses the 96x112 grid"),
+    ('{"points": [[900, 1], [950, 50]]}', "misses the 144x176 grid"),
     ('{"points": [["a", 1]]}', "number pairs"),
     ("[1, 2]", "expected an object"),
 ])
@@ -160,7 +160,7 @@ def test_video_that_does_not_match(sample_dir, tmp_path, capsys):
         Image.new("L", (50, 40)).save(frames / f"frame_{i:04d}.png")
     code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--frames", frames, "--out",
                         tmp_path / "o.npz"], capsys)
-    assert code == 2 and "does not match the 96x112 grid by a whole factor" in err
+    assert code == 2 and "does not match the 144x176 grid by a whole factor" in err
 
 
 def test_unwritable_output(sample_dir, tmp_path, capsys):
