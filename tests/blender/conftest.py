@@ -41,6 +41,6 @@ def empty_scene():
 
 @pytest.fixture
 def sample_grid(empty_scene):
-    """A small sample grid (fast): 64×80, 12 frames."""
-    assert bpy.ops.swell.load_sample(rows=64, cols=80, frames=12, seed=0) == {"FINISHED"}
+    """A small sample grid (fast): 144×176, 12 frames."""
+    assert bpy.ops.swell.load_sample(rows=144, cols=176, frames=12, seed=0) == {"FINISHED"}
     return bpy.context.active_object

@@ -37,10 +37,10 @@ def test_all_operators_are_registered():
 def test_sample_grid_plays_the_sequence_exactly(sample_grid):
     ob = sample_grid
     s = ob.swell
-    assert (s.rows, s.cols, s.frames) == (64, 80, 12)
+    assert (s.rows, s.cols, s.frames) == (144, 176, 12)
     keys = [kb.name for kb in ob.data.shape_keys.key_blocks]
     assert keys[0] == "Basis" and keys[1:] == [f"swell_{f:04d}" for f in range(1, 13)]
-    truth = make_sample(rows=64, cols=80, frames=12, seed=0).seq.heights
+    truth = make_sample(rows=144, cols=176, frames=12, seed=0).seq.heights
     for i in (0, 5, 11):
         np.testing.assert_allclose(evaluated_heights(ob, 1 + i), truth[i], atol=1e-5)
     assert np.abs(evaluated_heights(ob, 1) - evaluated_heights(ob, 2)).max() > 1e-3
@@ -56,7 +56,7 @@ def test_subframes_blend_neighbouring_frames_linearly(sample_grid):
     co = np.empty(len(me.vertices) * 3, np.float32)
     me.vertices.foreach_get("co", co)
     ev.to_mesh_clear()
-    np.testing.assert_allclose(co.reshape(64, 80, 3)[..., 2], 0.75 * a + 0.25 * b, atol=1e-5)
+    np.testing.assert_allclose(co.reshape(144, 176, 3)[..., 2], 0.75 * a + 0.25 * b, atol=1e-5)
 
 
 def test_import_npz_builds_the_same_grid(empty_scene, tmp_path):

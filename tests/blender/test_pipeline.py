@@ -31,7 +31,7 @@ def gp_target(grid_ob, cells):
     return ob
 
 
-CELLS = [(48.0, 6.0), (55.0, 32.0), (48.0, 58.0)]
+CELLS = [(92.0, 8.0), (104.0, 72.0), (92.0, 136.0)]
 
 
 def test_full_artist_path(sample_grid, tmp_path):
@@ -100,10 +100,10 @@ def test_cancel_leaves_the_grid_byte_identical(sample_grid, monkeypatch):
 
 def test_target_off_the_grid_is_reported_and_nothing_changes(sample_grid):
     ob = sample_grid
-    gp_target(ob, [(500.0, 5.0), (520.0, 50.0)])
+    gp_target(ob, [(900.0, 5.0), (920.0, 50.0)])
     grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
     before = grid.state_hash(ob)
-    with pytest.raises(RuntimeError, match="misses the 64x80 grid"):
+    with pytest.raises(RuntimeError, match="misses the 144x176 grid"):
         bpy.ops.swell.synthesize()
     assert grid.state_hash(ob) == before
 
