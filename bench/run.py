@@ -93,7 +93,7 @@ def _fill_side_by_side(h, sk, tgt, params, n):
         holefill.fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
         fast += time.perf_counter() - t0
         t0 = time.perf_counter()
-        holefill.naive_fill(h[i], mv.hole | mv.ignore, calm, params=params.fill, rng=np.random.default_rng(i))
+        holefill.naive_fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
         naive += time.perf_counter() - t0
     return naive, fast
 

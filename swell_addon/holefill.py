@@ -172,8 +172,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         out[hole] = float(out[~unknown].mean())
         return out, src_map
     cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
-    cand_sq = (cand * cand).T.copy()
-    cand_t = cand.T.copy()
+    stacked = np.vstack([(cand * cand).T, -2.0 * cand.T]).astype(np.float32)  # (2 w², N): [c²; -2c]
     centre_vals = cand[:, (w * w) // 2]
     gauss = gaussian_window(w)
     alpha = params.alpha if prev is not None else 1.0
@@ -207,13 +206,14 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             tw = ((1 - alpha) * gauss) * pad_water[wr, wc]
             weight = weight + tw
             target = target + tw * pad_prev[wr, wc]
-        # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z²; the last term is the same for every candidate
-        norm = np.maximum(weight.sum(axis=1), 1e-12)
+        # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z², one matrix product for the whole peel. The per-row
+        # normalisation by Σ W does not change which candidates pass, so it is left out.
         const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
-        dist = np.maximum((weight @ cand_sq - 2.0 * (target @ cand_t) + const[:, None]) / norm[:, None], 0.0)
-        best = dist.min(axis=1)
-        ok = dist <= (best * (1.0 + params.epsilon) + 1e-12)[:, None]
-        choice = np.argmax(np.where(ok, rng.random(dist.shape, dtype=np.float32), -1.0), axis=1)
+        dist = np.hstack([weight, target]) @ stacked
+        dist += const[:, None]
+        best = np.maximum(dist.min(axis=1), 0.0)
+        slack = 1e-6 * const + 1e-12  # float32 rounding of the expanded sum
+        choice = _pick_uniformly(dist <= (best * (1.0 + params.epsilon) + slack)[:, None], rng)
         vals = centre_vals[choice]
         picked = centres[choice]
         if alpha == 0.0 and prev is not None:
@@ -222,8 +222,8 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             vals[was_water] = pad_prev[rr[was_water] + r, cc[was_water] + r]
             picked[was_water] = -1
         elif coherent:
-            _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const, norm,
-                               best * (1.0 + params.coherence) + 1e-12, dr, dc)
+            _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const,
+                               best * (1.0 + params.coherence) + slack, dr, dc)
         out[rr, cc] = vals
         pad_val[rr + r, cc + r] = vals
         pad_known[rr + r, cc + r] = True
@@ -231,7 +231,16 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     return out, src_map
 
 
-def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, norm, limit, dr, dc):
+def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
+    """For each row of a boolean matrix, the column of one of its True entries, uniformly at random (eq. 13)."""
+    rows, cols = np.nonzero(ok)
+    counts = np.bincount(rows, minlength=ok.shape[0])
+    starts = np.cumsum(counts) - counts
+    pick = starts + np.minimum((rng.random(ok.shape[0]) * counts).astype(np.int64), np.maximum(counts - 1, 0))
+    return cols[pick]
+
+
+def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, limit, dr, dc):
     """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
     cols = out.shape[1]
     valid = own >= 0
@@ -241,7 +250,7 @@ def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, 
     o = own[valid]
     win = pad_val[(o // cols)[:, None] + dr[None, :], (o % cols)[:, None] + dc[None, :]]
     wv, tv = weight[valid], target[valid]
-    d_own = ((wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]) / norm[valid]
+    d_own = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]
     take = np.flatnonzero(valid)[d_own <= limit[valid]]
     vals[take] = out.ravel()[own[take]]
     picked[take] = own[take]
@@ -256,7 +265,7 @@ def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarr
     return (field + weight * (blurred - field)).astype(np.float32)
 
 
-def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None):
+def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=None):
     """The straightforward per-pixel Efros–Leung reference, for benchmarks and cross-checks.
 
     Same distance and the same kind of candidate set as :func:`fill`, but one hole cell at a time: each cell's
@@ -269,14 +278,17 @@ def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None):
     hole = hole.copy()
     w, r = params.window, params.window // 2
     rows, cols = out.shape
-    centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng)
+    unknown = hole if ignore is None else hole | ignore
+    centres = candidate_centres(calm & ~unknown, hole, window=w, band=params.band, limit=params.candidates,
+                                rng=rng)
     cand = np.stack([out[c // cols - r : c // cols + r + 1, c % cols - r : c % cols + r + 1] for c in centres])
     gauss = gaussian_window(w).reshape(w, w)
     alpha = params.alpha if prev is not None else 1.0
     pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
-    known = ~hole
+    known = ~unknown
     while hole.any():
-        rim = hole & ndi.binary_dilation(known, CROSS)
+        rim = hole & ndi.binary_dilation(known | (ignore if ignore is not None else False), CROSS)
+        rim = rim if rim.any() else hole
         pad_val = np.pad(out, r, mode="reflect")
         pad_known = np.pad(known, r, constant_values=False)
         for i, j in zip(*np.nonzero(rim)):

@@ -226,7 +226,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
             continue
         region = deform.wave_region(mine, margin=margin)
         offsets = deform.row_offsets(own[i], shapes[i])
-        mv = deform.move_wave(heights[i], region, offsets, soft=max(margin / 2, 2.0))
+        mv = deform.move_wave(heights[i], region, offsets, soft=max(margin / 5.0, 2.0))
         hole, new_region = mv.hole, mv.new_region
         new_mask = deform.shift_rows(mine.astype(np.float32), offsets, cubic=False) >= 0.5
         # calm water: away from every wave's whole body (a skirt is smooth and would be copied as flat water)
