@@ -177,9 +177,26 @@ class Move:
     new_region: np.ndarray
     active: np.ndarray
 
-    def composite(self, height: np.ndarray, background: np.ndarray) -> np.ndarray:
-        """``alpha·shifted + (1 - alpha)·background`` on rows that move, ``height`` elsewhere."""
-        out = background + self.alpha * (self.shifted - background)
+    def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0) -> np.ndarray:
+        """The moved wave over the background, on rows that move; ``height`` elsewhere.
+
+        Smooth parts blend linearly, ``alpha·shifted + (1 - alpha)·background``. Fine detail blends with
+        weights normalised to keep its variance, ``(a·d1 + (1-a)·d2) / sqrt(a² + (1-a)²)``: a plain linear
+        mix of two unrelated textures is up to √2 smoother where they cross-fade.
+        """
+        a = self.alpha
+        out = background + a * (self.shifted - background)
+        edge = (a > 0) & (a < 1)
+        box = bbox(edge, int(3 * sigma) + 1)
+        if box is not None and sigma > 0:
+            r0, r1, c0, c1 = box
+            sub = (slice(r0, r1), slice(c0, c1))
+            s, b, w = self.shifted[sub], background[sub], a[sub]
+            ds = s - ndi.gaussian_filter(s, sigma, mode="nearest")
+            db = b - ndi.gaussian_filter(b, sigma, mode="nearest")
+            linear = w * ds + (1 - w) * db
+            norm = np.sqrt(w * w + (1 - w) * (1 - w))
+            out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
         return np.where(self.active[:, None], out, height).astype(np.float32)
 
 
