@@ -79,7 +79,7 @@ def use_mesh_cache(ob, path: Path) -> None:
     mod = ob.modifiers.get("Swell Cache") or ob.modifiers.new("Swell Cache", "MESH_CACHE")
     mod.cache_format = "PC2"
     mod.filepath = bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
-    mod.frame_start = 0.0
+    mod.frame_start = float(ob.swell.frame_start)  # scene frame N plays sample N - frame_start
     key = ob.data.shape_keys
     for kb in key.key_blocks if key else ():
         if grid.is_ours(kb.name):

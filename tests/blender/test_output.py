@@ -1,0 +1,95 @@
+"""Exports, the skeleton display, shot setup and the headless .blend path."""
+
+import sys
+
+import bpy
+import numpy as np
+
+from swell_addon.heightfield import load_heights
+
+
+def mod(name):
+    return sys.modules[f"bl_ext.user_default.coastal_swell.operators.{name}"]
+
+
+def evaluated_z(ob, frame):
+    bpy.context.scene.frame_set(frame)
+    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    me = ev.to_mesh()
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    ev.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def synthesized(ob):
+    ob.swell.target_source = "FORMULA"
+    ob.swell.deform_frames = 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    return mod("export_heights").result_heights(ob)
+
+
+def test_skeleton_object_follows_the_crest(sample_grid):
+    assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
+    skel = bpy.data.objects[f"{sample_grid.name} Skeleton"]
+    a, b = evaluated_z(skel, 2), evaluated_z(skel, 11)
+    shown = (a[:, 2] > -100) & (b[:, 2] > -100)
+    assert shown.mean() > 0.6
+    assert np.mean(b[shown, 0] - a[shown, 0]) > 0  # the crest travels along +x
+    mask = sample_grid.data.attributes["swell_mask"]
+    vals = np.empty(len(mask.data), np.float32)
+    mask.data.foreach_get("value", vals)
+    assert 0 < vals.mean() < 0.5
+
+
+def test_exr_and_npz_exports_hold_the_result(sample_grid, tmp_path):
+    result = synthesized(sample_grid)
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="EXR") == {"FINISHED"}
+    folder = tmp_path / bpy.path.clean_name(sample_grid.name)
+    files = sorted(folder.glob("height_*.exr"))
+    assert [f.name for f in files][:2] == ["height_0001.exr", "height_0002.exr"] and len(files) == 12
+    np.testing.assert_array_equal(load_heights(folder).heights, result)
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="NPZ") == {"FINISHED"}
+    np.testing.assert_array_equal(load_heights(folder.with_suffix(".npz")).heights, result)
+
+
+def test_pc2_mesh_cache_plays_the_same_shot(sample_grid, tmp_path):
+    ob = sample_grid
+    result = synthesized(ob)
+    before = evaluated_z(ob, 9)
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="PC2", use_mesh_cache=True) == {"FINISHED"}
+    assert ob.modifiers["Swell Cache"].type == "MESH_CACHE"
+    after = evaluated_z(ob, 9)
+    np.testing.assert_allclose(after, before, atol=1e-5)
+    np.testing.assert_allclose(after[:, 2].reshape(result.shape[1:]), result[8], atol=1e-5)
+
+
+def test_shot_setup_adds_camera_sun_material_and_keeps_user_objects(sample_grid):
+    mine = bpy.data.objects.new("my empty", None)
+    bpy.context.scene.collection.objects.link(mine)
+    bpy.context.view_layer.objects.active = sample_grid
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    scene = bpy.context.scene
+    assert scene.camera is not None and scene.camera.name == "Swell Camera"
+    assert "Swell Sun" in bpy.data.objects and bpy.data.objects["my empty"] == mine
+    mat = sample_grid.data.materials[0]
+    assert any(n.type == "BSDF_PRINCIPLED" for n in mat.node_tree.nodes)
+    assert scene.render.engine == "CYCLES"
+
+
+def test_headless_synthesize_on_a_saved_blend(sample_grid, tmp_path):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    ob.swell.deform_frames = 5
+    name = ob.name
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    # what `blender -b scene.blend --python-expr "import bpy; bpy.ops.swell.synthesize()"` runs
+    assert bpy.context.active_object.name == name
+    before = evaluated_z(bpy.data.objects[name], 10)
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    after = evaluated_z(bpy.data.objects[name], 10)
+    assert np.abs(after - before).max() > 0.05
+    assert (tmp_path / "swell_cache").is_dir()  # the cache moved next to the .blend, relative path
+    assert bpy.data.objects[name].swell.cache_path.startswith("//")
