@@ -111,6 +111,7 @@ def bench_blender(frames_long: int = 100) -> dict:
     bpy.ops.extensions.package_install_files(filepath=zips[-1], repo="user_default", enable_on_install=True)
     grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
     bpy.ops.wm.read_homefile(use_empty=True)
+    base_rss = _rss()
     t0 = time.perf_counter()
     bpy.ops.swell.load_sample(rows=288, cols=352, frames=frames_long)
     t_load = time.perf_counter() - t0
@@ -130,7 +131,7 @@ def bench_blender(frames_long: int = 100) -> dict:
     for v in (0.2, 0.5, 0.8, 1.0, 0.4):
         s.decay_ratio = v
     t_slider = (time.perf_counter() - t0) / 5
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base_rss
     return {
         "blender": bpy.app.version_string,
         "frames": frames_long,
@@ -138,8 +139,15 @@ def bench_blender(frames_long: int = 100) -> dict:
         "shape_key_write_ms_per_frame": ms(t_keys, frames_long),
         "shot_end_to_end_s": round(t_shot, 2),
         "slider_round_trip_ms": round(1000 * t_slider, 2),
-        "peak_rss_over_sequence_bytes": round(peak / heights.nbytes, 2),
+        # what the shot added to the process's peak memory (Blender itself excluded), over the sequence's bytes;
+        # the 100 shape keys alone are 3x (xyz per vertex)
+        "peak_memory_added_over_sequence_bytes": round(peak / heights.nbytes, 2),
     }
+
+
+def _rss() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 def machine() -> dict:
