@@ -1,8 +1,9 @@
 """Build the extension zip(s) with the extension tool inside the bpy wheel (no Blender binary needed).
 
-Downloads the runtime wheels (requirements/runtime.txt) for cp311 and cp313 into ``wheels/`` (kept between
-runs as a cache), stages the extension with the manifest's ``wheels`` list filled in, validates it and builds
-``dist/coastal_swell-<version>-<platform>.zip``. Prints each zip's size.
+Downloads the runtime wheels (requirements/runtime.txt) for cp311 (Blender 4.5-5.0) and cp313 (5.1+) and for
+Linux, macOS (arm64, x64) and Windows into ``wheels/`` (kept between runs as a cache; numpy is never bundled),
+stages the extension with the manifest's ``platforms`` and ``wheels`` lists filled in, validates it, builds
+one ``dist/coastal_swell-<version>-<platform>.zip`` per platform and validates each. Prints each zip's size.
 """
 
 from __future__ import annotations
@@ -17,7 +18,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PYTHONS = ("3.11", "3.13")
-PLATFORMS = {"linux-x64": "manylinux_2_28_x86_64"}
+# Blender's platform names -> the pip platform tag to download for (the oldest each dependency has a wheel for)
+PLATFORMS = {
+    "linux-x64": "manylinux_2_28_x86_64",
+    "macos-arm64": "macosx_12_0_arm64",
+    "macos-x64": "macosx_10_15_x86_64",
+    "windows-x64": "win_amd64",
+}
 PACKAGE_PATHS = ("__init__.py", "swell_addon", "operators", "ui")
 
 
@@ -78,23 +85,33 @@ def stage(wheels: list[Path], platforms: list[str]) -> Path:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--platform", action="append", choices=sorted(PLATFORMS), help="default: all")
+    ap.add_argument("--platform", action="append", choices=sorted(PLATFORMS), help="default: all four")
     args = ap.parse_args(argv)
+    names = sorted(args.platform or PLATFORMS)
     cli, tags = bl_pkg_paths()
     dist = ROOT / "dist"
     dist.mkdir(exist_ok=True)
-    for name in args.platform or sorted(PLATFORMS):
-        wheels = sorted({w.name: w for py in PYTHONS for w in download(PLATFORMS[name], py)}.values())
-        src = stage(wheels, [name])
-        subprocess.run([sys.executable, cli, "validate", str(src), "--valid-tags", tags], check=True)
-        for old in dist.glob("coastal_swell-*.zip"):
-            old.unlink()
-        subprocess.run([sys.executable, cli, "build", "--source-dir", str(src), "--output-dir", str(dist),
-                        "--valid-tags", tags, "--split-platforms"], check=True,
-                       env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+    for old in dist.glob("coastal_swell-*.zip"):
+        old.unlink()
+    wheels = sorted({w.name: w for name in names for py in PYTHONS for w in download(PLATFORMS[name], py)}.values())
+    src = stage(wheels, names)
+    subprocess.run([sys.executable, cli, "validate", str(src), "--valid-tags", tags], check=True)
+    # one zip per platform, each with only that platform's wheels (the tool picks them by their tags)
+    subprocess.run([sys.executable, cli, "build", "--source-dir", str(src), "--output-dir", str(dist),
+                    "--valid-tags", tags, "--split-platforms"], check=True,
+                   env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
     for z in sorted(dist.glob("coastal_swell-*.zip")):
-        print(f"{z.relative_to(ROOT)}: {z.stat().st_size / 2**20:.1f} MiB")
+        subprocess.run([sys.executable, cli, "validate", str(z), "--valid-tags", tags], check=True,
+                       stdout=subprocess.DEVNULL)
+        print(f"{z.relative_to(ROOT)}: {z.stat().st_size / 2**20:.1f} MiB, {len(zip_wheels(z))} wheels")
     return 0
+
+
+def zip_wheels(path: Path) -> list[str]:
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        return [n for n in z.namelist() if n.endswith(".whl")]
 
 
 if __name__ == "__main__":
