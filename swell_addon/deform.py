@@ -64,11 +64,12 @@ def _first_valid(s):
     return out
 
 
-def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0) -> np.ndarray:
+def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0, smooth: float = 3.0) -> np.ndarray:
     """Offsets ``D_t = S_t - T_t`` per row (eq. 9), smooth everywhere.
 
     Rows where either curve is missing take the offset of the nearest defined row, faded linearly to 0 over
-    ``feather`` rows, then everything is lightly smoothed along the rows, so there is never a step.
+    ``feather`` rows, then everything is smoothed along the rows (Gaussian, ``smooth`` rows), so there is never
+    a step and a crest line that jitters from row to row (a choppy sea) does not tear the water into streaks.
 
     Returns
     -------
@@ -82,7 +83,7 @@ def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 1
         dist, (idx,) = ndi.distance_transform_edt(~ok, return_indices=True)
         fade = np.clip(1.0 - dist / max(feather, 1e-9), 0.0, 1.0)
         d = np.where(ok, d, d[idx] * fade)
-    return ndi.gaussian_filter1d(d, 1.0, mode="nearest")
+    return ndi.gaussian_filter1d(d, smooth, mode="nearest")
 
 
 def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cubic: bool = True) -> np.ndarray:
@@ -223,8 +224,15 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     none = np.zeros(region.shape, bool)
     if not active.any() or not region.any():
         return Move(height, np.zeros(region.shape, np.float32), none, none.copy(), region.copy(), active)
-    shifted = shift_rows(height, offsets)
-    alpha = np.clip(shift_rows(feather(region, soft), offsets, cubic=False), 0.0, 1.0)
+    # only the region's box, widened by the largest offset, can change: shift that window, not the frame
+    reach = int(np.ceil(np.abs(offsets).max())) + 3
+    r0, r1, c0, c1 = bbox(region, 0)
+    c0, c1 = max(c0 - reach, 0), min(c1 + reach, region.shape[1])
+    win = (slice(r0, r1), slice(c0, c1))
+    shifted = height.copy()
+    shifted[win] = shift_rows(height[win], offsets[r0:r1])
+    alpha = np.zeros(region.shape, np.float32)
+    alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False), 0.0, 1.0)
     alpha[~active] = 0.0
     full = alpha >= 1.0 - 1e-4
     hole = region & ~full & active[:, None]

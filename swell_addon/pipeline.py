@@ -9,7 +9,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from . import decay as decay_mod
-from . import deform, holefill, skeleton
+from . import deform, holefill, morph, skeleton
 from .errors import SwellCancelled, SwellInputError
 from .heightfield import HeightSequence, free_memory, validate_heights
 from .target import check_overlap
@@ -229,9 +229,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         mv = deform.move_wave(heights[i], region, offsets, soft=max(margin / 5.0, 2.0))
         hole, new_region = mv.hole, mv.new_region
         new_mask = deform.shift_rows(mine.astype(np.float32), offsets, cubic=False) >= 0.5
-        # calm water: away from every wave's whole body (a skirt is smooth and would be copied as flat water)
-        others = deform.wave_region((sk.labels[i] > 0) & ~mine, margin=margin)
-        calm = ~ndi.binary_dilation(others | region | new_region, iterations=2)
+        calm = _calm_water(sk.labels[i] > 0, region | new_region, hole, margin, params.fill.band)
         t1 = time.perf_counter()
         frame_rng = np.random.default_rng([params.seed, i])
         # the fill synthesises the water behind the wave; the moved wave is then laid over it
@@ -244,15 +242,31 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         # little more every frame
         seam = holefill.blend_seam(background, _seam_band(hole, offsets), sigma=params.fill.seam)
         deformed[i] = mv.composite(heights[i], np.where(mv.ignore, mv.shifted, seam))
+        t3 = time.perf_counter()
         holes[i] = hole
         lab = out_labels[i]
         lab[mine] = 0
         lab[new_mask & (lab == 0)] = moved
         out_skel[moved][i] = np.where(np.isnan(own[i]), np.nan, own[i] - offsets)
         prev_out = background
-        seconds["deform"] += (t1 - t0)
+        seconds["deform"] += (t1 - t0) + (t3 - t2)
         seconds["holefill"] += (t2 - t1)
         report((i + 1) / n, f"deform + fill {i + 1}/{n}")
+
+
+def _calm_water(waves, moving, hole, margin, band):
+    """Water away from every wave's whole body (a skirt is smooth and would be copied as flat water).
+
+    Candidates are only taken within ``band`` cells of the hole, so only that box is worked out.
+    """
+    calm = np.zeros(waves.shape, bool)
+    box = morph.bbox(hole, band + 2) if band > 0 else morph.bbox(np.ones_like(hole), 0)
+    if box is None:
+        return ~morph.grow(waves | moving, margin)
+    r0, r1, c0, c1 = box
+    sub = (slice(r0, r1), slice(c0, c1))
+    calm[sub] = ~morph.grow((waves & ~moving)[sub], margin) & ~morph.grow(moving[sub], 2)
+    return calm
 
 
 def _seam_band(hole, offsets, width: int = 1):

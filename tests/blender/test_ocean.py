@@ -1,0 +1,56 @@
+"""A height field this project did not make, as a new user would bring it: a Blender Ocean-modifier bake."""
+
+import sys
+import time
+
+import bpy
+import numpy as np
+import pytest
+
+from swell_addon import skeleton
+
+
+def bake_ocean(folder, frames=12):
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    ob = bpy.context.active_object
+    m = ob.modifiers.new("Ocean", "OCEAN")
+    m.resolution, m.spatial_size, m.wave_scale, m.choppiness = 16, 50, 2.0, 0.8
+    m.wave_alignment, m.wind_velocity = 0.9, 12
+    m.frame_start, m.frame_end = 1, frames
+    m.filepath = str(folder)
+    with bpy.context.temp_override(object=ob, active_object=ob):
+        bpy.ops.object.ocean_bake(modifier="Ocean")
+    deadline = time.time() + 120
+    while len(list(folder.glob("disp_*.exr"))) < frames and time.time() < deadline:
+        time.sleep(0.2)  # the bake runs as a job and returns before its files exist
+    time.sleep(0.5)
+    bpy.data.objects.remove(ob)
+    files = sorted(folder.glob("disp_*.exr"))
+    if len(files) < frames:
+        pytest.skip("the Ocean bake did not finish")
+    return files
+
+
+def test_ocean_bake_crest_lands_on_the_target(empty_scene, tmp_path):
+    files = bake_ocean(tmp_path)
+    assert bpy.ops.swell.import_height_fields(filepath=str(files[0]), cell_size=0.25) == {"FINISHED"}
+    ob = bpy.context.active_object
+    s = ob.swell
+    assert s.frames == len(files)
+    assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
+    cached = sys.modules["bl_ext.user_default.coastal_swell.operators.extract_skeleton"].cached_skeleton(ob)
+    s0 = cached.primary_skeleton[0]
+    assert np.mean(~np.isnan(s0)) > 0.6  # the crest runs across the grid (until it leaves by a side)
+    s.target_source, s.formula, s.formula_amplitude, s.formula_periods = "FORMULA", "SINE", 0.03, 1.0
+    s.formula_column = (float(np.nanmean(s0)) + 8) / (s.cols - 1)
+    s.deform_frames = 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    result = sys.modules["bl_ext.user_default.coastal_swell.operators.export_heights"].result_heights(ob)
+    target = sys.modules["bl_ext.user_default.coastal_swell.operators.target_input"].target_columns(ob, bpy.context)
+    again = skeleton.extract(result[-1:])
+    rows = ~np.isnan(s0) & ~np.isnan(target)  # rows the wave crosses
+    errors = [np.abs(line[0] - target)[rows] for line in again.skeletons.values()]
+    err = min(errors, key=lambda e: np.nanmedian(e))
+    # a choppy sea's crest jitters from row to row, so this is looser than the sample's 1.5 cells on 90%
+    assert np.nanmedian(err) <= 1.5 and np.mean(err <= 3.0) >= 0.6, (np.nanmedian(err), np.mean(err <= 3.0))
+    assert np.isfinite(result).all()
