@@ -45,7 +45,8 @@ class SWELL_OT_setup_shot(bpy.types.Operator):
 def water_material(name, *, foam_from, foam_full):
     """Principled water whose base colour turns to foam where the vertex is high (animates with the keys)."""
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    mat.use_nodes = True
+    if bpy.app.version < (5, 0, 0):  # always node-based from 5.0 on (the switch is deprecated there)
+        mat.use_nodes = True
     nt = mat.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
@@ -98,7 +99,8 @@ def add_sun(context):
 def add_sky(context):
     world = context.scene.world or bpy.data.worlds.new("Swell World")
     context.scene.world = world
-    world.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
     bg = world.node_tree.nodes.get("Background")
     if bg is not None:
         bg.inputs["Color"].default_value = (0.45, 0.6, 0.8, 1.0)

@@ -85,6 +85,33 @@ def split(height: np.ndarray, sigma_base: float):
     return base, height - base
 
 
+@dataclass
+class DecayParts:
+    """The pieces of one frame's decay (for the preview and for checking eq. 19–20).
+
+    Attributes
+    ----------
+    box : tuple of slice
+        The part of the frame the waves touch; everything outside is unchanged.
+    base, detail : ndarray of float32
+        The split of eq. 14 on ``box``.
+    weight : ndarray of float32
+        How strongly each cell follows its wave down, in [0, 1] (eq. 17–18 with the feathered mask).
+    level : ndarray of float32
+        The ring level ``h_end`` of the wave each cell belongs to (eq. 15).
+    new_base, new_detail : ndarray of float32
+        The decayed base (always between ``base`` and ``level``) and the detail without the crest's tip.
+    """
+
+    box: tuple
+    base: np.ndarray
+    detail: np.ndarray
+    weight: np.ndarray
+    level: np.ndarray
+    new_base: np.ndarray
+    new_detail: np.ndarray
+
+
 def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: float,
                 params: DecayParams) -> np.ndarray:
     """Decay every wave of one frame by ``ratio``.
@@ -103,27 +130,39 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     -------
     (H, W) ndarray of float32
     """
-    if ratio >= 1.0 or not labels.any():
+    parts = decay_parts(height, labels, skeletons, ratio, params)
+    if parts is None:
         return height
+    out = height.copy()
+    out[parts.box] = parts.new_base + parts.new_detail
+    return out
+
+
+def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
+    """The decay of one frame, in parts (see :class:`DecayParts`); None when nothing changes."""
+    if ratio >= 1.0 or not labels.any():
+        return None
     ids = [w for w in np.flatnonzero(np.bincount(labels.ravel())) if w > 0 and w in skeletons]
     if not ids:
-        return height
+        return None
     rows, cols = height.shape
     ys, xs = np.nonzero(labels)
     pad = int(3 * params.sigma_base + params.ring + params.grow + 4 * (params.sigma or 6))
     r0, r1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, rows)
     c0, c1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, cols)
-    h = height[r0:r1, c0:c1]
-    base, detail = split(h, params.sigma_base)
-    lab = labels[r0:r1, c0:c1]
-    dec = np.zeros_like(base)
+    box = (slice(r0, r1), slice(c0, c1))
+    base, detail = split(height[box], params.sigma_base)
+    new_detail = detail.copy()
+    lab = labels[box]
+    weight = np.zeros_like(base)
+    level = base.copy()
     cgrid = np.arange(c0, c1, dtype=np.float32)[None, :]
     for w in ids:
         core = lab == w
-        box = bbox(core, params.grow + params.ring + 2)
-        if box is None:
+        wbox = bbox(core, params.grow + params.ring + 2)
+        if wbox is None:
             continue
-        y0, y1, x0, x1 = box
+        y0, y1, x0, x1 = wbox
         sub = (slice(y0, y1), slice(x0, x1))
         # one distance map gives the grown mask (the wave's skirt), the ring around it and the feather
         dist = ndi.distance_transform_edt(~core[sub]).astype(np.float32)
@@ -131,8 +170,7 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
         ring = (dist <= params.grow + params.ring) & ~mask
         if not ring.any():
             continue
-        bsub = base[sub]
-        h_end = float(bsub[ring].mean())  # eq. 15
+        h_end = np.float32(base[sub][ring].mean())  # eq. 15
         crest = np.asarray(skeletons[w][r0 + y0 : r0 + y1], np.float64)
         ok = ~np.isnan(crest)
         if not ok.any():
@@ -143,16 +181,17 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
         across = cgrid[:, x0:x1] - crest[:, None].astype(np.float32)
         beyond = np.maximum(dist - np.float32(params.grow), 0)
         soft = np.clip(1 - beyond / np.float32(params.ring), 0, 1) ** 2  # no edge where the decay ends
-        weight = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
-        # eq. 16 per cell: every cell of the wave moves (1 - ratio) of its way to h_end; at the crest this is
-        # the paper's h_diff, on the flanks it never overshoots h_end, so eq. 19-20's clamp holds by itself
-        # and the trough in front of the crest rises as the crest falls (no dark line is left behind)
-        dec[sub] += weight * (bsub - np.float32(h_end)) * np.float32(1.0 - ratio)
-        detail[sub] -= _crest_profile(detail[sub], across, mask) * soft * np.float32(1.0 - ratio)
-    out_base = base - dec
-    out = height.copy()
-    out[r0:r1, c0:c1] = out_base + detail
-    return out
+        wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
+        # where two waves' skirts overlap, the stronger one decides (weights never add up past 1)
+        stronger = wgt > weight[sub]
+        weight[sub] = np.where(stronger, wgt, weight[sub])
+        level[sub] = np.where(stronger, h_end, level[sub])
+        new_detail[sub] -= _crest_profile(detail[sub], across, mask) * soft * np.float32(1.0 - ratio)
+    # eq. 16 per cell: every cell of a wave moves (1 - ratio) of its way to its h_end; at the crest this is the
+    # paper's h_diff, elsewhere it never overshoots h_end, so eq. 19-20's clamp holds by construction and the
+    # trough in front of the crest rises as the crest falls (no dark line is left behind)
+    new_base = base - weight * (base - level) * np.float32(1.0 - ratio)
+    return DecayParts(box, base, detail, weight, level, new_base.astype(np.float32), new_detail)
 
 
 def _crest_profile(detail, across, mask, reach: int = 6):

@@ -23,9 +23,9 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
     cell_size: FloatProperty(name="Cell Size", default=0.25, min=1e-4, unit="LENGTH",
                              description="Distance between neighbouring grid vertices")
     height_scale: FloatProperty(name="Height Scale", default=1.0, description="Multiplies the heights")
-    cache_path: StringProperty(name="Cache", subtype="FILE_PATH",
+    cache_path: StringProperty(name="Cache", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                                description="File holding this grid's source heights, skeleton and result")
-    video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH",
+    video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                               description="Optional folder of gray video frames (foam bright) for the wave mask")
     target: PointerProperty(name="Target", type=bpy.types.Object, poll=_target_poll,
                             description="Grease Pencil or curve object whose stroke is where the crest should go")

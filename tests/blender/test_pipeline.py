@@ -123,3 +123,33 @@ def test_decay_slider_previews_the_current_frame_and_restores_exactly(sample_gri
     ob.swell.decay_ratio = 1.0
     kb.data.foreach_get("co", co1)
     assert np.array_equal(co1, co0)
+
+
+def key_co(ob, name):
+    kb = ob.data.shape_keys.key_blocks[name]
+    co = np.empty(len(kb.data) * 3, np.float32)
+    kb.data.foreach_get("co", co)
+    return co
+
+
+def test_slider_preview_equals_the_full_apply(sample_grid):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    bpy.context.scene.frame_set(9)
+    ob.swell.decay_ratio = 0.3  # the preview rewrites frame 9's key
+    preview = key_co(ob, "swell_0009")
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # the full apply writes every frame
+    np.testing.assert_allclose(key_co(ob, "swell_0009"), preview, atol=1e-6)
+
+
+def test_formula_and_a_straight_stroke_give_the_same_rows(sample_grid):
+    ob = sample_grid
+    s = ob.swell
+    s.target_source, s.formula, s.formula_column = "FORMULA", "LINE", 0.5
+    mod = sys.modules["bl_ext.user_default.coastal_swell.operators.target_input"]
+    from_formula = mod.target_columns(ob, bpy.context)
+    col = 0.5 * (s.cols - 1)
+    gp_target(ob, [(col, 0.0), (col, s.rows - 1.0)])
+    s.target_source = "OBJECT"
+    np.testing.assert_allclose(mod.target_columns(ob, bpy.context), from_formula, atol=1e-4)

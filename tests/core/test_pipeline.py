@@ -196,3 +196,14 @@ def test_scribbled_stroke_is_thinned_to_one_column_per_row():
     c = 15 + 1.2 * np.sin(r * 3.0)  # back-and-forth scribble
     line = target.columns_from_strokes([np.stack([c, np.r_[r[:100], r[100:][::-1] * 0 + r[100:]]], 1)], (40, 30))
     assert np.nanmax(np.abs(line - 15)) <= 2.5 and np.isnan(line).mean() < 0.2
+
+
+def test_decayed_base_never_drops_below_the_ring_level(sample):
+    sk = skeleton.extract(sample.seq.heights[:1])
+    skels = {w: s[0] for w, s in sk.skeletons.items()}
+    for ratio in (0.0, 0.4):
+        parts = decay.decay_parts(sample.seq.heights[0], sk.labels[0], skels, ratio, decay.DecayParams())
+        lo = np.minimum(parts.base, parts.level)
+        hi = np.maximum(parts.base, parts.level)
+        assert np.all(parts.new_base >= lo - 1e-5) and np.all(parts.new_base <= hi + 1e-5)  # eq. 19-20
+        assert (parts.weight > 0.5).sum() > 1000

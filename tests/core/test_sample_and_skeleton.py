@@ -88,3 +88,24 @@ def test_track_gives_a_new_id_to_a_new_wave():
     lab = sk.track(m)
     assert set(np.unique(lab[0])) == {0, 1} and set(np.unique(lab[1])) == {0, 1, 2}
     assert lab[1][5, 3] == 1
+
+
+def test_core_imports_without_blender():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    code = "import sys, swell_addon, swell_addon.pipeline, swell_addon.cli; assert 'bpy' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
+
+
+def test_video_at_twice_the_grid_resolution_is_resampled(tmp_path, small_sample):
+    from PIL import Image
+
+    from swell_addon.video import load_video
+
+    for i, frame in enumerate(small_sample.video):
+        Image.fromarray(np.repeat(np.repeat(frame, 2, axis=0), 2, axis=1)).save(tmp_path / f"f_{i:04d}.png")
+    video = load_video(tmp_path, small_sample.seq.heights.shape)
+    np.testing.assert_allclose(video, small_sample.video / 255.0, atol=1e-6)
