@@ -107,18 +107,17 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     src = np.arange(cols, dtype=np.float32)[None, :] + offsets.astype(np.float32)[:, None]
     left = np.floor(src)
     u = src - left
-    left = left.astype(np.int64)
+    left = left.astype(np.int32)
     inside = (src >= 0) & (src <= cols - 1)
-    f = np.asarray(field, np.float32)
+    flat = np.ascontiguousarray(field, dtype=np.float32).ravel()
+    row_start = (np.arange(rows, dtype=np.int32) * cols)[:, None]
     if cubic:
-        taps = (-1, 0, 1, 2)
-        weights = _keys_weights(u)
+        taps, weights = (-1, 0, 1, 2), _keys_weights(u)
     else:
-        taps = (0, 1)
-        weights = (1 - u, u)
+        taps, weights = (0, 1), (1 - u, u)
     out = np.zeros(src.shape, np.float32)
     for k, wk in zip(taps, weights):
-        out += wk * np.take_along_axis(f, np.clip(left + k, 0, cols - 1), axis=1)
+        out += wk * flat.take(row_start + np.clip(left + k, 0, cols - 1))
     return np.where(inside, out, np.float32(fill))
 
 
@@ -139,16 +138,16 @@ def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
 
 
 def feather(region: np.ndarray, width: float) -> np.ndarray:
-    """1 deep inside ``region``, falling linearly to 0 over ``width`` cells towards its edge, 0 outside."""
+    """1 at least ``width`` cells inside ``region``, falling smoothly to 0 at its edge, 0 outside.
+
+    A box average of the region over ``2·width + 1`` cells, rescaled so that the edge maps to 0: separable,
+    so much cheaper than a distance transform, and smooth, which is all a cross-fade needs.
+    """
     if width <= 0:
         return region.astype(np.float32)
-    inside = np.zeros(region.shape, np.float32)
-    box = bbox(region, 1)
-    if box is None:
-        return inside
-    r0, r1, c0, c1 = box
-    inside[r0:r1, c0:c1] = ndi.distance_transform_edt(region[r0:r1, c0:c1])
-    return np.clip(inside / np.float32(width), 0.0, 1.0)
+    size = 2 * int(round(width)) + 1
+    mean = ndi.uniform_filter(region.astype(np.float32), size=size, mode="constant")
+    return np.where(region, np.clip(2.0 * mean - 1.0, 0.0, 1.0), 0.0).astype(np.float32)
 
 
 @dataclass
@@ -169,6 +168,10 @@ class Move:
         Where the wave is now (alpha > 0).
     active : (H,) ndarray of bool
         Rows that move; the others stay exactly as they were.
+    offsets : (H,) ndarray of float
+        The row offsets.
+    window : tuple of slice
+        The part of the frame that can change.
     """
 
     shifted: np.ndarray
@@ -177,6 +180,17 @@ class Move:
     ignore: np.ndarray
     new_region: np.ndarray
     active: np.ndarray
+    offsets: np.ndarray
+    window: tuple = (slice(None), slice(None))
+
+    def shift_mask(self, mask: np.ndarray) -> np.ndarray:
+        """Where the cells of ``mask`` (inside the moving region) are after the move."""
+        out = mask.copy()
+        rows, cols = self.window
+        moved = shift_rows(mask[self.window].astype(np.float32), self.offsets[rows], cubic=False) >= 0.5
+        act = self.active[rows]
+        out[self.window] = np.where(act[:, None], moved, mask[self.window])
+        return out
 
     def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0) -> np.ndarray:
         """The moved wave over the background, on rows that move; ``height`` elsewhere.
@@ -193,8 +207,8 @@ class Move:
             r0, r1, c0, c1 = box
             sub = (slice(r0, r1), slice(c0, c1))
             s, b, w = self.shifted[sub], background[sub], a[sub]
-            ds = s - ndi.gaussian_filter(s, sigma, mode="nearest")
-            db = b - ndi.gaussian_filter(b, sigma, mode="nearest")
+            ds = s - ndi.gaussian_filter(s, sigma, mode="nearest", truncate=2.5)
+            db = b - ndi.gaussian_filter(b, sigma, mode="nearest", truncate=2.5)
             linear = w * ds + (1 - w) * db
             norm = np.sqrt(w * w + (1 - w) * (1 - w))
             out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
@@ -223,7 +237,7 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     active = np.abs(offsets) > eps
     none = np.zeros(region.shape, bool)
     if not active.any() or not region.any():
-        return Move(height, np.zeros(region.shape, np.float32), none, none.copy(), region.copy(), active)
+        return Move(height, np.zeros(region.shape, np.float32), none, none.copy(), region.copy(), active, offsets)
     # only the region's box, widened by the largest offset, can change: shift that window, not the frame
     reach = int(np.ceil(np.abs(offsets).max())) + 3
     r0, r1, c0, c1 = bbox(region, 0)
@@ -237,7 +251,7 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     full = alpha >= 1.0 - 1e-4
     hole = region & ~full & active[:, None]
     ignore = region & full
-    return Move(shifted, alpha, hole, ignore, alpha > 0, active)
+    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win)
 
 
 def level_fill(moved: np.ndarray, hole: np.ndarray, calm: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
-from .morph import grow
+from .morph import bbox, grow
 
 CROSS = ndi.generate_binary_structure(2, 1)
 MIN_CANDIDATES = 64
@@ -260,9 +260,14 @@ def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarr
     """Replace ``field`` on ``band`` by its Gaussian blur, feathered, so a pasted region meets its surround."""
     if sigma <= 0 or not band.any():
         return field
-    blurred = ndi.gaussian_filter(field, sigma, mode="nearest")
-    weight = np.clip(ndi.gaussian_filter(band.astype(np.float32), sigma, mode="nearest") * 2.0, 0.0, 1.0)
-    return (field + weight * (blurred - field)).astype(np.float32)
+    r0, r1, c0, c1 = bbox(band, int(4 * sigma) + 2)
+    sub = (slice(r0, r1), slice(c0, c1))
+    f = field[sub]
+    blurred = ndi.gaussian_filter(f, sigma, mode="nearest", truncate=2.5)
+    weight = np.clip(ndi.gaussian_filter(band[sub].astype(np.float32), sigma, mode="nearest", truncate=2.5) * 2, 0, 1)
+    out = field.copy()
+    out[sub] = f + weight * (blurred - f)
+    return out.astype(np.float32, copy=False)
 
 
 def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=None):

@@ -228,7 +228,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         offsets = deform.row_offsets(own[i], shapes[i])
         mv = deform.move_wave(heights[i], region, offsets, soft=max(margin / 5.0, 2.0))
         hole, new_region = mv.hole, mv.new_region
-        new_mask = deform.shift_rows(mine.astype(np.float32), offsets, cubic=False) >= 0.5
+        new_mask = mv.shift_mask(mine)
         calm = _calm_water(sk.labels[i] > 0, region | new_region, hole, margin, params.fill.band)
         t1 = time.perf_counter()
         frame_rng = np.random.default_rng([params.seed, i])
@@ -265,13 +265,18 @@ def _calm_water(waves, moving, hole, margin, band):
         return ~morph.grow(waves | moving, margin)
     r0, r1, c0, c1 = box
     sub = (slice(r0, r1), slice(c0, c1))
-    calm[sub] = ~morph.grow((waves & ~moving)[sub], margin) & ~morph.grow(moving[sub], 2)
+    calm[sub] = ~morph.grow((waves & ~moving)[sub], margin) & ~ndi.binary_dilation(moving[sub], iterations=2)
     return calm
 
 
 def _seam_band(hole, offsets, width: int = 1):
     """Cells on the outline of the filled hole, on rows that moved."""
-    edges = hole ^ ndi.binary_erosion(hole)
-    edges = ndi.binary_dilation(edges, iterations=width)
+    edges = np.zeros(hole.shape, bool)
+    box = morph.bbox(hole, width + 2)
+    if box is None:
+        return edges
+    r0, r1, c0, c1 = box
+    h = hole[r0:r1, c0:c1]
+    edges[r0:r1, c0:c1] = ndi.binary_dilation(h ^ ndi.binary_erosion(h), iterations=width)
     edges[np.abs(offsets) <= 1e-3] = False
     return edges
