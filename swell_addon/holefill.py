@@ -187,6 +187,11 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     pad_water = np.pad(water, r, constant_values=False)
     dr, dc = np.mgrid[0:w, 0:w]
     dr, dc = dr.ravel(), dc.ravel()
+    wp = pad_val.shape[1]
+    offs = dr * wp + dc
+    zeros = np.zeros(pad_val.shape, np.float32)
+    layers4 = np.stack([pad_val, pad_known.astype(np.float32), pad_water.astype(np.float32),
+                        pad_prev if pad_prev is not None else zeros], axis=-1).reshape(-1, 4)
     # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
     layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
     order = np.argsort(layers[hole], kind="stable")
@@ -197,15 +202,14 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         rr, cc = h_r[bounds[k] : bounds[k + 1]], h_c[bounds[k] : bounds[k + 1]]
         if rr.size == 0:
             continue
-        wr, wc = rr[:, None] + dr[None, :], cc[:, None] + dc[None, :]
-        q = pad_val[wr, wc]
-        m = pad_known[wr, wc].astype(np.float32)
-        weight = (alpha * gauss) * m
-        target = weight * q
+        # one gather of the four padded layers (value, known, previous frame's water, previous frame)
+        g = layers4[(rr * wp)[:, None] + (cc[:, None] + offs[None, :])]
+        weight = (alpha * gauss) * g[..., 1]
+        target = weight * g[..., 0]
         if alpha < 1.0:
-            tw = ((1 - alpha) * gauss) * pad_water[wr, wc]
+            tw = ((1 - alpha) * gauss) * g[..., 2]
             weight = weight + tw
-            target = target + tw * pad_prev[wr, wc]
+            target = target + tw * g[..., 3]
         # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z², one matrix product for the whole peel. The per-row
         # normalisation by Σ W does not change which candidates pass, so it is left out.
         const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
@@ -222,11 +226,13 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             vals[was_water] = pad_prev[rr[was_water] + r, cc[was_water] + r]
             picked[was_water] = -1
         elif coherent:
+            # sources are whole windows of untouched water, so the unfilled padded frame holds them
             _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const,
                                best * (1.0 + params.coherence) + slack, dr, dc)
         out[rr, cc] = vals
-        pad_val[rr + r, cc + r] = vals
-        pad_known[rr + r, cc + r] = True
+        centre = (rr + r) * wp + (cc + r)
+        layers4[centre, 0] = vals
+        layers4[centre, 1] = 1.0
         src_map[rr, cc] = picked
     return out, src_map
 
