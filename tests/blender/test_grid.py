@@ -1,31 +1,15 @@
 """The foundation: the zip installs, the operators exist, the grid animates exactly with the heights."""
 
-import sys
-
 import bpy
 import numpy as np
 import pytest
+from blender_helpers import evaluated_heights
 
 from swell_addon.heightfield import save_npz
 from swell_addon.samples import make_sample
 
 OPERATORS = ("load_sample", "import_height_fields", "extract_skeleton", "draw_target", "synthesize",
              "export_heights", "setup_shot")
-
-
-def evaluated_heights(ob, frame):
-    bpy.context.scene.frame_set(frame)
-    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    me = ev.to_mesh()
-    co = np.empty(len(me.vertices) * 3, np.float32)
-    me.vertices.foreach_get("co", co)
-    ev.to_mesh_clear()
-    s = ob.swell
-    return co.reshape(s.rows, s.cols, 3)[..., 2]
-
-
-def grid_module(name):
-    return sys.modules[f"bl_ext.user_default.coastal_swell.operators.{name}"]
 
 
 def test_all_operators_are_registered():
@@ -50,13 +34,7 @@ def test_sample_grid_plays_the_sequence_exactly(sample_grid):
 def test_subframes_blend_neighbouring_frames_linearly(sample_grid):
     ob = sample_grid
     a, b = evaluated_heights(ob, 3), evaluated_heights(ob, 4)
-    bpy.context.scene.frame_set(3, subframe=0.25)
-    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    me = ev.to_mesh()
-    co = np.empty(len(me.vertices) * 3, np.float32)
-    me.vertices.foreach_get("co", co)
-    ev.to_mesh_clear()
-    np.testing.assert_allclose(co.reshape(144, 176, 3)[..., 2], 0.75 * a + 0.25 * b, atol=1e-5)
+    np.testing.assert_allclose(evaluated_heights(ob, 3, subframe=0.25), 0.75 * a + 0.25 * b, atol=1e-5)
 
 
 def test_import_npz_builds_the_same_grid(empty_scene, tmp_path):

@@ -1,11 +1,11 @@
 """A height field this project did not make, as a new user would bring it: a Blender Ocean-modifier bake."""
 
-import sys
 import time
 
 import bpy
 import numpy as np
 import pytest
+from blender_helpers import addon_module
 
 from swell_addon import skeleton
 
@@ -38,15 +38,15 @@ def test_ocean_bake_crest_lands_on_the_target(empty_scene, tmp_path):
     s = ob.swell
     assert s.frames == len(files)
     assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
-    cached = sys.modules["bl_ext.user_default.coastal_swell.operators.extract_skeleton"].cached_skeleton(ob)
+    cached = addon_module("operators.extract_skeleton").cached_skeleton(ob)
     s0 = cached.primary_skeleton[0]
     assert np.mean(~np.isnan(s0)) > 0.6  # the crest runs across the grid (until it leaves by a side)
     s.target_source, s.formula, s.formula_amplitude, s.formula_periods = "FORMULA", "SINE", 0.03, 1.0
     s.formula_column = (float(np.nanmean(s0)) + 8) / (s.cols - 1)
     s.deform_frames = 6
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
-    result = sys.modules["bl_ext.user_default.coastal_swell.operators.export_heights"].result_heights(ob)
-    target = sys.modules["bl_ext.user_default.coastal_swell.operators.target_input"].target_columns(ob, bpy.context)
+    result = addon_module("operators.export_heights").result_heights(ob)
+    target = addon_module("operators.target_input").target_columns(ob, bpy.context)
     again = skeleton.extract(result[-1:])
     rows = ~np.isnan(s0) & ~np.isnan(target)  # rows the wave crosses
     errors = [np.abs(line[0] - target)[rows] for line in again.skeletons.values()]

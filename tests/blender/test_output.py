@@ -1,38 +1,23 @@
 """Exports, the skeleton display, shot setup and the headless .blend path."""
 
-import sys
-
 import bpy
 import numpy as np
+from blender_helpers import addon_module, evaluated_co
 
 from swell_addon.heightfield import load_heights
-
-
-def mod(name):
-    return sys.modules[f"bl_ext.user_default.coastal_swell.operators.{name}"]
-
-
-def evaluated_z(ob, frame):
-    bpy.context.scene.frame_set(frame)
-    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    me = ev.to_mesh()
-    co = np.empty(len(me.vertices) * 3, np.float32)
-    me.vertices.foreach_get("co", co)
-    ev.to_mesh_clear()
-    return co.reshape(-1, 3)
 
 
 def synthesized(ob):
     ob.swell.target_source = "FORMULA"
     ob.swell.deform_frames = 6
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
-    return mod("export_heights").result_heights(ob)
+    return addon_module("operators.export_heights").result_heights(ob)
 
 
 def test_skeleton_object_follows_the_crest(sample_grid):
     assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
     skel = bpy.data.objects[f"{sample_grid.name} Skeleton"]
-    a, b = evaluated_z(skel, 2), evaluated_z(skel, 11)
+    a, b = evaluated_co(skel, 2), evaluated_co(skel, 11)
     shown = (a[:, 2] > -100) & (b[:, 2] > -100)
     assert shown.mean() > 0.6
     assert np.mean(b[shown, 0] - a[shown, 0]) > 0  # the crest travels along +x
@@ -56,10 +41,10 @@ def test_exr_and_npz_exports_hold_the_result(sample_grid, tmp_path):
 def test_pc2_mesh_cache_plays_the_same_shot(sample_grid, tmp_path):
     ob = sample_grid
     result = synthesized(ob)
-    before = evaluated_z(ob, 9)
+    before = evaluated_co(ob, 9)
     assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="PC2", use_mesh_cache=True) == {"FINISHED"}
     assert ob.modifiers["Swell Cache"].type == "MESH_CACHE"
-    after = evaluated_z(ob, 9)
+    after = evaluated_co(ob, 9)
     np.testing.assert_allclose(after, before, atol=1e-5)
     np.testing.assert_allclose(after[:, 2].reshape(result.shape[1:]), result[8], atol=1e-5)
 
@@ -87,9 +72,9 @@ def test_headless_synthesize_on_a_saved_blend(sample_grid, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=str(path))
     # what `blender -b scene.blend --python-expr "import bpy; bpy.ops.swell.synthesize()"` runs
     assert bpy.context.active_object.name == name
-    before = evaluated_z(bpy.data.objects[name], 10)
+    before = evaluated_co(bpy.data.objects[name], 10)
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
-    after = evaluated_z(bpy.data.objects[name], 10)
+    after = evaluated_co(bpy.data.objects[name], 10)
     assert np.abs(after - before).max() > 0.05
     assert (tmp_path / "swell_cache").is_dir()  # the cache moved next to the .blend, relative path
     assert bpy.data.objects[name].swell.cache_path.startswith("//")

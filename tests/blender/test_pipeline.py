@@ -1,16 +1,16 @@
 """The artist's path headless: load, extract, GP target by script, synthesize, decay, render, save, reopen."""
 
-import sys
 
 import bpy
 import numpy as np
 import pytest
+from blender_helpers import addon_module
 
 from swell_addon import target as target_core
 
 
 def synth_module():
-    return sys.modules["bl_ext.user_default.coastal_swell.operators.synthesize"]
+    return addon_module("operators.synthesize")
 
 
 def gp_target(grid_ob, cells):
@@ -69,7 +69,7 @@ def test_full_artist_path(sample_grid, tmp_path):
 def test_gp_curve_and_formula_give_the_same_target_rows(sample_grid):
     ob = sample_grid
     gp_target(ob, CELLS)
-    mod = sys.modules["bl_ext.user_default.coastal_swell.operators.target_input"]
+    mod = addon_module("operators.target_input")
     from_gp = mod.target_columns(ob, bpy.context)
     curve = bpy.data.curves.new("c", "CURVE")
     spline = curve.splines.new("POLY")
@@ -89,7 +89,7 @@ def test_gp_curve_and_formula_give_the_same_target_rows(sample_grid):
 def test_cancel_leaves_the_grid_byte_identical(sample_grid, monkeypatch):
     ob = sample_grid
     gp_target(ob, CELLS)
-    grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
+    grid = addon_module("operators.grid")
     before = grid.state_hash(ob)
     mod = synth_module()
     real = mod.run
@@ -101,7 +101,7 @@ def test_cancel_leaves_the_grid_byte_identical(sample_grid, monkeypatch):
 def test_target_off_the_grid_is_reported_and_nothing_changes(sample_grid):
     ob = sample_grid
     gp_target(ob, [(900.0, 5.0), (920.0, 50.0)])
-    grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
+    grid = addon_module("operators.grid")
     before = grid.state_hash(ob)
     with pytest.raises(RuntimeError, match="misses the 144x176 grid"):
         bpy.ops.swell.synthesize()
@@ -147,7 +147,7 @@ def test_formula_and_a_straight_stroke_give_the_same_rows(sample_grid):
     ob = sample_grid
     s = ob.swell
     s.target_source, s.formula, s.formula_column = "FORMULA", "LINE", 0.5
-    mod = sys.modules["bl_ext.user_default.coastal_swell.operators.target_input"]
+    mod = addon_module("operators.target_input")
     from_formula = mod.target_columns(ob, bpy.context)
     col = 0.5 * (s.cols - 1)
     gp_target(ob, [(col, 0.0), (col, s.rows - 1.0)])
