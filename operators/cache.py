@@ -72,7 +72,3 @@ def store(ob, **arrays) -> None:
     _MEMORY.pop(str(cache_file(ob)), None)
     ob.swell.cache_path = bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
     _MEMORY[str(path)] = data
-
-
-def forget(ob) -> None:
-    _MEMORY.pop(str(cache_file(ob)), None)

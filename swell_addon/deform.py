@@ -252,12 +252,3 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     hole = region & ~full & active[:, None]
     ignore = region & full
     return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win)
-
-
-def level_fill(moved: np.ndarray, hole: np.ndarray, calm: np.ndarray) -> np.ndarray:
-    """Fill holes with the mean calm-water level (the cheap fallback of the hole-fill stage)."""
-    out = moved.copy()
-    if hole.any():
-        ref = moved[calm & ~hole] if np.any(calm & ~hole) else moved[~hole]
-        out[hole] = float(ref.mean()) if ref.size else 0.0
-    return out

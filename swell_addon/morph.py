@@ -25,14 +25,3 @@ def grow(mask: np.ndarray, radius: float) -> np.ndarray:
     out = np.zeros(mask.shape, bool)
     out[r0:r1, c0:c1] = ndi.distance_transform_edt(~mask[r0:r1, c0:c1]) <= radius
     return out
-
-
-def distance_outside(mask: np.ndarray, reach: float) -> np.ndarray:
-    """Euclidean distance to the mask, exact up to ``reach`` cells (``inf`` beyond the box)."""
-    out = np.full(mask.shape, np.inf, np.float32)
-    box = bbox(mask, int(np.ceil(reach)) + 1)
-    if box is None:
-        return out
-    r0, r1, c0, c1 = box
-    out[r0:r1, c0:c1] = ndi.distance_transform_edt(~mask[r0:r1, c0:c1])
-    return out
