@@ -59,13 +59,17 @@ def store_skeleton(ob, res):
     ids = np.array(sorted(res.skeletons), np.int32)
     stack = np.stack([res.skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
     cache.store(ob, masks=res.masks, labels=res.labels, skeleton_ids=ids, skeleton_lines=stack,
-                primary=np.int32(res.primary), skeleton_video=np.bool_(bool(ob.swell.video_dir)))
+                primary=np.int32(res.primary), skeleton_video=np.str_(ob.swell.video_dir))
 
 
-def cached_skeleton(ob):
-    """The stored SkeletonResult, or None when there is none."""
+def cached_skeleton(ob, shape=None):
+    """The stored SkeletonResult, or None when there is none or it was made from other inputs."""
     data = cache.load(ob)
     if "labels" not in data:
+        return None
+    if shape is not None and data["labels"].shape != tuple(shape):
+        return None
+    if str(data.get("skeleton_video", "")) != ob.swell.video_dir:  # another video folder: extract again
         return None
     skels = {int(i): data["skeleton_lines"][k] for k, i in enumerate(data["skeleton_ids"])}
     return skeleton.SkeletonResult(masks=data["masks"], labels=data["labels"], skeletons=skels,

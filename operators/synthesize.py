@@ -17,10 +17,7 @@ def gather(context, ob):
     heights = source_heights(ob)
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
-    sk = cached_skeleton(ob)
-    if sk is not None and (sk.labels.shape != heights.shape or bool(cache.load(ob).get("skeleton_video", False))
-                           != bool(ob.swell.video_dir)):
-        sk = None
+    sk = cached_skeleton(ob, heights.shape)
     tgt = None
     if ob.swell.target is not None or ob.swell.target_source == "FORMULA":
         tgt = target_columns(ob, context)
@@ -28,16 +25,19 @@ def gather(context, ob):
 
 
 def apply_result(context, ob, res, sk_was_cached):
-    """Write the result: shape keys and cache. Runs only after the pipeline fully succeeded."""
+    """Write the result: cache, then shape keys. Runs only after the pipeline fully succeeded.
+
+    The cache goes first: if it cannot be written (disk full), the scene is still untouched.
+    """
     s = ob.swell
-    grid.write_frame_keys(ob, res.heights, frame_start=s.frame_start, cell_size=s.cell_size,
-                          height_scale=s.height_scale)
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
     cache.store(ob, result=res.heights, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                 out_skeleton_lines=lines)
     if not sk_was_cached:
         store_skeleton(ob, res.input)
+    grid.write_frame_keys(ob, res.heights, frame_start=s.frame_start, cell_size=s.cell_size,
+                          height_scale=s.height_scale)
     if res.moved:
         show_skeleton(context, ob, res.out_skeletons[res.moved])
     grid.set_scene_range(context.scene, s.frame_start, s.frames)
@@ -70,7 +70,10 @@ class SWELL_OT_synthesize(bpy.types.Operator):
         except SwellCancelled:
             self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
             return {"CANCELLED"}
-        apply_result(context, ob, res, inputs[4] is not None)
+        try:
+            apply_result(context, ob, res, inputs[4] is not None)
+        except OSError as e:
+            return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
         self.report({"INFO"}, summary(res))
         return {"FINISHED"}
 
@@ -124,7 +127,10 @@ class SWELL_OT_synthesize(bpy.types.Operator):
         ob = bpy.data.objects.get(self._ob_name)
         if ob is None:
             return fail(self, f"{self._ob_name}: the grid was deleted during synthesis")
-        apply_result(context, ob, self._result, self._inputs[4] is not None)
+        try:
+            apply_result(context, ob, self._result, self._inputs[4] is not None)
+        except OSError as e:
+            return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
         self.report({"INFO"}, summary(self._result))
         return {"FINISHED"}
 
