@@ -42,6 +42,12 @@ class FillParams:
         Candidates come from within this many cells of the hole (0 = anywhere).
     seam : float
         Gaussian sigma of the seam blend in cells (0 = none).
+    relative : bool or None
+        Match the shape of the water, not its level: a candidate is compared with its own weighted mean
+        removed, and the copied value is moved to the level of the cell's neighbours. A smooth sea full of
+        crests (an Ocean bake) then continues its slopes instead of turning grainy. False is the paper's plain
+        SSD, which copies calm water more faithfully. None (default): relative only when calm water is too
+        scarce and the candidates come from the waves around.
     coherence : float
         A cell keeps copying from last frame's source while that is within ``(1 + coherence)`` of the best
         distance (≥ 0). Larger keeps the filled water evolving like real water for longer; 0 is eq. 13 alone.
@@ -54,6 +60,7 @@ class FillParams:
     band: int = 48
     seam: float = 1.0
     coherence: float = 3.0
+    relative: bool | None = None
 
     def validate(self):
         if not isinstance(self.window, (int, np.integer)) or self.window < 3 or self.window % 2 == 0:
@@ -163,7 +170,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         preferred = np.unique(sources[hole & (sources >= 0)])
     centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
                                 preferred=preferred)
-    if centres.size < MIN_CANDIDATES or whole_windows(calm & ~unknown, w).sum() < hole.sum():
+    scarce = centres.size < MIN_CANDIDATES or whole_windows(calm & ~unknown, w).sum() < hole.sum()
+    relative = scarce if params.relative is None else params.relative
+    if scarce:
         # a sea with crests everywhere (an Ocean bake) has little calm water: sample the waves around instead
         calm = ~unknown if fallback is None else fallback & ~unknown
         centres = candidate_centres(calm, hole, window=w, band=0, limit=params.candidates, rng=rng,
@@ -172,7 +181,13 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         out[hole] = float(out[~unknown].mean())
         return out, src_map
     cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
-    stacked = np.vstack([(cand * cand).T, -2.0 * cand.T]).astype(np.float32)  # (2 w², N): [c²; -2c]
+    n_cand = cand.shape[0]
+    # (2 w², N or 2N): [c²; -2c], and with relative matching also [c; 0] for Σ W c
+    top, bottom = [(cand * cand).T], [-2.0 * cand.T]
+    if relative:
+        top.append(cand.T)
+        bottom.append(np.zeros_like(cand.T))
+    stacked = np.vstack([np.hstack(top), np.hstack(bottom)]).astype(np.float32)
     centre_vals = cand[:, (w * w) // 2]
     gauss = gaussian_window(w)
     alpha = params.alpha if prev is not None else 1.0
@@ -213,12 +228,21 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z², one matrix product for the whole peel. The per-row
         # normalisation by Σ W does not change which candidates pass, so it is left out.
         const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
-        dist = np.hstack([weight, target]) @ stacked
+        prod = np.hstack([weight, target]) @ stacked
+        dist = prod[:, :n_cand]
+        if relative:
+            # compare shapes, not levels: with level a = Σ W c / Σ W of the candidate and b of the query,
+            # Σ W ((c - a) - (z - b))² = Σ W (c - z)² - (Σ W c - Σ W z)² / Σ W
+            sw = np.maximum(weight.sum(axis=1), 1e-12)[:, None]
+            gap = prod[:, n_cand:] - target.sum(axis=1)[:, None]
+            dist = dist - gap * gap / sw
         dist += const[:, None]
         best = np.maximum(dist.min(axis=1), 0.0)
-        slack = 1e-6 * const + 1e-12  # float32 rounding of the expanded sum
+        slack = 1e-5 * const + 1e-12  # float32 rounding of the expanded sum
         choice = _pick_uniformly(dist <= (best * (1.0 + params.epsilon) + slack)[:, None], rng)
         vals = centre_vals[choice]
+        if relative:
+            vals = vals - gap[np.arange(choice.size), choice] / sw[:, 0]
         picked = centres[choice]
         if alpha == 0.0 and prev is not None:
             # pure temporal likeness: last frame's own water at p is the exact best match, a frozen fill
@@ -228,7 +252,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         elif coherent:
             # sources are whole windows of untouched water, so the unfilled padded frame holds them
             _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const,
-                               best * (1.0 + params.coherence) + slack, dr, dc)
+                               best * (1.0 + params.coherence) + slack, dr, dc, relative)
         out[rr, cc] = vals
         centre = (rr + r) * wp + (cc + r)
         layers4[centre, 0] = vals
@@ -246,7 +270,7 @@ def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
     return cols[pick]
 
 
-def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, limit, dr, dc):
+def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, limit, dr, dc, relative):
     """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
     cols = out.shape[1]
     valid = own >= 0
@@ -257,8 +281,15 @@ def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, 
     win = pad_val[(o // cols)[:, None] + dr[None, :], (o % cols)[:, None] + dc[None, :]]
     wv, tv = weight[valid], target[valid]
     d_own = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]
-    take = np.flatnonzero(valid)[d_own <= limit[valid]]
-    vals[take] = out.ravel()[own[take]]
+    shift = np.zeros(o.size, np.float32)
+    if relative:
+        sw = np.maximum(wv.sum(axis=1), 1e-12)
+        gap = (wv * win).sum(axis=1) - tv.sum(axis=1)
+        d_own = d_own - gap * gap / sw
+        shift = gap / sw
+    ok = d_own <= limit[valid]
+    take = np.flatnonzero(valid)[ok]
+    vals[take] = out.ravel()[own[take]] - shift[ok]
     picked[take] = own[take]
 
 
