@@ -15,6 +15,7 @@ from .heightfield import HeightSequence, free_memory, validate_heights
 from .target import check_overlap
 
 BYTES_PER_CELL = 26  # input + result + deformed copy + masks, labels, holes, skeleton scratch (measured peak)
+CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
 
 
 @dataclass
@@ -216,6 +217,10 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
     own = sk.skeletons[moved]
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
+    # a sea crowded with crests (little calm water between them) needs a wider cross-fade where the moved strip
+    # meets water that moved differently; a swell over calm water does with a narrow one
+    calm_share = 1.0 - float(morph.grow(sk.labels[0] > 0, margin).mean())
+    soft = max(margin / (2.0 if calm_share < CROWDED else 5.0), 2.0)
     prev_out, sources, prev_water = None, None, None
     for i in range(n):
         t0 = time.perf_counter()
@@ -226,7 +231,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
             continue
         region = deform.wave_region(mine, margin=margin)
         offsets = deform.row_offsets(own[i], shapes[i])
-        mv = deform.move_wave(heights[i], region, offsets, soft=max(margin / 5.0, 2.0))
+        mv = deform.move_wave(heights[i], region, offsets, soft=soft)
         hole, new_region = mv.hole, mv.new_region
         new_mask = mv.shift_mask(mine)
         calm = _calm_water(sk.labels[i] > 0, region | new_region, hole, margin, params.fill.band)
