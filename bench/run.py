@@ -99,11 +99,18 @@ def _fill_side_by_side(h, sk, tgt, params, n):
 
 
 def bench_blender(frames_long: int = 100) -> dict:
+    import atexit
     import glob
+    import shutil
     import tempfile
 
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swell_bench_user_"))
+    temp_user = None
+    if "BLENDER_USER_RESOURCES" not in os.environ:
+        temp_user = os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="swell_bench_user_")
     import bpy
+
+    if temp_user:  # registered after bpy's own exit handler, so it runs first
+        atexit.register(shutil.rmtree, temp_user, ignore_errors=True)
 
     zips = sorted(glob.glob(str(ROOT / "dist" / "coastal_swell-*linux*.zip")))
     if not zips:

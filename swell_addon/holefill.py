@@ -45,9 +45,9 @@ class FillParams:
     relative : bool or None
         Match the shape of the water, not its level: a candidate is compared with its own weighted mean
         removed, and the copied value is moved to the level of the cell's neighbours. A smooth sea full of
-        crests (an Ocean bake) then continues its slopes instead of turning grainy. False is the paper's plain
-        SSD, which copies calm water more faithfully. None (default): relative only when calm water is too
-        scarce and the candidates come from the waves around.
+        crests (an Ocean bake) then continues its slopes instead of turning grainy, but the continued slopes
+        can merge with the moved crest. False (default) is the paper's plain SSD, which copies calm water
+        more faithfully; None: relative only when calm water is too scarce.
     coherence : float
         A cell keeps copying from last frame's source while that is within ``(1 + coherence)`` of the best
         distance (≥ 0). Larger keeps the filled water evolving like real water for longer; 0 is eq. 13 alone.
@@ -60,7 +60,7 @@ class FillParams:
     band: int = 48
     seam: float = 1.0
     coherence: float = 3.0
-    relative: bool | None = None
+    relative: bool = False
 
     def validate(self):
         if not isinstance(self.window, (int, np.integer)) or self.window < 3 or self.window % 2 == 0:

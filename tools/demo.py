@@ -1,8 +1,10 @@
 """make demo: sample → skeleton → built-in target (a bend of the crest) → synthesize with decay → shape keys →
 demo/swell_demo.blend → Cycles renders before/after → demo/contact_sheet.png."""
 
+import atexit
 import glob
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -10,7 +12,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "demo"
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swell_demo_user_"))
+TEMP_USER = None
+if "BLENDER_USER_RESOURCES" not in os.environ:
+    TEMP_USER = os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="swell_demo_user_")
 T0 = time.perf_counter()
 
 
@@ -20,6 +24,9 @@ def step(msg):
 
 def main():
     import bpy
+
+    if TEMP_USER:  # registered after bpy's own exit handler, so it runs first
+        atexit.register(shutil.rmtree, TEMP_USER, ignore_errors=True)
 
     zips = sorted(glob.glob(str(ROOT / "dist" / "coastal_swell-*linux*.zip")))
     if not zips:

@@ -4,10 +4,12 @@ into a throw-away user folder, and check that the operators work with the wheels
 Prints one JSON line: where each dependency was imported from.
 """
 
+import atexit
 import importlib.abc
 import importlib.machinery
 import json
 import os
+import shutil
 import site
 import sys
 import tempfile
@@ -34,6 +36,8 @@ def main(zip_path):
     os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="swell_bundled_")
     sys.meta_path.insert(0, HideVenvCopies())
     import bpy
+
+    atexit.register(shutil.rmtree, os.environ["BLENDER_USER_RESOURCES"], ignore_errors=True)  # after bpy's
 
     bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
     bpy.ops.wm.read_homefile(use_empty=True)

@@ -3,8 +3,10 @@
 Inside a real Blender (tests/run_blender.py) the extension is installed the same way unless it already is.
 """
 
+import atexit
 import glob
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -13,12 +15,19 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 if "bpy" not in sys.modules:
-    os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="swell_blender_user_")
+    # a throw-away user folder (the extension and its wheels, ~300 MB), removed when the tests end
+    _USER = tempfile.mkdtemp(prefix="swell_blender_user_")
+    os.environ["BLENDER_USER_RESOURCES"] = _USER
+else:
+    _USER = None
 for path in (ROOT, Path(__file__).resolve().parent):  # the core, and blender_helpers
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
 import bpy  # noqa: E402
+
+if _USER is not None:  # registered after bpy's own exit handler, so it runs first
+    atexit.register(shutil.rmtree, _USER, ignore_errors=True)
 
 
 def _install_extension():
