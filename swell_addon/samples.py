@@ -82,10 +82,12 @@ def make_sample(
 
     texture = _foam_texture(rng, rows, cols)
     shift = np.round(crest - crest[:1]).astype(np.int64)  # foam texture rides with the crest
-    cols_idx = (np.arange(cols)[None, None, :] - shift[:, :, None]) % cols
-    foam_tex = np.take_along_axis(np.broadcast_to(texture, (frames, rows, cols)), cols_idx, axis=2)
-    gray = 0.22 + 2.5 * detail + foam * (0.55 + 0.35 * foam_tex)
-    video = np.clip(gray * 255.0, 0, 255).astype(np.uint8)
+    video = np.empty((frames, rows, cols), np.uint8)
+    col = np.arange(cols)[None, :]
+    for i in range(frames):  # frame by frame: a (T, H, W) index array would be twice the heights' size
+        foam_tex = np.take_along_axis(texture, (col - shift[i][:, None]) % cols, axis=1)
+        gray = 0.22 + 2.5 * detail[i] + foam[i] * (0.55 + 0.35 * foam_tex)
+        video[i] = np.clip(gray * 255.0, 0, 255)
 
     truth = np.where((presence >= 0.5) & (crest >= 0) & (crest <= cols - 1), crest, np.nan)
     seq = HeightSequence(heights, cell_size=cell_size, fps=fps, source="sample")

@@ -397,19 +397,19 @@ def extract(
     labels = track(masks)
     primary = _primary_id(labels, source)
     skeletons = {}
-    ridge = _smooth_ridge(heights)
     for i in range(t):
+        ridge = _smooth_ridge(heights[i])
         ids = np.unique(labels[i])
         for w in ids[ids > 0]:
             sk = skeletons.setdefault(int(w), np.full(heights.shape[:2], np.nan))
-            sk[i] = skeleton_columns(labels[i] == w, ridge[i], search=max(3, 2 * params.downsample))
+            sk[i] = skeleton_columns(labels[i] == w, ridge, search=max(3, 2 * params.downsample))
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
     return SkeletonResult(masks=masks, labels=labels, skeletons=skeletons, primary=primary)
 
 
 def _smooth_ridge(heights):
     """Heights lightly blurred across the crest only (along ``x``), so detail does not pull the crest line."""
-    return ndi.gaussian_filter1d(heights, 0.6, axis=2, mode="nearest")
+    return ndi.gaussian_filter1d(heights, 0.6, axis=-1, mode="nearest")
 
 
 def _primary_id(labels, source):
