@@ -7,6 +7,7 @@ else in the extension's user cache folder.
 
 import os
 import tempfile
+import uuid
 from pathlib import Path
 
 import bpy
@@ -38,7 +39,7 @@ def cache_file(ob) -> Path:
 def new_cache_path(ob) -> Path:
     if bpy.data.filepath:
         return Path(bpy.path.abspath("//swell_cache")) / f"{_safe(ob.name)}.npz"
-    return _user_cache_dir() / f"{_safe(ob.name)}_{os.getpid()}.npz"
+    return _user_cache_dir() / f"{_safe(ob.name)}_{uuid.uuid4().hex[:12]}.npz"
 
 
 def load(ob) -> dict:
@@ -54,9 +55,12 @@ def load(ob) -> dict:
     return data
 
 
-def store(ob, **arrays) -> None:
-    """Merge ``arrays`` into the grid's cache (None removes a key) and write it."""
-    data = dict(load(ob))
+def store(ob, fresh: bool = False, **arrays) -> None:
+    """Merge ``arrays`` into the grid's cache (None removes a key) and write it; ``fresh`` starts it anew.
+
+    A new grid always starts fresh, so it never inherits the arrays of a deleted grid of the same name.
+    """
+    data = {} if fresh else dict(load(ob))
     for k, v in arrays.items():
         if v is None:
             data.pop(k, None)

@@ -54,7 +54,7 @@ def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float,
         arrays = {"source": seq.heights}
         if video is not None:
             arrays["video"] = video
-        cache.store(ob, **arrays)
+        cache.store(ob, fresh=True, **arrays)
     except Exception:
         remove_object(ob)
         raise

@@ -153,3 +153,14 @@ def test_formula_and_a_straight_stroke_give_the_same_rows(sample_grid):
     gp_target(ob, [(col, 0.0), (col, s.rows - 1.0)])
     s.target_source = "OBJECT"
     np.testing.assert_allclose(mod.target_columns(ob, bpy.context), from_formula, atol=1e-4)
+
+
+def test_a_new_grid_never_inherits_a_deleted_grids_cache(empty_scene):
+    bpy.ops.swell.load_sample(rows=144, cols=176, frames=6, seed=0)
+    bpy.ops.swell.extract_skeleton()
+    old = bpy.context.active_object
+    bpy.data.objects.remove(old)
+    bpy.ops.swell.load_sample(rows=144, cols=176, frames=6, seed=5)
+    ob = bpy.context.active_object
+    assert ob.name == "Swell Grid"
+    assert addon_module("operators.extract_skeleton").cached_skeleton(ob) is None
