@@ -164,3 +164,48 @@ def test_a_new_grid_never_inherits_a_deleted_grids_cache(empty_scene):
     ob = bpy.context.active_object
     assert ob.name == "Swell Grid"
     assert addon_module("operators.extract_skeleton").cached_skeleton(ob) is None
+
+
+def run_modal(ob, *, press_esc=False):
+    """Drive the GUI path (a worker thread and timer steps) the way the window manager would."""
+    import threading
+    import time
+    from types import SimpleNamespace
+
+    mod = addon_module("operators.synthesize")
+    op = mod.SWELL_OT_synthesize
+    context = bpy.context
+    reports = []
+    fake = SimpleNamespace(report=lambda kind, msg: reports.append((kind, msg)), _ob_name=ob.name,
+                           _inputs=mod.gather(context, ob), _fraction=0.0, _message="", _cancel=False,
+                           _result=None, _error=None)
+    fake._thread = threading.Thread(target=op._work, args=(fake,), daemon=True)
+    fake._timer = context.window_manager.event_timer_add(0.05, window=context.window)
+    context.window_manager.progress_begin(0, 100)
+    if press_esc:
+        assert op.modal(fake, context, SimpleNamespace(type="ESC")) == {"RUNNING_MODAL"}
+    fake._thread.start()
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        state = op.modal(fake, context, SimpleNamespace(type="TIMER"))
+        if state != {"RUNNING_MODAL"}:
+            return state, reports
+        time.sleep(0.05)
+    raise AssertionError("the modal synthesis did not finish")
+
+
+def test_modal_path_writes_the_keys(sample_grid):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    state, reports = run_modal(ob)
+    assert state == {"FINISHED"} and reports[-1][0] == {"INFO"}
+    assert len([k for k in ob.data.shape_keys.key_blocks if k.name.startswith("swell_")]) == ob.swell.frames
+
+
+def test_esc_in_the_modal_path_changes_nothing(sample_grid):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    before = addon_module("operators.grid").state_hash(ob)
+    state, reports = run_modal(ob, press_esc=True)
+    assert state == {"CANCELLED"} and "cancelled" in reports[-1][1]
+    assert addon_module("operators.grid").state_hash(ob) == before
