@@ -120,16 +120,25 @@ def _smoothstep(u):
 def _swell(crest, presence, x, scale, *, amplitude):
     """Heights and foam ``(T, H, W)`` of one crest line with an asymmetric cross-section."""
     f32 = np.float32
-    d = x[None, None, :] - crest[:, :, None]
+    frames, rows = crest.shape
     front, back = f32(5.0 * scale), f32(12.0 * scale)
-    u = np.abs(d) / np.where(d >= 0, front, back)
-    profile = np.exp(-(u**1.5))  # a sharp, Stokes-like crest over a long flat back
-    v = (d - f32(2.2) * front) / front
-    trough = f32(-0.12) * np.exp(-(v * v))
-    wiggle = np.cos(np.linspace(0, 5, crest.shape[1], dtype=np.float32))
-    along = (presence * (f32(0.85) + f32(0.15) * wiggle))[None, :, None]
-    heights = f32(amplitude) * along * (profile + trough)
-    foam = along * np.clip((profile - f32(0.45)) / f32(0.4), f32(0), f32(1)) * np.where(d >= 0, f32(1.0), f32(0.8))
+    reach = 8 * float(back)  # exp(-8^1.5) < 1e-9: nothing of the wave beyond this
+    wiggle = np.cos(np.linspace(0, 5, rows, dtype=np.float32))
+    along = (presence * (f32(0.85) + f32(0.15) * wiggle))[:, None]
+    heights = np.zeros((frames, rows, x.size), np.float32)
+    foam = np.zeros_like(heights)
+    for t in range(frames):  # only the columns near this frame's crest
+        lo, hi = max(int(crest[t].min() - reach), 0), min(int(crest[t].max() + reach) + 1, x.size)
+        if lo >= hi:
+            continue
+        d = x[None, lo:hi] - crest[t][:, None]
+        u = np.abs(d) / np.where(d >= 0, front, back)
+        profile = np.exp(-(u * np.sqrt(u)))  # u^1.5: a sharp, Stokes-like crest over a long flat back
+        v = (d - f32(2.2) * front) / front
+        trough = f32(-0.12) * np.exp(-(v * v))
+        heights[t, :, lo:hi] = f32(amplitude) * along * (profile + trough)
+        lit = np.clip((profile - f32(0.45)) / f32(0.4), f32(0), f32(1))
+        foam[t, :, lo:hi] = along * lit * np.where(d >= 0, f32(1.0), f32(0.8))
     return heights, foam
 
 
