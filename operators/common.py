@@ -24,6 +24,9 @@ def source_heights(ob) -> np.ndarray:
     if "source" in data:
         return data["source"]
     s = ob.swell
+    if s.baked:
+        raise SwellInputError(f"{ob.name}: its cache {s.cache_path!r} is missing and the shape keys hold a result, "
+                              "not the source; import the height field again")
     key = ob.data.shape_keys
     if key is None:
         raise SwellInputError(f"{ob.name}: no shape keys and no cache; load the height field again")

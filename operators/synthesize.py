@@ -38,6 +38,7 @@ def apply_result(context, ob, res, sk_was_cached):
         store_skeleton(ob, res.input)
     grid.write_frame_keys(ob, res.heights, frame_start=s.frame_start, cell_size=s.cell_size,
                           height_scale=s.height_scale)
+    s.baked = True
     if res.moved:
         show_skeleton(context, ob, res.out_skeletons[res.moved])
     grid.set_scene_range(context.scene, s.frame_start, s.frames)

@@ -23,6 +23,8 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
     cell_size: FloatProperty(name="Cell Size", default=0.25, min=1e-4, unit="LENGTH",
                              description="Distance between neighbouring grid vertices")
     height_scale: FloatProperty(name="Height Scale", default=1.0, description="Multiplies the heights")
+    baked: BoolProperty(name="Baked", default=False,
+                        description="The swell_#### keys hold a synthesized result, not the source heights")
     cache_path: StringProperty(name="Cache", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                                description="File holding this grid's source heights, skeleton and result")
     video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},

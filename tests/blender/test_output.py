@@ -2,6 +2,7 @@
 
 import bpy
 import numpy as np
+import pytest
 from blender_helpers import addon_module, evaluated_co
 
 from swell_addon.heightfield import load_heights
@@ -78,3 +79,13 @@ def test_headless_synthesize_on_a_saved_blend(sample_grid, tmp_path):
     assert np.abs(after - before).max() > 0.05
     assert (tmp_path / "swell_cache").is_dir()  # the cache moved next to the .blend, relative path
     assert bpy.data.objects[name].swell.cache_path.startswith("//")
+
+
+def test_lost_cache_after_a_bake_is_a_clear_error_not_a_silent_rebake(sample_grid, tmp_path):
+    ob = sample_grid
+    synthesized(ob)
+    ob.swell.cache_path = str(tmp_path / "gone.npz")  # as if the .blend moved without its swell_cache folder
+    before = addon_module("operators.grid").state_hash(ob)
+    with pytest.raises(RuntimeError, match="shape keys hold a result"):
+        bpy.ops.swell.synthesize()
+    assert addon_module("operators.grid").state_hash(ob) == before
