@@ -56,8 +56,9 @@ class VIEW3D_PT_swell(bpy.types.Panel):
         box.operator("swell.synthesize", icon="SHAPEKEY_DATA")
 
 
-class VIEW3D_PT_swell_decay(bpy.types.Panel):
-    bl_label = "Height Decay"
+class _GridSubPanel:
+    """A sub-panel of the Swell tab, shown while a swell grid is active."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Swell"
@@ -66,6 +67,10 @@ class VIEW3D_PT_swell_decay(bpy.types.Panel):
     @classmethod
     def poll(cls, context):
         return swell_grid(context) is not None
+
+
+class VIEW3D_PT_swell_decay(_GridSubPanel, bpy.types.Panel):
+    bl_label = "Height Decay"
 
     def draw(self, context):
         s = swell_grid(context).swell
@@ -79,16 +84,8 @@ class VIEW3D_PT_swell_decay(bpy.types.Panel):
         layout.label(text="Synthesize writes every frame.")
 
 
-class VIEW3D_PT_swell_output(bpy.types.Panel):
+class VIEW3D_PT_swell_output(_GridSubPanel, bpy.types.Panel):
     bl_label = "Shot and Export"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Swell"
-    bl_parent_id = "VIEW3D_PT_swell"
-
-    @classmethod
-    def poll(cls, context):
-        return swell_grid(context) is not None
 
     def draw(self, context):
         col = self.layout.column(align=True)

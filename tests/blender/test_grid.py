@@ -69,3 +69,11 @@ def test_nan_heights_are_refused(empty_scene, tmp_path):
 def test_operators_that_need_a_grid_are_greyed_out(empty_scene):
     assert not bpy.ops.swell.synthesize.poll()
     assert not bpy.ops.swell.extract_skeleton.poll()
+
+
+def test_panels_are_registered_and_show_for_a_grid(sample_grid):
+    for name in ("VIEW3D_PT_swell", "VIEW3D_PT_swell_decay", "VIEW3D_PT_swell_output"):
+        assert hasattr(bpy.types, name), name
+    assert bpy.types.VIEW3D_PT_swell_decay.poll(bpy.context)
+    bpy.context.view_layer.objects.active = None
+    assert not bpy.types.VIEW3D_PT_swell_output.poll(bpy.context)
