@@ -1,6 +1,8 @@
 """A height field this project did not make, as a new user would bring it: a Blender Ocean-modifier bake."""
 
-import time
+import subprocess
+import sys
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -11,23 +13,13 @@ from swell_addon import skeleton
 
 
 def bake_ocean(folder, frames=12):
-    bpy.ops.mesh.primitive_plane_add(size=2)
-    ob = bpy.context.active_object
-    m = ob.modifiers.new("Ocean", "OCEAN")
-    m.resolution, m.spatial_size, m.wave_scale, m.choppiness = 16, 50, 2.0, 0.8
-    m.wave_alignment, m.wind_velocity = 0.9, 12
-    m.frame_start, m.frame_end = 1, frames
-    m.filepath = str(folder)
-    with bpy.context.temp_override(object=ob, active_object=ob):
-        bpy.ops.object.ocean_bake(modifier="Ocean")
-    deadline = time.time() + 120
-    while len(list(folder.glob("disp_*.exr"))) < frames and time.time() < deadline:
-        time.sleep(0.2)  # the bake runs as a job and returns before its files exist
-    time.sleep(0.5)
-    bpy.data.objects.remove(ob)
+    """EXR files of a Blender Ocean bake, made in a separate process (see ocean_bake.py)."""
+    script = Path(__file__).with_name("ocean_bake.py")
+    r = subprocess.run([sys.executable, str(script), str(folder), str(frames)], capture_output=True, text=True,
+                       timeout=300)
     files = sorted(folder.glob("disp_*.exr"))
-    if len(files) < frames:
-        pytest.skip("the Ocean bake did not finish")
+    if r.returncode != 0 or len(files) < frames:
+        pytest.skip(f"the Ocean bake did not finish: {r.stderr[-500:]}")
     return files
 
 
