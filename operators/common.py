@@ -11,11 +11,15 @@ def active_grid(context):
     return ob if ob is not None and ob.type == "MESH" and ob.swell.is_grid else None
 
 
-def poll_grid(cls, context) -> bool:
-    if active_grid(context) is None:
-        cls.poll_message_set("Select a swell grid first (Load Sample Swell or Import Height Fields)")
-        return False
-    return True
+class NeedsGrid:
+    """Operator mixin: greyed out, with a tooltip saying why, unless a swell grid is active."""
+
+    @classmethod
+    def poll(cls, context):
+        if active_grid(context) is None:
+            cls.poll_message_set("Select a swell grid first (Load Sample Swell or Import Height Fields)")
+            return False
+        return True
 
 
 def source_heights(ob) -> np.ndarray:

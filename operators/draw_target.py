@@ -1,19 +1,15 @@
 import bpy
 
-from .common import active_grid, poll_grid
+from .common import NeedsGrid, active_grid
 from .target_input import new_grease_pencil
 
 
-class SWELL_OT_draw_target(bpy.types.Operator):
+class SWELL_OT_draw_target(NeedsGrid, bpy.types.Operator):
     """Create a Grease Pencil object over the grid and start drawing where the crest should go (top view)"""
 
     bl_idname = "swell.draw_target"
     bl_label = "Draw Target Curve"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return poll_grid(cls, context)
 
     def execute(self, context):
         grid_ob = active_grid(context)

@@ -8,7 +8,7 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 from ..swell_addon.errors import SwellInputError
 from ..swell_addon.heightfield import ensure_writable_dir, save_exr_sequence, save_npz
 from . import cache, grid
-from .common import active_grid, fail, poll_grid, source_heights
+from .common import NeedsGrid, active_grid, fail, source_heights
 
 
 def result_heights(ob) -> np.ndarray:
@@ -28,7 +28,7 @@ def write_pc2(path: Path, ob, heights: np.ndarray, fps: float) -> None:
             f.write(xy.astype("<f4").tobytes())
 
 
-class SWELL_OT_export_heights(bpy.types.Operator):
+class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
     """Export the grid's result as an EXR sequence (float32, channel Y), an .npz, or a .pc2 point cache"""
 
     bl_idname = "swell.export_heights"
@@ -44,10 +44,6 @@ class SWELL_OT_export_heights(bpy.types.Operator):
     use_mesh_cache: BoolProperty(name="Switch Grid to Mesh Cache", default=False,
                                  description="PC2 only: add a Mesh Cache modifier reading the file and mute this "
                                              "add-on's shape keys")
-
-    @classmethod
-    def poll(cls, context):
-        return poll_grid(cls, context)
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)

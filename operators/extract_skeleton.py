@@ -5,21 +5,17 @@ from ..swell_addon import skeleton
 from ..swell_addon.errors import SwellInputError
 from ..swell_addon.video import load_video
 from . import cache, grid
-from .common import active_grid, fail, poll_grid, source_heights
+from .common import NeedsGrid, active_grid, fail, source_heights
 
 MASK_ATTRIBUTE = "swell_mask"
 
 
-class SWELL_OT_extract_skeleton(bpy.types.Operator):
+class SWELL_OT_extract_skeleton(NeedsGrid, bpy.types.Operator):
     """Find the wave crests (mask and one-pixel skeleton) in every frame and show the primary crest"""
 
     bl_idname = "swell.extract_skeleton"
     bl_label = "Extract Skeleton"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return poll_grid(cls, context)
 
     def execute(self, context):
         ob = active_grid(context)

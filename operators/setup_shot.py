@@ -4,21 +4,17 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from .common import active_grid, poll_grid, source_heights
+from .common import NeedsGrid, active_grid, source_heights
 
 MATERIAL = "Swell Water"
 
 
-class SWELL_OT_setup_shot(bpy.types.Operator):
+class SWELL_OT_setup_shot(NeedsGrid, bpy.types.Operator):
     """Give the grid a water material with foam on the crests, and add a camera, a sun and a sky"""
 
     bl_idname = "swell.setup_shot"
     bl_label = "Set Up Shot"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return poll_grid(cls, context)
 
     def execute(self, context):
         ob = active_grid(context)

@@ -6,7 +6,7 @@ import numpy as np
 from ..swell_addon import pipeline
 from ..swell_addon.errors import SwellCancelled, SwellInputError
 from . import cache, grid
-from .common import active_grid, fail, poll_grid, source_heights
+from .common import NeedsGrid, active_grid, fail, source_heights
 from .extract_skeleton import cached_skeleton, show_skeleton, store_skeleton, video_for
 from .settings import swell_params
 from .target_input import target_columns
@@ -44,17 +44,13 @@ def apply_result(context, ob, res, sk_was_cached):
     grid.set_scene_range(context.scene, s.frame_start, s.frames)
 
 
-class SWELL_OT_synthesize(bpy.types.Operator):
+class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
     """Bend the crest onto the target, fill the water it leaves, apply the height decay, and bake one shape key
     per frame (Esc cancels; a cancelled run changes nothing)"""
 
     bl_idname = "swell.synthesize"
     bl_label = "Synthesize"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return poll_grid(cls, context)
 
     def execute(self, context):
         ob = active_grid(context)
