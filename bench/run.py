@@ -74,7 +74,7 @@ def bench_core(frames: int, naive_frames: int) -> dict:
             "skeleton_reference_over_ours": round(t_ref / t_ours, 2),
             "holefill_naive_over_ours": round(naive_s / fast_s, 1),
         },
-        "hole_cells_per_frame": int(res.holes.sum() / frames),
+        "hole_cells_per_frame": int(np.asarray(res.holes).sum() / frames),
     }
 
 
@@ -127,6 +127,8 @@ def bench_blender(frames_long: int = 100) -> dict:
     t0 = time.perf_counter()
     grid.write_frame_keys(ob, heights, frame_start=1, cell_size=ob.swell.cell_size)
     t_keys = time.perf_counter() - t0
+    seq_bytes = heights.nbytes
+    del heights  # the benchmark's own copy is not the add-on's memory
     s = ob.swell
     s.target_source, s.formula, s.formula_column, s.formula_amplitude = "FORMULA", "ARC", 0.5, 0.07
     s.deform_frames, s.decay_ratio, s.decay_start, s.decay_end = 24, 0.3, 60, frames_long
@@ -139,6 +141,7 @@ def bench_blender(frames_long: int = 100) -> dict:
         s.decay_ratio = v
     t_slider = (time.perf_counter() - t0) / 5
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base_rss
+    memory = _memory_pass(bpy, frames_long, seq_bytes)
     return {
         "blender": bpy.app.version_string,
         "frames": frames_long,
@@ -146,10 +149,65 @@ def bench_blender(frames_long: int = 100) -> dict:
         "shape_key_write_ms_per_frame": ms(t_keys, frames_long),
         "shot_end_to_end_s": round(t_shot, 2),
         "slider_round_trip_ms": round(1000 * t_slider, 2),
-        # what the shot added to the process's peak memory (Blender itself excluded), over the sequence's bytes;
-        # the 100 shape keys alone are 3x (xyz per vertex)
-        "peak_memory_added_over_sequence_bytes": round(peak / heights.nbytes, 2),
+        # what the timed shot added to the process's peak resident memory, over the sequence's bytes
+        "process_peak_rss_added_over_sequence_bytes": round(peak / seq_bytes, 2),
+        "memory_over_sequence_bytes": memory,
     }
+
+
+def _memory_pass(bpy, frames: int, seq_bytes: int) -> dict:
+    """The same shot again on a fresh scene, splitting memory into the add-on's arrays and Blender's own data.
+
+    The add-on's arrays are what tracemalloc sees (numpy reports to it); Blender's data (mesh, shape keys and
+    the depsgraph's evaluated copy of them) is the rest of what malloc has handed out. Run after the timed
+    shot because tracemalloc slows Python down.
+    """
+    import gc
+    import tracemalloc
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    gc.collect()
+    malloc0 = _malloc_in_use()
+    tracemalloc.start()
+    bpy.ops.swell.load_sample(rows=288, cols=352, frames=frames)
+    _, load_peak = tracemalloc.get_traced_memory()
+    s = bpy.context.active_object.swell
+    s.target_source, s.formula, s.formula_column, s.formula_amplitude = "FORMULA", "ARC", 0.5, 0.07
+    s.deform_frames, s.decay_ratio, s.decay_start, s.decay_end = 24, 0.3, 60, frames
+    tracemalloc.reset_peak()
+    bpy.ops.swell.synthesize()
+    bpy.context.scene.frame_set(80)  # the depsgraph's evaluated copy of the keys
+    gc.collect()
+    kept, synth_peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    out = {
+        "addon_peak_load_sample": round(load_peak / seq_bytes, 2),
+        "addon_peak_synthesize": round(synth_peak / seq_bytes, 2),
+        "addon_kept_after": round(kept / seq_bytes, 2),
+    }
+    malloc1 = _malloc_in_use()
+    if malloc0 is not None and malloc1 is not None:
+        out["blender_data_after"] = round((malloc1 - malloc0 - kept) / seq_bytes, 2)
+    return out
+
+
+def _malloc_in_use():
+    """Bytes malloc has handed out and not had back (glibc's mallinfo2), None where that is not available."""
+    import ctypes
+    import ctypes.util
+
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [(n, ctypes.c_size_t) for n in
+                    ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks",
+                     "keepcost")]
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"))
+        libc.mallinfo2.restype = MallInfo2
+    except (OSError, AttributeError, TypeError):
+        return None
+    info = libc.mallinfo2()
+    return info.uordblks + info.hblkhd
 
 
 def _rss() -> int:

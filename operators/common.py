@@ -31,6 +31,12 @@ def source_heights(ob) -> np.ndarray:
     if s.baked:
         raise SwellInputError(f"{ob.name}: its cache {s.cache_path!r} is missing and the shape keys hold a result, "
                               "not the source; import the height field again")
+    return key_heights(ob)
+
+
+def key_heights(ob) -> np.ndarray:
+    """What the grid's ``swell_####`` shape keys show, ``(T, H, W)`` in height units (the result once baked)."""
+    s = ob.swell
     key = ob.data.shape_keys
     if key is None:
         raise SwellInputError(f"{ob.name}: no shape keys and no cache; load the height field again")

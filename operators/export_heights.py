@@ -7,13 +7,13 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..swell_addon.errors import SwellInputError
 from ..swell_addon.heightfield import ensure_writable_dir, save_exr_sequence, save_npz
-from . import cache, grid
-from .common import NeedsGrid, active_grid, fail, source_heights
+from . import grid
+from .common import NeedsGrid, active_grid, fail, key_heights
 
 
 def result_heights(ob) -> np.ndarray:
-    data = cache.load(ob)
-    return data["result"] if "result" in data else source_heights(ob)
+    """What the shape keys show: the synthesis with every slider preview, or the source before a synthesis."""
+    return key_heights(ob)
 
 
 def write_pc2(path: Path, ob, heights: np.ndarray, fps: float) -> None:

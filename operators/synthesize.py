@@ -1,4 +1,5 @@
 import threading
+import time
 
 import bpy
 import numpy as np
@@ -21,7 +22,12 @@ def gather(context, ob):
     tgt = None
     if ob.swell.target is not None or ob.swell.target_source == "FORMULA":
         tgt = target_columns(ob, context)
+    # the last result is replaced by this run; out of memory meanwhile, it stays on disk if the run fails
+    cache.release(ob, *RESULT_ARRAYS)
     return heights, params, video, tgt, sk
+
+
+RESULT_ARRAYS = ("result", "deformed", "out_labels", "out_skeleton_ids", "out_skeleton_lines")
 
 
 def apply_result(context, ob, res, sk_was_cached):
@@ -32,11 +38,12 @@ def apply_result(context, ob, res, sk_was_cached):
     s = ob.swell
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
-    cache.store(ob, result=res.heights, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
+    # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
+    cache.store(ob, result=None, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                 out_skeleton_lines=lines)
     if not sk_was_cached:
         store_skeleton(ob, res.input)
-    grid.write_frame_keys(ob, res.heights, frame_start=s.frame_start, cell_size=s.cell_size,
+    grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
                           height_scale=s.height_scale)
     s.baked = True
     if res.moved:
@@ -55,6 +62,7 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
     def execute(self, context):
         ob = active_grid(context)
         wm = context.window_manager
+        t0 = time.perf_counter()
         try:
             inputs = gather(context, ob)
             wm.progress_begin(0, 100)
@@ -71,7 +79,7 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             apply_result(context, ob, res, inputs[4] is not None)
         except OSError as e:
             return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
-        self.report({"INFO"}, summary(res))
+        self.report({"INFO"}, summary(res, time.perf_counter() - t0))
         return {"FINISHED"}
 
     def invoke(self, context, event):
@@ -83,6 +91,7 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
         except SwellInputError as e:
             return fail(self, e)
         self._ob_name = ob.name
+        self._t0 = time.perf_counter()
         self._fraction, self._message, self._cancel = 0.0, "starting", False
         self._result, self._error = None, None
         self._thread = threading.Thread(target=self._work, daemon=True)
@@ -128,17 +137,18 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             apply_result(context, ob, self._result, self._inputs[4] is not None)
         except OSError as e:
             return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
-        self.report({"INFO"}, summary(self._result))
+        self.report({"INFO"}, summary(self._result, time.perf_counter() - self._t0))
         return {"FINISHED"}
 
 
 def run(inputs, progress):
     heights, params, video, tgt, sk = inputs
-    return pipeline.synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk)
+    return pipeline.synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
+                               lazy_decay=True)
 
 
-def summary(res):
+def summary(res, seconds):
     sec = res.seconds
-    t = res.heights.shape[0]
-    return (f"Synthesized {t} frames in {sec['total']:.1f} s "
+    t = len(res.frames)
+    return (f"Synthesized {t} frames in {seconds:.1f} s "
             f"(deform {1000 * sec['deform'] / t:.0f} ms, fill {1000 * sec['holefill'] / t:.0f} ms per frame)")

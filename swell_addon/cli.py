@@ -129,7 +129,8 @@ def cmd_skeleton(args) -> int:
     t0 = time.perf_counter()
     res = extract(seq.heights, video=frames)
     t_sk = time.perf_counter() - t0
-    _save(args.out, masks=res.masks, labels=res.labels, skeletons=res.primary_skeleton)
+    _save(args.out, masks=res.masks, labels=res.labels.astype(np.int32),  # DESIGN §5: int32 in the file
+          skeletons=res.primary_skeleton)
     _print_json(args, seq.heights.shape, {"load": t_load, "skeleton": t_sk, "deform": 0.0, "holefill": 0.0,
                                           "decay": 0.0, "total": t_load + t_sk})
     return 0

@@ -66,19 +66,22 @@ class SynthResult:
     Attributes
     ----------
     heights : (T, H, W) ndarray of float32
-        The result.
+        The result (built on first use when :func:`synthesize` ran with ``lazy_decay``).
+    frames : DecayedFrames
+        The result one frame at a time, without holding the whole result (what the shape keys are written from).
     deformed : (T, H, W) ndarray of float32
-        The result before decay (the slider previews decay of these).
+        The result before decay (the slider previews decay of these); the input itself when nothing moved.
     masks, labels : (T, H, W) ndarray
         Of the input (as :func:`skeleton.extract` gives them).
     skeletons : (T, H) ndarray of float64
         The input's primary crest.
-    out_labels : (T, H, W) ndarray of int32
+    out_labels : (T, H, W) ndarray of unsigned or int32 (as ``labels``)
         Wave ids at their place in the result (the moved wave at its new place).
     out_skeletons : dict of int to (T, H) ndarray
         Crest lines in the result.
-    holes : (T, H, W) ndarray of bool
-        Cells synthesised by the hole fill.
+    holes : PackedMasks
+        Cells synthesised by the hole fill: ``holes[i]`` is frame ``i``'s ``(H, W)`` bool mask,
+        ``np.asarray(holes)`` all of them.
     moved : int
         Id of the wave that was moved (0 = none).
     seconds : dict of str to float
@@ -87,17 +90,84 @@ class SynthResult:
         The input's masks, labels and skeletons (to cache for the next run).
     """
 
-    heights: np.ndarray
     deformed: np.ndarray
     masks: np.ndarray
     labels: np.ndarray
     skeletons: np.ndarray
     out_labels: np.ndarray
     out_skeletons: dict
-    holes: np.ndarray
+    holes: PackedMasks
     moved: int
     seconds: dict
     input: skeleton.SkeletonResult | None = None
+    decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
+    _heights: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def frames(self) -> DecayedFrames:
+        return DecayedFrames(self)
+
+    @property
+    def heights(self) -> np.ndarray:
+        if self._heights is None:
+            frames = self.frames
+            if not frames.decays_any():
+                self._heights = self.deformed
+            else:
+                self._heights = np.stack([frames[i] for i in range(len(frames))])
+        return self._heights
+
+
+class PackedMasks:
+    """A ``(T, H, W)`` bool sequence kept at one bit per cell; ``masks[i]`` unpacks frame ``i``."""
+
+    def __init__(self, shape):
+        self.shape = tuple(shape)
+        self._bits = np.zeros((shape[0], shape[1], (shape[2] + 7) // 8), np.uint8)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        return np.unpackbits(self._bits[i], axis=-1, count=self.shape[2]).astype(bool)
+
+    def __setitem__(self, i: int, mask: np.ndarray) -> None:
+        self._bits[i] = np.packbits(mask, axis=-1)
+
+    def __array__(self, dtype=None, copy=None):
+        out = np.unpackbits(self._bits, axis=-1, count=self.shape[2]).astype(bool)
+        return out if dtype is None else out.astype(dtype)
+
+
+class DecayedFrames:
+    """The result of a synthesis frame by frame: ``frames[i]`` is frame ``i`` after the decay, ``(H, W)``.
+
+    Decaying a frame takes a few milliseconds, so the shape keys can be written straight from here without
+    the whole decayed sequence in memory next to the undecayed one the slider needs.
+    """
+
+    def __init__(self, result: SynthResult):
+        self._r = result
+        self.shape = result.deformed.shape
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def decays_any(self) -> bool:
+        return self._r.decay.ratio < 1.0 and any(decay_mod.ratio_at(i, self._r.decay) < 1.0 for i in range(len(self)))
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        r = self._r
+        if r._heights is not None:
+            return r._heights[i]
+        ratio = decay_mod.ratio_at(i, r.decay)
+        if ratio >= 1.0:
+            return r.deformed[i]
+        t0 = time.perf_counter()
+        out = decay_mod.decay_frame(r.deformed[i], r.out_labels[i], _frame_skeletons(r.out_skeletons, i), ratio,
+                                    r.decay)
+        r.seconds["decay"] += time.perf_counter() - t0
+        return out
 
 
 def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL) -> None:
@@ -131,7 +201,7 @@ def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
 
 
 def synthesize(seq, params: SwellParams | None = None, frames=None, target=None, progress=None,
-               skeleton_result: skeleton.SkeletonResult | None = None) -> SynthResult:
+               skeleton_result: skeleton.SkeletonResult | None = None, lazy_decay: bool = False) -> SynthResult:
     """Run the pipeline on a sequence.
 
     Parameters
@@ -146,6 +216,9 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         Called between frames; returning False raises :class:`SwellCancelled` and nothing is returned.
     skeleton_result : SkeletonResult, optional
         A cached skeleton of the same input, to skip that stage.
+    lazy_decay : bool
+        Leave the decay to ``result.frames[i]`` (one frame at a time, when it is needed) instead of building the
+        whole decayed sequence here; saves a copy of the sequence in memory.
 
     Returns
     -------
@@ -170,8 +243,9 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     sk = skeleton_result
     out_labels = sk.labels.copy()
     out_skel = {w: s.copy() for w, s in sk.skeletons.items()}
-    deformed = heights.copy()
-    holes = np.zeros(heights.shape, bool)
+    # nothing is written into ``deformed`` unless a wave moves, so without a target it can be the input itself
+    deformed = heights.copy() if target is not None else heights
+    holes = PackedMasks(heights.shape)
     moved = 0
 
     if target is not None:
@@ -185,22 +259,19 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel, seconds,
                          lambda f, m: report(0.3 + 0.6 * f, m))
 
-    result = deformed
-    if params.decay.ratio < 1.0:
-        t0 = time.perf_counter()
-        result = deformed.copy()
-        for i in range(n):
-            r = decay_mod.ratio_at(i, params.decay)
-            if r < 1.0:
-                result[i] = decay_mod.decay_frame(deformed[i], out_labels[i], _frame_skeletons(out_skel, i), r,
-                                                  params.decay)
-            report(0.9 + 0.1 * (i + 1) / n, f"decay {i + 1}/{n}")
-        seconds["decay"] = time.perf_counter() - t0
-    seconds["total"] = time.perf_counter() - t_total
-    return SynthResult(
-        heights=result, deformed=deformed, masks=sk.masks, labels=sk.labels, skeletons=sk.primary_skeleton,
-        out_labels=out_labels, out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk,
+    res = SynthResult(
+        deformed=deformed, masks=sk.masks, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
+        out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
     )
+    frames = res.frames
+    if not lazy_decay and frames.decays_any():
+        out = np.empty_like(deformed)
+        for i in range(n):
+            out[i] = frames[i]
+            report(0.9 + 0.1 * (i + 1) / n, f"decay {i + 1}/{n}")
+        res._heights = out
+    seconds["total"] = time.perf_counter() - t_total
+    return res
 
 
 def _frame_skeletons(skeletons: dict, i: int) -> dict:

@@ -70,15 +70,16 @@ def make_sample(
     x = np.arange(cols, dtype=np.float32)
     scale = cols / 352.0  # shapes are designed at 288x352 and scale with the grid
 
+    # every wave is added into one heights array and one foam array: the sample peaks at about 3x its heights
+    heights = np.zeros((frames, rows, cols), np.float32)
+    foam = np.zeros_like(heights)
     crest, presence = _primary_crest(rng, t, y, rows, cols, scale)
-    swell, foam = _swell(crest, presence, x, scale, amplitude=1.2)
+    _add_swell(heights, foam, crest, presence, x, scale, amplitude=1.2)
     for lag, amp in ((0.26, 0.35), (0.48, 0.22)):
         sec_crest, sec_presence = _primary_crest(rng, t, y, rows, cols, scale, lag=lag * cols)
-        s, f = _swell(sec_crest, sec_presence, x, scale, amplitude=amp)
-        swell += s
-        foam = np.maximum(foam, f * (amp / 1.2))
+        _add_swell(heights, foam, sec_crest, sec_presence, x, scale, amplitude=amp, foam_scale=amp / 1.2)
     detail = _detail(rng, frames, rows, cols, cell_size, fps, std=0.03)
-    heights = (swell + detail).astype(np.float32)
+    heights += detail
 
     texture = _foam_texture(rng, rows, cols)
     shift = np.round(crest - crest[:1]).astype(np.int64)  # foam texture rides with the crest
@@ -117,16 +118,17 @@ def _smoothstep(u):
     return u * u * (3 - 2 * u)
 
 
-def _swell(crest, presence, x, scale, *, amplitude):
-    """Heights and foam ``(T, H, W)`` of one crest line with an asymmetric cross-section."""
+def _add_swell(heights, foam, crest, presence, x, scale, *, amplitude, foam_scale=None):
+    """Add one crest line with an asymmetric cross-section to ``heights``, its foam to ``foam`` (``(T, H, W)``).
+
+    Foam of a weaker line (``foam_scale``, its share of the primary's) shows only where it is brighter.
+    """
     f32 = np.float32
     frames, rows = crest.shape
     front, back = f32(5.0 * scale), f32(12.0 * scale)
     reach = 8 * float(back)  # exp(-8^1.5) < 1e-9: nothing of the wave beyond this
     wiggle = np.cos(np.linspace(0, 5, rows, dtype=np.float32))
     along = (presence * (f32(0.85) + f32(0.15) * wiggle))[:, None]
-    heights = np.zeros((frames, rows, x.size), np.float32)
-    foam = np.zeros_like(heights)
     for t in range(frames):  # only the columns near this frame's crest
         lo, hi = max(int(crest[t].min() - reach), 0), min(int(crest[t].max() + reach) + 1, x.size)
         if lo >= hi:
@@ -136,10 +138,13 @@ def _swell(crest, presence, x, scale, *, amplitude):
         profile = np.exp(-(u * np.sqrt(u)))  # u^1.5: a sharp, Stokes-like crest over a long flat back
         v = (d - f32(2.2) * front) / front
         trough = f32(-0.12) * np.exp(-(v * v))
-        heights[t, :, lo:hi] = f32(amplitude) * along * (profile + trough)
+        heights[t, :, lo:hi] += f32(amplitude) * along * (profile + trough)
         lit = np.clip((profile - f32(0.45)) / f32(0.4), f32(0), f32(1))
-        foam[t, :, lo:hi] = along * lit * np.where(d >= 0, f32(1.0), f32(0.8))
-    return heights, foam
+        lit = along * lit * np.where(d >= 0, f32(1.0), f32(0.8))
+        if foam_scale is None:
+            foam[t, :, lo:hi] = lit
+        else:
+            np.maximum(foam[t, :, lo:hi], lit * foam_scale, out=foam[t, :, lo:hi])
 
 
 def _detail(rng, frames, rows, cols, cell_size, fps, *, std):
@@ -159,11 +164,17 @@ def _detail(rng, frames, rows, cols, cell_size, fps, *, std):
     out = np.empty((frames, rows, cols), np.float32)
     step = np.exp(-1j * omega * dt)
     coeff = amp.astype(np.complex128)
-    for i in range(frames):
-        out[i] = np.fft.irfft2(coeff, s=(rows, cols))
+    total = total_sq = 0.0
+    for i in range(frames):  # the moments frame by frame: out.std() would make a temporary the size of out
+        frame = np.fft.irfft2(coeff, s=(rows, cols))
+        out[i] = frame
+        total += float(frame.sum())
+        total_sq += float(np.square(frame).sum())
         coeff = coeff * step
-    s = out.std()
-    return out * np.float32(std / s) if s > 0 else out
+    s = np.sqrt(max(total_sq / out.size - (total / out.size) ** 2, 0.0))
+    if s > 0:
+        out *= np.float32(std / s)
+    return out
 
 
 def _foam_texture(rng, rows, cols):

@@ -70,7 +70,7 @@ class SkeletonResult:
     ----------
     masks : (T, H, W) ndarray of bool
         All waves.
-    labels : (T, H, W) ndarray of int32
+    labels : (T, H, W) ndarray of uint8, uint16 or int32
         0 = no wave, else the tracked wave id (1, 2, ...).
     skeletons : dict of int to (T, H) ndarray of float64
         Crest column per row of each wave id, NaN where the wave is absent.
@@ -190,9 +190,11 @@ def track(masks: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    (T, H, W) ndarray of int32
+    (T, H, W) ndarray of uint8, uint16 or int32: the smallest that holds every id
     """
-    labels = np.zeros(masks.shape, np.int32)
+    # the (T, H, W) labels are the largest array after the heights; retired ids are never reused, so a long,
+    # busy sea can outgrow a small type, and the whole array then moves up to the next
+    labels = np.zeros(masks.shape, np.uint8)
     next_id = 1
     prev = None
     for t in range(masks.shape[0]):
@@ -220,6 +222,8 @@ def track(masks: np.ndarray) -> np.ndarray:
                 ids[j] = next_id
                 next_id += 1
             next_id = max(next_id, int(ids[j]) + 1)
+        while next_id - 1 > np.iinfo(labels.dtype).max:
+            labels = labels.astype(np.uint16 if labels.dtype == np.uint8 else np.int32)
         labels[t] = ids[lab]
         prev = labels[t]
     return labels

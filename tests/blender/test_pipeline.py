@@ -178,7 +178,7 @@ def run_modal(ob, *, press_esc=False):
     reports = []
     fake = SimpleNamespace(report=lambda kind, msg: reports.append((kind, msg)), _ob_name=ob.name,
                            _inputs=mod.gather(context, ob), _fraction=0.0, _message="", _cancel=False,
-                           _result=None, _error=None)
+                           _result=None, _error=None, _t0=time.perf_counter())
     fake._thread = threading.Thread(target=op._work, args=(fake,), daemon=True)
     fake._timer = context.window_manager.event_timer_add(0.05, window=context.window)
     context.window_manager.progress_begin(0, 100)

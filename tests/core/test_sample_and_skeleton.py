@@ -90,6 +90,15 @@ def test_track_gives_a_new_id_to_a_new_wave():
     assert lab[1][5, 3] == 1
 
 
+def test_track_keeps_every_id_apart_past_255_waves():
+    # a blob that vanishes every other frame comes back as a new wave each time: 300 waves in 600 frames
+    m = np.zeros((600, 3, 3), bool)
+    m[::2, 1, 1] = True
+    lab = sk.track(m)
+    assert lab[::2, 1, 1].tolist() == list(range(1, 301))
+    assert lab.dtype == np.uint16 and sk.track(m[:20]).dtype == np.uint8
+
+
 def test_core_imports_without_blender():
     import subprocess
     import sys
