@@ -28,7 +28,7 @@ class SWELL_OT_extract_skeleton(NeedsGrid, bpy.types.Operator):
         finally:
             wm.progress_end()
         show_skeleton(context, ob, res.primary_skeleton)
-        show_mask(ob, res.masks, context.scene.frame_current)
+        show_mask(ob, res.labels, context.scene.frame_current)
         self.report({"INFO"}, f"{len(res.skeletons)} wave(s) tracked; primary is wave {res.primary}")
         return {"FINISHED"}
 
@@ -54,7 +54,7 @@ def run_extraction(ob, progress=None):
 def store_skeleton(ob, res):
     ids = np.array(sorted(res.skeletons), np.int32)
     stack = np.stack([res.skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
-    cache.store(ob, masks=res.masks, labels=res.labels, skeleton_ids=ids, skeleton_lines=stack,
+    cache.store(ob, masks=None, labels=res.labels, skeleton_ids=ids, skeleton_lines=stack,
                 primary=np.int32(res.primary), skeleton_video=np.str_(ob.swell.video_dir))
 
 
@@ -68,7 +68,7 @@ def cached_skeleton(ob, shape=None):
     if str(data.get("skeleton_video", "")) != ob.swell.video_dir:  # another video folder: extract again
         return None
     skels = {int(i): data["skeleton_lines"][k] for k, i in enumerate(data["skeleton_ids"])}
-    return skeleton.SkeletonResult(masks=data["masks"], labels=data["labels"], skeletons=skels,
+    return skeleton.SkeletonResult(labels=data["labels"], skeletons=skels,
                                    primary=int(data["primary"]))
 
 
@@ -116,12 +116,12 @@ def show_skeleton(context, grid_ob, lines):
     return ob
 
 
-def show_mask(ob, masks, scene_frame):
-    """Store the mask of ``scene_frame`` as a point attribute (0/1) the viewport can colour."""
+def show_mask(ob, labels, scene_frame):
+    """Store the wave mask of ``scene_frame`` as a point attribute (0/1) the viewport can colour."""
     s = ob.swell
-    i = min(max(scene_frame - s.frame_start, 0), masks.shape[0] - 1)
+    i = min(max(scene_frame - s.frame_start, 0), labels.shape[0] - 1)
     me = ob.data
     attr = me.attributes.get(MASK_ATTRIBUTE)
     if attr is None:
         attr = me.attributes.new(MASK_ATTRIBUTE, "FLOAT", "POINT")
-    attr.data.foreach_set("value", masks[i].reshape(-1).astype(np.float32))
+    attr.data.foreach_set("value", (labels[i] > 0).reshape(-1).astype(np.float32))

@@ -14,7 +14,9 @@ from .errors import SwellCancelled, SwellInputError
 from .heightfield import HeightSequence, free_memory, validate_heights
 from .target import check_overlap
 
-BYTES_PER_CELL = 26  # input + result + deformed copy + masks, labels, holes, skeleton scratch (measured peak)
+# beyond the input: deformed copy, decayed copy, labels, moved labels, skeleton and fill scratch (10.7 measured
+# at 48 frames of 288x352, tracemalloc peak), with a margin
+BYTES_PER_CELL = 12
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
 
 
@@ -72,7 +74,7 @@ class SynthResult:
     deformed : (T, H, W) ndarray of float32
         The result before decay (the slider previews decay of these); the input itself when nothing moved.
     masks, labels : (T, H, W) ndarray
-        Of the input (as :func:`skeleton.extract` gives them).
+        Of the input, as :func:`skeleton.extract` gives them (masks are ``labels > 0``, worked out when asked for).
     skeletons : (T, H) ndarray of float64
         The input's primary crest.
     out_labels : (T, H, W) ndarray of unsigned or int32 (as ``labels``)
@@ -91,7 +93,6 @@ class SynthResult:
     """
 
     deformed: np.ndarray
-    masks: np.ndarray
     labels: np.ndarray
     skeletons: np.ndarray
     out_labels: np.ndarray
@@ -102,6 +103,10 @@ class SynthResult:
     input: skeleton.SkeletonResult | None = None
     decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
     _heights: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def masks(self) -> np.ndarray:
+        return self.labels > 0
 
     @property
     def frames(self) -> DecayedFrames:
@@ -260,7 +265,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                          lambda f, m: report(0.3 + 0.6 * f, m))
 
     res = SynthResult(
-        deformed=deformed, masks=sk.masks, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
+        deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
     )
     frames = res.frames

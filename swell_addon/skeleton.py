@@ -69,7 +69,7 @@ class SkeletonResult:
     Attributes
     ----------
     masks : (T, H, W) ndarray of bool
-        All waves.
+        All waves (``labels > 0``, worked out when asked for, not stored).
     labels : (T, H, W) ndarray of uint8, uint16 or int32
         0 = no wave, else the tracked wave id (1, 2, ...).
     skeletons : dict of int to (T, H) ndarray of float64
@@ -78,10 +78,13 @@ class SkeletonResult:
         Id of the primary wave (the largest at its first frame); 0 if no wave was found.
     """
 
-    masks: np.ndarray
     labels: np.ndarray
     skeletons: dict = field(default_factory=dict)
     primary: int = 0
+
+    @property
+    def masks(self) -> np.ndarray:
+        return self.labels > 0
 
     @property
     def primary_skeleton(self) -> np.ndarray:
@@ -399,6 +402,7 @@ def extract(
         masks[i] = frame_masks(source[i : i + 1], params)[0]
         _report(progress, 0.7 * (i + 1) / t, f"mask {i + 1}/{t}")
     labels = track(masks)
+    del masks  # the labels say it all: masks == labels > 0
     primary = _primary_id(labels, source)
     skeletons = {}
     for i in range(t):
@@ -408,7 +412,7 @@ def extract(
             sk = skeletons.setdefault(int(w), np.full(heights.shape[:2], np.nan))
             sk[i] = skeleton_columns(labels[i] == w, ridge, search=max(3, 2 * params.downsample))
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
-    return SkeletonResult(masks=masks, labels=labels, skeletons=skeletons, primary=primary)
+    return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary)
 
 
 def _smooth_ridge(heights):

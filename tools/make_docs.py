@@ -42,7 +42,8 @@ def main():
     sk = skeleton.extract(h)
     t = 20
     a = rgb((s.video[t] * 0.7).astype(np.uint8))
-    a[sk.masks[t]] = (a[sk.masks[t]] * 0.5 + np.array([200, 40, 40]) * 0.5).astype(np.uint8)
+    wave = sk.labels[t] > 0
+    a[wave] = (a[wave] * 0.5 + np.array([200, 40, 40]) * 0.5).astype(np.uint8)
     draw_line(a, sk.primary_skeleton[t], (60, 255, 60))
     Image.fromarray(a).save(DOCS / "skeleton.png", optimize=True)
 

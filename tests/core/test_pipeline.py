@@ -83,8 +83,7 @@ def _fill_flicker(sample, sk, tgt, alpha):
     params = pipeline.SwellParams(deform_frames=4)
     params.fill.alpha = alpha
     seq = sample.seq.heights[:12]
-    sub = skeleton.SkeletonResult(sk.masks[:12], sk.labels[:12], {w: s[:12] for w, s in sk.skeletons.items()},
-                                  sk.primary)
+    sub = skeleton.SkeletonResult(sk.labels[:12], {w: s[:12] for w, s in sk.skeletons.items()}, sk.primary)
     res = pipeline.synthesize(seq, params, target=tgt, skeleton_result=sub)
     diffs = [np.abs(res.heights[t + 1] - res.heights[t])[res.holes[t] & res.holes[t + 1]].mean()
              for t in range(5, 11)]
