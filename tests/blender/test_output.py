@@ -35,6 +35,9 @@ def test_exr_and_npz_exports_hold_the_result(sample_grid, tmp_path):
     files = sorted(folder.glob("height_*.exr"))
     assert [f.name for f in files][:2] == ["height_0001.exr", "height_0002.exr"] and len(files) == 12
     np.testing.assert_array_equal(load_heights(folder).heights, result)
+    # what is exported is what renders: frame 9 of the files is frame 9 of the evaluated mesh
+    shown = evaluated_co(sample_grid, 9)[:, 2].reshape(result.shape[1:])
+    np.testing.assert_allclose(load_heights(folder).heights[8], shown, atol=1e-6)
     assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="NPZ") == {"FINISHED"}
     np.testing.assert_array_equal(load_heights(folder.with_suffix(".npz")).heights, result)
 

@@ -165,6 +165,20 @@ def test_frames_before_decay_start_are_untouched(sample):
     assert not np.array_equal(res.heights[9], h[9])
 
 
+def test_lazy_decay_gives_the_same_frames_one_at_a_time(sample):
+    params = pipeline.SwellParams()
+    params.decay = decay.DecayParams(ratio=0.0, start=3, end=8)
+    h = sample.seq.heights[:10]
+    eager = pipeline.synthesize(h, params)
+    lazy = pipeline.synthesize(h, params, lazy_decay=True)
+    assert lazy._heights is None  # no decayed copy of the whole sequence was made
+    frames = lazy.frames
+    assert frames.shape == h.shape and len(frames) == 10
+    for i in range(10):
+        assert np.array_equal(frames[i], eager.heights[i]), i
+    assert np.array_equal(lazy.heights, eager.heights)
+
+
 def test_cancel_stops_with_nothing_returned(small_sample):
     calls = []
 
