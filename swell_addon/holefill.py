@@ -11,11 +11,13 @@ whole candidate set is two matrix products. One candidate is drawn uniformly amo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage as ndi
+from scipy import sparse
+from scipy.sparse import linalg as sparse_linalg
 
 from .errors import SwellInputError
 from .morph import bbox, grow
@@ -51,6 +53,11 @@ class FillParams:
     coherence : float
         A cell keeps copying from last frame's source while that is within ``(1 + coherence)`` of the best
         distance (≥ 0). Larger keeps the filled water evolving like real water for longer; 0 is eq. 13 alone.
+    structure : float
+        Gaussian sigma in cells that splits the water into structure (the smooth surface) and texture (what is
+        left). The structure is continued smoothly across the hole from its rim (a membrane), the texture is
+        synthesised by Efros–Leung, and the two are added. 0 synthesises the heights themselves (the paper),
+        which on a smooth sea full of slopes (an Ocean bake) copies mismatched levels and turns grainy.
     """
 
     window: int = 9
@@ -61,6 +68,7 @@ class FillParams:
     seam: float = 1.0
     coherence: float = 3.0
     relative: bool = False
+    structure: float = 2.0
 
     def validate(self):
         if not isinstance(self.window, (int, np.integer)) or self.window < 3 or self.window % 2 == 0:
@@ -73,6 +81,8 @@ class FillParams:
             raise SwellInputError(f"coherence must be >= 0, got {self.coherence!r}")
         if self.candidates < 1:
             raise SwellInputError(f"candidates must be >= 1, got {self.candidates!r}")
+        if self.structure < 0:
+            raise SwellInputError(f"structure sigma must be >= 0, got {self.structure!r}")
         return self
 
 
@@ -163,6 +173,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         return out, src_map
     if unknown.all():
         raise SwellInputError("the hole covers the whole frame: there is no water to synthesise from")
+    if params.structure > 0:
+        return _fill_structure_and_texture(out, hole, unknown, calm, prev, params, rng, sources, prev_water,
+                                           fallback, ignore)
     w, r = params.window, params.window // 2
     rows, cols = out.shape
     preferred = None
@@ -261,6 +274,72 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     return out, src_map
 
 
+def _fill_structure_and_texture(out, hole, unknown, calm, prev, params, rng, sources, prev_water, fallback, ignore):
+    """The smooth surface continued as a membrane from the rim, plus texture synthesised on what is left."""
+    known = ~unknown
+    texture, prev_texture = split_texture(out, known, prev, params.structure)
+    filled, src_map = fill(texture, hole, calm, prev=prev_texture, params=replace(params, structure=0.0), rng=rng,
+                           sources=sources, prev_water=prev_water, fallback=fallback, ignore=ignore)
+    out[hole] = membrane(out, hole, known)[hole] + filled[hole]
+    if params.alpha == 0.0 and prev is not None:
+        # pure temporal likeness: last frame's own water, a frozen fill (as the plain fill does)
+        still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
+        out[still] = np.asarray(prev, np.float32)[still]
+    return out, src_map
+
+
+def split_texture(frame, known, prev, sigma):
+    """The texture (heights minus their smooth surface) of the known cells, 0 elsewhere, and of ``prev``."""
+    texture = np.where(known, frame - low_pass(frame, known, sigma), np.float32(0))
+    if prev is None:
+        return texture, None
+    prev = np.asarray(prev, np.float32)
+    return texture, prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
+
+
+def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian blur of ``field`` over the ``known`` cells only (normalised convolution), ``(H, W)`` float32."""
+    k = known.astype(np.float32)
+    num = ndi.gaussian_filter(np.where(known, field, 0).astype(np.float32), sigma, mode="nearest")
+    den = ndi.gaussian_filter(k, sigma, mode="nearest")
+    return np.where(den > 1e-6, num / np.maximum(den, 1e-6), field).astype(np.float32)
+
+
+def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
+
+    Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
+    neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
+    free. A faint pull towards the known mean keeps a part that touches no known cell well defined.
+    """
+    rows, cols = field.shape
+    r_idx, c_idx = np.nonzero(solve)
+    n = r_idx.size
+    index = np.full(field.shape, -1, np.int64)
+    index[r_idx, c_idx] = np.arange(n)
+    pull = 1e-4
+    diag = np.full(n, pull)
+    rhs = np.full(n, pull * float(field[known].mean()))
+    i_list, j_list = [], []
+    for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+        nr, nc = r_idx + dy, c_idx + dx
+        inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        me, rr, cc = np.flatnonzero(inside), nr[inside], nc[inside]
+        other = index[rr, cc]
+        free, fixed = other >= 0, known[rr, cc]
+        diag[me[free | fixed]] += 1.0
+        i_list.append(me[free])
+        j_list.append(other[free])
+        np.add.at(rhs, me[fixed], field[rr[fixed], cc[fixed]])
+    i_all, j_all = np.concatenate(i_list), np.concatenate(j_list)
+    a = sparse.csr_matrix((np.concatenate([diag, -np.ones(i_all.size)]),
+                           (np.concatenate([np.arange(n), i_all]), np.concatenate([np.arange(n), j_all]))),
+                          shape=(n, n))
+    out = np.array(field, np.float32, copy=True)
+    out[r_idx, c_idx] = sparse_linalg.spsolve(a, rhs)
+    return out
+
+
 def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
     """For each row of a boolean matrix, the column of one of its True entries, uniformly at random (eq. 13)."""
     rows, cols = np.nonzero(ok)
@@ -321,6 +400,12 @@ def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=No
     w, r = params.window, params.window // 2
     rows, cols = out.shape
     unknown = hole if ignore is None else hole | ignore
+    if params.structure > 0:  # the same split as fill(): the per-pixel search runs on the texture
+        texture, prev_texture = split_texture(out, ~unknown, prev, params.structure)
+        filled = naive_fill(texture, hole, calm, prev=prev_texture, params=replace(params, structure=0.0), rng=rng,
+                            ignore=ignore)
+        out[hole] = membrane(out, hole, ~unknown)[hole] + filled[hole]
+        return out
     centres = candidate_centres(calm & ~unknown, hole, window=w, band=params.band, limit=params.candidates,
                                 rng=rng)
     cand = np.stack([out[c // cols - r : c // cols + r + 1, c % cols - r : c % cols + r + 1] for c in centres])
