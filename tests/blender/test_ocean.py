@@ -8,8 +8,9 @@ import bpy
 import numpy as np
 import pytest
 from blender_helpers import addon_module
+from scipy import ndimage as ndi
 
-from swell_addon import skeleton
+from swell_addon import pipeline, skeleton
 
 
 def bake_ocean(folder, frames=12):
@@ -46,3 +47,16 @@ def test_ocean_bake_crest_lands_on_the_target(empty_scene, tmp_path):
     # a choppy sea's crest jitters from row to row, so this is looser than the sample's 1.5 cells on 90%
     assert np.nanmedian(err) <= 1.5 and np.mean(err <= 3.0) >= 0.6, (np.nanmedian(err), np.mean(err <= 3.0))
     assert np.isfinite(result).all()
+    # the water the wave left is no grainier than the sea around it (the plain fill was 19x here)
+    source = addon_module("operators.common").source_heights(ob)
+    params = addon_module("operators.settings").swell_params(s)
+    holes = pipeline.synthesize(source, params, target=target, skeleton_result=cached).holes
+    ratios = []
+    for t in range(len(result) // 2, len(result)):
+        inner = ndi.binary_erosion(holes[t], iterations=2)
+        sea = ~ndi.binary_dilation(holes[t], iterations=6)
+        if inner.sum() >= 50:
+            lap = ndi.laplace(result[t])
+            ratios.append(lap[inner].std() / lap[sea].std())
+    print("Laplacian of the fill over the sea's", np.round(ratios, 2))
+    assert ratios and np.mean(ratios) <= 3.0, ratios

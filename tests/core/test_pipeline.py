@@ -124,6 +124,27 @@ def test_batched_fill_matches_the_naive_reference_statistically(rng):
     assert abs(fast[hole].std() - slow[hole].std()) < 0.5 * field.std()
 
 
+def test_fill_on_a_smooth_sloping_sea_is_no_grainier_than_the_sea():
+    # an Ocean bake's water is long smooth slopes with little texture: copying heights cell by cell from
+    # windows at other levels turns grainy; the structure/texture split continues the slopes instead
+    rng = np.random.default_rng(3)
+    y, x = np.mgrid[0:96, 0:96].astype(np.float32)
+    field = 0.5 * np.sin(x / 7.0 + 0.3 * np.sin(y / 11.0)) + 0.2 * np.sin(y / 13.0 + x / 17.0)
+    field = (field + 0.01 * ndi.gaussian_filter(rng.normal(size=field.shape), 1.0)).astype(np.float32)
+    hole = np.zeros(field.shape, bool)
+    hole[16:80, 40:52] = True
+    inner, sea = ndi.binary_erosion(hole, iterations=2), ~ndi.binary_dilation(hole, iterations=6)
+
+    def grain(structure):
+        params = holefill.FillParams(structure=structure, band=0)
+        out, _ = holefill.fill(field, hole, ~hole, params=params, rng=np.random.default_rng(0))
+        lap = ndi.laplace(out)
+        return lap[inner].std() / lap[sea].std()
+
+    assert grain(2.0) <= 1.5
+    assert grain(0.0) >= 3.0  # the paper's plain fill, for contrast: this is what the split fixes
+
+
 def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     sk = skeleton.extract(sample.seq.heights[:1])
     h = sample.seq.heights[0]
