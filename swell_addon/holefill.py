@@ -7,6 +7,11 @@ frame's window at ``p``. Both terms share the candidate, so they fold into one w
 ``Σ W (c - z)²`` with ``W = αGM + (1-α)G`` and ``z = (αGMq + (1-α)Gr) / W``; expanded, a whole peel against the
 whole candidate set is two matrix products. One candidate is drawn uniformly among those within
 ``(1+ε)·s_best`` (eq. 13) by a seeded generator.
+
+By default (``FillParams.structure > 0``) this runs on the water's texture only: the heights are split into
+a smooth surface and the rest, the surface is continued across the hole as a membrane from its rim
+(:func:`membrane`), and the synthesised texture is added to it. Copying heights directly from windows at
+other levels turns a sea of smooth slopes grainy.
 """
 
 from __future__ import annotations
