@@ -188,13 +188,15 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         preferred = np.unique(sources[hole & (sources >= 0)])
     centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
                                 preferred=preferred)
-    scarce = centres.size < MIN_CANDIDATES or whole_windows(calm & ~unknown, w).sum() < hole.sum()
+    whole = whole_windows(calm & ~unknown, w)
+    scarce = centres.size < MIN_CANDIDATES or whole.sum() < hole.sum()
     relative = scarce if params.relative is None else params.relative
     if scarce:
         # a sea with crests everywhere (an Ocean bake) has little calm water: sample the waves around instead
         calm = ~unknown if fallback is None else fallback & ~unknown
         centres = candidate_centres(calm, hole, window=w, band=0, limit=params.candidates, rng=rng,
                                     preferred=preferred)
+        whole = whole_windows(calm, w)
     if centres.size == 0:
         out[hole] = float(out[~unknown].mean())
         return out, src_map
@@ -210,8 +212,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     gauss = gaussian_window(w)
     alpha = params.alpha if prev is not None else 1.0
     coherent = sources is not None and 0.0 < alpha < 1.0  # alpha = 0 asks for a frozen fill, 1 for none
-    if coherent:
-        usable = whole_windows(calm & ~unknown, w).ravel()
+    usable = whole.ravel()
     pad_val = np.pad(out, r, mode="reflect")
     pad_known = np.pad(~unknown, r, constant_values=False)
     pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
@@ -282,10 +283,10 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
 def _fill_structure_and_texture(out, hole, unknown, calm, prev, params, rng, sources, prev_water, fallback, ignore):
     """The smooth surface continued as a membrane from the rim, plus texture synthesised on what is left."""
     known = ~unknown
-    texture, prev_texture = split_texture(out, known, prev, params.structure)
+    smooth, texture, prev_texture = split_texture(out, known, prev, params.structure)
     filled, src_map = fill(texture, hole, calm, prev=prev_texture, params=replace(params, structure=0.0), rng=rng,
                            sources=sources, prev_water=prev_water, fallback=fallback, ignore=ignore)
-    out[hole] = membrane(out, hole, known)[hole] + filled[hole]
+    out[hole] = membrane(out, hole, known, guess=smooth)[hole] + filled[hole]
     if params.alpha == 0.0 and prev is not None:
         # pure temporal likeness: last frame's own water, a frozen fill (as the plain fill does)
         still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
@@ -294,12 +295,13 @@ def _fill_structure_and_texture(out, hole, unknown, calm, prev, params, rng, sou
 
 
 def split_texture(frame, known, prev, sigma):
-    """The texture (heights minus their smooth surface) of the known cells, 0 elsewhere, and of ``prev``."""
-    texture = np.where(known, frame - low_pass(frame, known, sigma), np.float32(0))
+    """The smooth surface of the known cells, their texture (the rest; 0 elsewhere), and the texture of ``prev``."""
+    smooth = low_pass(frame, known, sigma)
+    texture = np.where(known, frame - smooth, np.float32(0))
     if prev is None:
-        return texture, None
+        return smooth, texture, None
     prev = np.asarray(prev, np.float32)
-    return texture, prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
+    return smooth, texture, prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
 
 
 def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
@@ -310,12 +312,15 @@ def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(den > 1e-6, num / np.maximum(den, 1e-6), field).astype(np.float32)
 
 
-def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray) -> np.ndarray:
+def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: np.ndarray | None = None,
+             rtol: float = 1e-6) -> np.ndarray:
     """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
 
     Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
     neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
-    free. A faint pull towards the known mean keeps a part that touches no known cell well defined.
+    free. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
+    is symmetric positive definite, so conjugate gradients solve it, started from ``guess`` (a blur of the
+    known water is close); a direct solve takes over if they do not converge.
     """
     rows, cols = field.shape
     r_idx, c_idx = np.nonzero(solve)
@@ -341,7 +346,9 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray) -> np.ndar
                            (np.concatenate([np.arange(n), i_all]), np.concatenate([np.arange(n), j_all]))),
                           shape=(n, n))
     out = np.array(field, np.float32, copy=True)
-    out[r_idx, c_idx] = sparse_linalg.spsolve(a, rhs)
+    x0 = None if guess is None else np.asarray(guess, np.float64)[r_idx, c_idx]
+    x, info = sparse_linalg.cg(a, rhs, x0=x0, rtol=rtol, maxiter=4 * n + 100)
+    out[r_idx, c_idx] = x if info == 0 else sparse_linalg.spsolve(a, rhs)
     return out
 
 
@@ -406,10 +413,10 @@ def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=No
     rows, cols = out.shape
     unknown = hole if ignore is None else hole | ignore
     if params.structure > 0:  # the same split as fill(): the per-pixel search runs on the texture
-        texture, prev_texture = split_texture(out, ~unknown, prev, params.structure)
+        smooth, texture, prev_texture = split_texture(out, ~unknown, prev, params.structure)
         filled = naive_fill(texture, hole, calm, prev=prev_texture, params=replace(params, structure=0.0), rng=rng,
                             ignore=ignore)
-        out[hole] = membrane(out, hole, ~unknown)[hole] + filled[hole]
+        out[hole] = membrane(out, hole, ~unknown, guess=smooth)[hole] + filled[hole]
         return out
     centres = candidate_centres(calm & ~unknown, hole, window=w, band=params.band, limit=params.candidates,
                                 rng=rng)

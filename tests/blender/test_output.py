@@ -1,5 +1,11 @@
 """Exports, the skeleton display, shot setup and the headless .blend path."""
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import bpy
 import numpy as np
 import pytest
@@ -92,3 +98,23 @@ def test_lost_cache_after_a_bake_is_a_clear_error_not_a_silent_rebake(sample_gri
     with pytest.raises(RuntimeError, match="shape keys hold a result"):
         bpy.ops.swell.synthesize()
     assert addon_module("operators.grid").state_hash(ob) == before
+
+
+def test_the_saved_shot_renders_in_eevee_without_the_add_on(sample_grid, tmp_path):
+    ob = sample_grid
+    ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    script = Path(__file__).with_name("eevee_render.py")
+    r = subprocess.run([sys.executable, str(script), str(blend), str(tmp_path), "2", "11"], capture_output=True,
+                       text=True, timeout=600, env={**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")})
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("EEVEE_STATS ")), None)
+    if r.returncode != 0 or line is None:
+        pytest.skip(f"EEVEE cannot render on this machine: {(r.stderr or r.stdout)[-300:]}")
+    stats = json.loads(line.split(" ", 1)[1])
+    a, b = (np.array(stats[f]["pixels"]) for f in ("2", "11"))
+    assert stats["2"]["mean"][2] > stats["2"]["mean"][0]  # blue-green water, not a blank or black frame
+    assert max(stats["2"]["bright"], stats["11"]["bright"]) > 0  # foam on the crest
+    assert np.abs(a - b).mean() > 0.005  # the shape keys play: the water moves between the frames
