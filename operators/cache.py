@@ -1,4 +1,4 @@
-"""Per-grid cache of arrays (source heights, skeleton, result) in an .npz beside the .blend.
+"""Per-grid cache of arrays (source heights, skeleton, undecayed result) in an .npz beside the .blend.
 
 Kept in memory too, so the decay slider's preview does not touch the disk. The file sits at
 ``//swell_cache/<object>.npz`` when the .blend is saved (a relative path, so the shot moves between machines),

@@ -179,8 +179,18 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     if unknown.all():
         raise SwellInputError("the hole covers the whole frame: there is no water to synthesise from")
     if params.structure > 0:
-        return _fill_structure_and_texture(out, hole, unknown, calm, prev, params, rng, sources, prev_water,
-                                           fallback, ignore)
+        texture_params = replace(params, structure=0.0)
+
+        def search(texture, prev_texture):
+            return fill(texture, hole, calm, prev=prev_texture, params=texture_params, rng=rng, sources=sources,
+                        prev_water=prev_water, fallback=fallback, ignore=ignore)
+
+        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search)
+        if params.alpha == 0.0 and prev is not None:
+            # pure temporal likeness: last frame's own water, a frozen fill (as the plain fill below does)
+            still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
+            out[still] = np.asarray(prev, np.float32)[still]
+        return out, src_map
     w, r = params.window, params.window // 2
     rows, cols = out.shape
     preferred = None
@@ -280,18 +290,17 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     return out, src_map
 
 
-def _fill_structure_and_texture(out, hole, unknown, calm, prev, params, rng, sources, prev_water, fallback, ignore):
-    """The smooth surface continued as a membrane from the rim, plus texture synthesised on what is left."""
+def with_structure(out, hole, unknown, prev, sigma, search):
+    """The smooth surface continued as a membrane from the rim, plus the texture ``search`` synthesises.
+
+    ``search(texture, prev_texture)`` fills the hole of the texture and returns ``(filled, extra)``; the
+    result is ``(out, extra)`` with ``out``'s hole cells replaced.
+    """
     known = ~unknown
-    smooth, texture, prev_texture = split_texture(out, known, prev, params.structure)
-    filled, src_map = fill(texture, hole, calm, prev=prev_texture, params=replace(params, structure=0.0), rng=rng,
-                           sources=sources, prev_water=prev_water, fallback=fallback, ignore=ignore)
+    smooth, texture, prev_texture = split_texture(out, known, prev, sigma)
+    filled, extra = search(texture, prev_texture)
     out[hole] = membrane(out, hole, known, guess=smooth)[hole] + filled[hole]
-    if params.alpha == 0.0 and prev is not None:
-        # pure temporal likeness: last frame's own water, a frozen fill (as the plain fill does)
-        still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
-        out[still] = np.asarray(prev, np.float32)[still]
-    return out, src_map
+    return out, extra
 
 
 def split_texture(frame, known, prev, sigma):
@@ -413,11 +422,13 @@ def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=No
     rows, cols = out.shape
     unknown = hole if ignore is None else hole | ignore
     if params.structure > 0:  # the same split as fill(): the per-pixel search runs on the texture
-        smooth, texture, prev_texture = split_texture(out, ~unknown, prev, params.structure)
-        filled = naive_fill(texture, hole, calm, prev=prev_texture, params=replace(params, structure=0.0), rng=rng,
-                            ignore=ignore)
-        out[hole] = membrane(out, hole, ~unknown, guess=smooth)[hole] + filled[hole]
-        return out
+        texture_params = replace(params, structure=0.0)
+
+        def search(texture, prev_texture):
+            return naive_fill(texture, hole, calm, prev=prev_texture, params=texture_params, rng=rng,
+                              ignore=ignore), None
+
+        return with_structure(out, hole, unknown, prev, params.structure, search)[0]
     centres = candidate_centres(calm & ~unknown, hole, window=w, band=params.band, limit=params.candidates,
                                 rng=rng)
     cand = np.stack([out[c // cols - r : c // cols + r + 1, c % cols - r : c % cols + r + 1] for c in centres])
