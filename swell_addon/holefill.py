@@ -20,15 +20,28 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy import linalg, sparse
 from scipy import ndimage as ndi
-from scipy import sparse
 from scipy.sparse import linalg as sparse_linalg
+from threadpoolctl import ThreadpoolController
 
 from .errors import SwellInputError
 from .morph import bbox, grow
 
 CROSS = ndi.generate_binary_structure(2, 1)
 MIN_CANDIDATES = 64
+_BLAS = []  # the ThreadpoolController, made on first use (after scipy has loaded its BLAS)
+
+
+def one_blas_thread():
+    """Context manager: BLAS and LAPACK on one thread while it is open.
+
+    LAPACK's banded Cholesky of a hole's narrow band (45 wide) ran 3x slower when OpenBLAS split it across
+    the threads of a 2-core machine; the fill's matrix products, larger, still gain from the threads.
+    """
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 @dataclass
@@ -229,13 +242,12 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     # the temporal term only counts where the previous frame was water: where the wave stood, it says nothing
     water = np.ones(out.shape, bool) if prev_water is None else prev_water
     pad_water = np.pad(water, r, constant_values=False)
-    dr, dc = np.mgrid[0:w, 0:w]
-    dr, dc = dr.ravel(), dc.ravel()
-    wp = pad_val.shape[1]
-    offs = dr * wp + dc
     zeros = np.zeros(pad_val.shape, np.float32)
+    # value, known, previous frame's water, previous frame: one (H+2r, W+2r, 4) array, so that a cell's four
+    # windows are one block of a sliding-window view and a peel's windows are one fancy-indexed copy
     layers4 = np.stack([pad_val, pad_known.astype(np.float32), pad_water.astype(np.float32),
-                        pad_prev if pad_prev is not None else zeros], axis=-1).reshape(-1, 4)
+                        pad_prev if pad_prev is not None else zeros], axis=-1)
+    windows = sliding_window_view(layers4, (w, w), axis=(0, 1))
     # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
     layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
     order = np.argsort(layers[hole], kind="stable")
@@ -246,14 +258,13 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         rr, cc = h_r[bounds[k] : bounds[k + 1]], h_c[bounds[k] : bounds[k + 1]]
         if rr.size == 0:
             continue
-        # one gather of the four padded layers (value, known, previous frame's water, previous frame)
-        g = layers4[(rr * wp)[:, None] + (cc[:, None] + offs[None, :])]
-        weight = (alpha * gauss) * g[..., 1]
-        target = weight * g[..., 0]
+        g = windows[rr, cc].reshape(rr.size, 4, w * w)
+        weight = (alpha * gauss) * g[:, 1]
+        target = weight * g[:, 0]
         if alpha < 1.0:
-            tw = ((1 - alpha) * gauss) * g[..., 2]
+            tw = ((1 - alpha) * gauss) * g[:, 2]
             weight = weight + tw
-            target = target + tw * g[..., 3]
+            target = target + tw * g[:, 3]
         # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z², one matrix product for the whole peel. The per-row
         # normalisation by Σ W does not change which candidates pass, so it is left out.
         const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
@@ -281,11 +292,10 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         elif coherent:
             # sources are whole windows of untouched water, so the unfilled padded frame holds them
             _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const,
-                               best * (1.0 + params.coherence) + slack, dr, dc, relative)
+                               best * (1.0 + params.coherence) + slack, w, relative)
         out[rr, cc] = vals
-        centre = (rr + r) * wp + (cc + r)
-        layers4[centre, 0] = vals
-        layers4[centre, 1] = 1.0
+        layers4[rr + r, cc + r, 0] = vals
+        layers4[rr + r, cc + r, 1] = 1.0
         src_map[rr, cc] = picked
     return out, src_map
 
@@ -328,12 +338,17 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
     neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
     free. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
-    is symmetric positive definite, so conjugate gradients solve it, started from ``guess`` (a blur of the
-    known water is close); a direct solve takes over if they do not converge.
+    is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
+    the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
+    too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
+    with a direct sparse solve if they do not converge.
     """
     rows, cols = field.shape
     r_idx, c_idx = np.nonzero(solve)
     n = r_idx.size
+    out = np.array(field, np.float32, copy=True)
+    if n == 0:
+        return out
     index = np.full(field.shape, -1, np.int64)
     index[r_idx, c_idx] = np.arange(n)
     pull = 1e-4
@@ -351,26 +366,61 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
         j_list.append(other[free])
         np.add.at(rhs, me[fixed], field[rr[fixed], cc[fixed]])
     i_all, j_all = np.concatenate(i_list), np.concatenate(j_list)
+    banded = _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs)
+    if banded is not None:
+        out[r_idx, c_idx] = banded
+        return out
     a = sparse.csr_matrix((np.concatenate([diag, -np.ones(i_all.size)]),
                            (np.concatenate([np.arange(n), i_all]), np.concatenate([np.arange(n), j_all]))),
                           shape=(n, n))
-    out = np.array(field, np.float32, copy=True)
     x0 = None if guess is None else np.asarray(guess, np.float64)[r_idx, c_idx]
     x, info = sparse_linalg.cg(a, rhs, x0=x0, rtol=rtol, maxiter=4 * n + 100)
-    out[r_idx, c_idx] = x if info == 0 else sparse_linalg.spsolve(a, rhs)
+    out[r_idx, c_idx] = x if info == 0 else sparse_linalg.spsolve(a.tocsc(), rhs)
     return out
+
+
+BANDED_MAX_ENTRIES = 1 << 22  # 32 MiB of float64 band storage; wider holes go to conjugate gradients
+
+
+def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
+    """Solve ``(diag - adjacency) x = rhs`` by banded Cholesky, or None when no numbering keeps the band narrow.
+
+    Cells are numbered component by component, across the hole's narrower direction (row by row or column by
+    column), which keeps every neighbour pair within the band of the widest row or column of one component.
+    """
+    n = r_idx.size
+    labels = ndi.label(solve, structure=CROSS)[0][r_idx, c_idx]
+    best = None
+    for minor, major in ((c_idx, r_idx), (r_idx, c_idx)):
+        pos = np.empty(n, np.int64)
+        pos[np.lexsort((minor, major, labels))] = np.arange(n)
+        width = int(np.abs(pos[i_all] - pos[j_all]).max()) if i_all.size else 0
+        if best is None or width < best[0]:
+            best = (width, pos)
+    width, pos = best
+    if (width + 1) * n > BANDED_MAX_ENTRIES:
+        return None
+    band = np.zeros((width + 1, n))
+    band[width, pos] = diag
+    upper = pos[i_all] < pos[j_all]
+    band[width + pos[i_all[upper]] - pos[j_all[upper]], pos[j_all[upper]]] = -1.0
+    b = np.empty(n)
+    b[pos] = rhs
+    with one_blas_thread():
+        return linalg.solveh_banded(band, b, check_finite=False)[pos]
 
 
 def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
     """For each row of a boolean matrix, the column of one of its True entries, uniformly at random (eq. 13)."""
-    rows, cols = np.nonzero(ok)
+    flat = np.flatnonzero(ok)  # one index array, not two: rows and columns only for the entries picked
+    rows = flat // ok.shape[1]
     counts = np.bincount(rows, minlength=ok.shape[0])
     starts = np.cumsum(counts) - counts
     pick = starts + np.minimum((rng.random(ok.shape[0]) * counts).astype(np.int64), np.maximum(counts - 1, 0))
-    return cols[pick]
+    return flat[pick] - rows[pick] * ok.shape[1]
 
 
-def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, limit, dr, dc, relative):
+def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, limit, w, relative):
     """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
     cols = out.shape[1]
     valid = own >= 0
@@ -378,7 +428,7 @@ def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, 
     if not valid.any():
         return
     o = own[valid]
-    win = pad_val[(o // cols)[:, None] + dr[None, :], (o % cols)[:, None] + dc[None, :]]
+    win = sliding_window_view(pad_val, (w, w))[o // cols, o % cols].reshape(o.size, w * w)
     wv, tv = weight[valid], target[valid]
     d_own = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]
     shift = np.zeros(o.size, np.float32)

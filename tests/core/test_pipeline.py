@@ -124,6 +124,31 @@ def test_batched_fill_matches_the_naive_reference_statistically(rng):
     assert abs(fast[hole].std() - slow[hole].std()) < 0.5 * field.std()
 
 
+@pytest.mark.parametrize("banded", [True, False])
+def test_membrane_continues_a_plane_exactly_and_both_solvers_agree(banded, monkeypatch):
+    # a plane is harmonic, so the smoothest surface through its rim is the plane itself; the banded
+    # Cholesky (strip-shaped holes) and conjugate gradients (holes too wide for a band) must both find it
+    if not banded:
+        monkeypatch.setattr(holefill, "BANDED_MAX_ENTRIES", 0)
+    y, x = np.mgrid[0:64, 0:80].astype(np.float32)
+    plane = (0.03 * x - 0.02 * y + 1.0).astype(np.float32)
+    hole = np.zeros(plane.shape, bool)
+    hole[5:60, 30:41] = True  # a strip, as a moved wave leaves
+    hole[10:20, 50:75] = True  # a second, wider part
+    hole[40:45, 45:70] = True
+    out = holefill.membrane(np.where(hole, 0, plane), hole, ~hole)
+    assert np.abs(out - plane)[hole].max() < 1e-3 * np.ptp(plane)  # the faint pull to the mean, no more
+    assert np.array_equal(out[~hole], plane[~hole])
+    # with cells that leave the surface free (the moved wave), both solvers give the same surface
+    free = np.zeros(plane.shape, bool)
+    free[5:60, 41:44] = True
+    wavy = (plane + 0.1 * np.sin(x / 5.0) * np.cos(y / 7.0)).astype(np.float32)
+    got = holefill.membrane(wavy, hole, ~(hole | free))
+    monkeypatch.setattr(holefill, "BANDED_MAX_ENTRIES", 0 if banded else 1 << 22)
+    other = holefill.membrane(wavy, hole, ~(hole | free))
+    assert np.abs(got - other)[hole].max() < 1e-4
+
+
 def test_fill_on_a_smooth_sloping_sea_is_no_grainier_than_the_sea():
     # an Ocean bake's water is long smooth slopes with little texture: copying heights cell by cell from
     # windows at other levels turns grainy; the structure/texture split continues the slopes instead
