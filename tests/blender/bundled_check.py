@@ -14,7 +14,8 @@ import site
 import sys
 import tempfile
 
-HIDDEN = ("skimage", "scipy", "networkx", "PIL", "imageio", "tifffile", "lazy_loader", "OpenEXR", "Imath", "threadpoolctl")
+HIDDEN = ("skimage", "scipy", "networkx", "PIL", "imageio", "tifffile", "lazy_loader", "OpenEXR", "Imath",
+          "threadpoolctl")
 VENV_SITE = [os.path.realpath(p) for p in site.getsitepackages()]
 
 
