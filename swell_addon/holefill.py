@@ -248,6 +248,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     layers4 = np.stack([pad_val, pad_known.astype(np.float32), pad_water.astype(np.float32),
                         pad_prev if pad_prev is not None else zeros], axis=-1)
     windows = sliding_window_view(layers4, (w, w), axis=(0, 1))
+    source_windows = sliding_window_view(pad_val, (w, w))  # sources are untouched water: the unfilled frame
     # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
     layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
     order = np.argsort(layers[hole], kind="stable")
@@ -290,9 +291,8 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             vals[was_water] = pad_prev[rr[was_water] + r, cc[was_water] + r]
             picked[was_water] = -1
         elif coherent:
-            # sources are whole windows of untouched water, so the unfilled padded frame holds them
-            _prefer_own_source(vals, picked, sources[rr, cc], usable, pad_val, out, weight, target, const,
-                               best * (1.0 + params.coherence) + slack, w, relative)
+            _prefer_own_source(vals, picked, sources[rr, cc], usable, source_windows, out, weight, target, const,
+                               best * (1.0 + params.coherence) + slack, relative)
         out[rr, cc] = vals
         layers4[rr + r, cc + r, 0] = vals
         layers4[rr + r, cc + r, 1] = 1.0
@@ -420,7 +420,7 @@ def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
     return flat[pick] - rows[pick] * ok.shape[1]
 
 
-def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, const, limit, w, relative):
+def _prefer_own_source(vals, picked, own, usable, source_windows, out, weight, target, const, limit, relative):
     """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
     cols = out.shape[1]
     valid = own >= 0
@@ -428,7 +428,7 @@ def _prefer_own_source(vals, picked, own, usable, pad_val, out, weight, target, 
     if not valid.any():
         return
     o = own[valid]
-    win = sliding_window_view(pad_val, (w, w))[o // cols, o % cols].reshape(o.size, w * w)
+    win = source_windows[o // cols, o % cols].reshape(o.size, -1)
     wv, tv = weight[valid], target[valid]
     d_own = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]
     shift = np.zeros(o.size, np.float32)
