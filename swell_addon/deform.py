@@ -64,25 +64,35 @@ def _first_valid(s):
     return out
 
 
-def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0, smooth: float = 3.0) -> np.ndarray:
+def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0, smooth: float = 3.0,
+                max_slope: float = 0.5) -> np.ndarray:
     """Offsets ``D_t = S_t - T_t`` per row (eq. 9), smooth everywhere.
 
-    Rows where either curve is missing take the offset of the nearest defined row, faded linearly to 0 over
-    ``feather`` rows, then everything is smoothed along the rows (Gaussian, ``smooth`` rows), so there is never
-    a step and a crest line that jitters from row to row (a choppy sea) does not tear the water into streaks.
+    Crest rows the target does not reach take the offset of the nearest row it does, faded to 0 (the crest
+    bends back to where it was) over ``feather`` rows or, for a large offset, over as many rows as keep the
+    fade within ``max_slope`` cells per row. Rows beyond the crest's ends hold only the water around its tips:
+    they move rigidly with the nearest crest row, since fading them shears that water into diagonal streaks
+    (eq. 10 moves each row on its own). Everything is then smoothed along the rows (Gaussian, ``smooth`` rows),
+    so there is never a step and a crest line that jitters from row to row (a choppy sea) does not tear the
+    water into streaks.
 
     Returns
     -------
     (H,) ndarray of float64
     """
-    d = np.asarray(skeleton, np.float64) - np.asarray(shape_t, np.float64)
+    s = np.asarray(skeleton, np.float64)
+    d = s - np.asarray(shape_t, np.float64)
     ok = np.isfinite(d)
     if not ok.any():
         return np.zeros_like(d)
     if not ok.all():
         dist, (idx,) = ndi.distance_transform_edt(~ok, return_indices=True)
-        fade = np.clip(1.0 - dist / max(feather, 1e-9), 0.0, 1.0)
-        d = np.where(ok, d, d[idx] * fade)
+        length = np.maximum(max(feather, 1e-9), np.abs(d[idx]) / max(max_slope, 1e-9))
+        d = np.where(ok, d, d[idx] * np.clip(1.0 - dist / length, 0.0, 1.0))
+    crest = np.isfinite(s)
+    if not crest.all():
+        rows = np.flatnonzero(crest)
+        d = np.interp(np.arange(d.size), rows, d[rows])  # linear across gaps, constant past the ends
     return ndi.gaussian_filter1d(d, smooth, mode="nearest")
 
 

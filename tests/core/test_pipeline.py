@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from swell_addon import decay, holefill, pipeline, skeleton, target
+from swell_addon import decay, deform, holefill, pipeline, skeleton, target
 from swell_addon.errors import SwellCancelled, SwellInputError
 
 N = 16
@@ -30,6 +30,20 @@ def test_crest_lands_on_the_target_after_n_frames(bent):
         err = np.abs(again.primary_skeleton[t] - tgt)[rows]
         assert np.mean(err <= 1.5) >= 0.9, t
         assert np.nanmedian(err) <= 1.0, t
+
+
+def test_water_beyond_the_crest_tips_moves_without_shearing():
+    # eq. 10 moves each row on its own: an offset that changes fast from row to row shears the water into
+    # diagonal streaks. Past the crest's tips (only water there) rows move with the tip; crest rows the
+    # target does not reach bend back no steeper than max_slope cells per row.
+    rows = np.arange(100, dtype=float)
+    crest = np.where((rows >= 30) & (rows < 90), 50.0, np.nan)
+    tgt = np.where((rows >= 20) & (rows < 70), 80.0, np.nan)  # reaches above the tip, stops short of the end
+    d = deform.row_offsets(crest, tgt, max_slope=0.5)
+    assert np.allclose(d[30:65], -30.0, atol=0.1)  # the crest lands on the target
+    assert np.allclose(d[:25], d[30], atol=0.1)  # water above the tip moves with it
+    assert np.abs(np.diff(d)).max() <= 0.5 + 0.05
+    assert np.abs(d[89]) < np.abs(d[69])  # the unreached end bends back towards where it was
 
 
 def test_follow_mode_keeps_travelling_with_the_targets_shape(sample):
