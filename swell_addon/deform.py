@@ -151,12 +151,14 @@ def feather(region: np.ndarray, width: float) -> np.ndarray:
     """1 at least ``width`` cells inside ``region``, falling smoothly to 0 at its edge, 0 outside.
 
     A box average of the region over ``2·width + 1`` cells, rescaled so that the edge maps to 0: separable,
-    so much cheaper than a distance transform, and smooth, which is all a cross-fade needs.
+    so much cheaper than a distance transform, and smooth, which is all a cross-fade needs. The frame's
+    border is not an edge: a wave that runs off the grid goes on past it, and fading it there would bend the
+    moved wave down to the old water in the last rows (a hard line across a render's edge).
     """
     if width <= 0:
         return region.astype(np.float32)
     size = 2 * int(round(width)) + 1
-    mean = ndi.uniform_filter(region.astype(np.float32), size=size, mode="constant")
+    mean = ndi.uniform_filter(region.astype(np.float32), size=size, mode="nearest")
     return np.where(region, np.clip(2.0 * mean - 1.0, 0.0, 1.0), 0.0).astype(np.float32)
 
 
@@ -225,6 +227,20 @@ class Move:
         return np.where(self.active[:, None], out, height).astype(np.float32)
 
 
+def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
+    """``(rows, c1 - c0)`` weights that fade a moved row out before its source runs off the grid.
+
+    Past the grid there is nothing to move in, so a wave that reaches the frame's side would otherwise end
+    in a hard cut where its source leaves the grid. The fade is ``soft`` cells wide, narrower for a row that
+    moves less than that (a small shift shows almost nothing from past the edge).
+    """
+    d = np.asarray(offsets, np.float64)[:, None]
+    src = np.arange(c0, c1, dtype=np.float64)[None, :] + d
+    room = np.where(d < 0, src, cols - 1 - src)
+    width = np.maximum(np.minimum(soft, np.abs(d)), 1e-6)
+    return np.clip((room + 1.0) / width, 0.0, 1.0).astype(np.float32)
+
+
 def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, soft: float = 8.0,
               eps: float = 1e-3) -> Move:
     """Move the wave region of one frame by its row offsets (eq. 10), with a feathered edge.
@@ -257,6 +273,7 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     shifted[win] = shift_rows(height[win], offsets[r0:r1])
     alpha = np.zeros(region.shape, np.float32)
     alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False), 0.0, 1.0)
+    alpha[win] *= _fade_before_the_grid_ends(offsets[r0:r1], c0, c1, region.shape[1], soft)
     alpha[~active] = 0.0
     full = alpha >= 1.0 - 1e-4
     hole = region & ~full & active[:, None]

@@ -46,6 +46,32 @@ def test_water_beyond_the_crest_tips_moves_without_shearing():
     assert np.abs(d[89]) < np.abs(d[69])  # the unreached end bends back towards where it was
 
 
+def _crest_through_the_frame(cols=80, rows=60, column=30):
+    x = np.arange(cols, dtype=np.float32)[None, :]
+    height = np.broadcast_to(np.exp(-((x - column) ** 2) / 20.0), (rows, cols)).astype(np.float32)
+    region = np.zeros((rows, cols), bool)
+    region[:, column - 12 : column + 13] = True
+    return height, region
+
+
+def test_a_crest_that_runs_off_the_top_and_bottom_moves_right_up_to_the_frame_edge():
+    # the frame's border is not the wave's end: fading the moved wave there bends it down to the old
+    # water in the last rows, a hard line across the render's edge
+    height, region = _crest_through_the_frame()
+    mv = deform.move_wave(height, region, np.full(height.shape[0], -10.0))
+    moved_crest = mv.alpha[:, 40]
+    assert moved_crest.min() == 1.0
+    assert np.allclose(mv.shifted[[0, -1], 40], height[0, 30], atol=1e-3)
+
+
+def test_a_wave_whose_source_leaves_the_grid_fades_out_instead_of_ending_in_a_cut():
+    height, region = _crest_through_the_frame(column=14)
+    region[:, :2] = True  # the skirt reaches the frame's side
+    mv = deform.move_wave(height, region, np.full(height.shape[0], -20.0))  # moves 20 cells right
+    assert mv.alpha[:, :20].max() == 0.0  # nothing from past the grid shows
+    assert np.abs(np.diff(mv.alpha, axis=1)).max() <= 0.3  # a fade over cells, not a step
+
+
 def test_follow_mode_keeps_travelling_with_the_targets_shape(sample):
     sk = skeleton.extract(sample.seq.heights)
     s0 = sk.primary_skeleton[0]
