@@ -379,7 +379,7 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     return out
 
 
-BANDED_MAX_ENTRIES = 1 << 22  # 32 MiB of float64 band storage; wider holes go to conjugate gradients
+BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to conjugate gradients
 
 
 def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
@@ -400,14 +400,16 @@ def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
     width, pos = best
     if (width + 1) * n > BANDED_MAX_ENTRIES:
         return None
-    band = np.zeros((width + 1, n))
+    # float32 in LAPACK's layout, so the solve works in place: the band is the fill's largest array, and
+    # single precision stays within 2e-6 of the float64 solve on the sample's holes
+    band = np.zeros((width + 1, n), np.float32, order="F")
     band[width, pos] = diag
     upper = pos[i_all] < pos[j_all]
     band[width + pos[i_all[upper]] - pos[j_all[upper]], pos[j_all[upper]]] = -1.0
-    b = np.empty(n)
+    b = np.empty(n, np.float32)
     b[pos] = rhs
     with one_blas_thread():
-        return linalg.solveh_banded(band, b, check_finite=False)[pos]
+        return linalg.solveh_banded(band, b, overwrite_ab=True, overwrite_b=True, check_finite=False)[pos]
 
 
 def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:

@@ -184,7 +184,7 @@ def test_membrane_continues_a_plane_exactly_and_both_solvers_agree(banded, monke
     free[5:60, 41:44] = True
     wavy = (plane + 0.1 * np.sin(x / 5.0) * np.cos(y / 7.0)).astype(np.float32)
     got = holefill.membrane(wavy, hole, ~(hole | free))
-    monkeypatch.setattr(holefill, "BANDED_MAX_ENTRIES", 0 if banded else 1 << 22)
+    monkeypatch.setattr(holefill, "BANDED_MAX_ENTRIES", 0 if banded else 1 << 21)
     other = holefill.membrane(wavy, hole, ~(hole | free))
     assert np.abs(got - other)[hole].max() < 1e-4
 
