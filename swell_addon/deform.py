@@ -148,18 +148,23 @@ def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
 
 
 def feather(region: np.ndarray, width: float) -> np.ndarray:
-    """1 at least ``width`` cells inside ``region``, falling smoothly to 0 at its edge, 0 outside.
+    """1 at least ``1.5·width`` cells inside ``region``, falling smoothly (C¹) to 0 at its edge, 0 outside.
 
-    A box average of the region over ``2·width + 1`` cells, rescaled so that the edge maps to 0: separable,
+    A box average of the region over ``2·round(1.5·width) + 1`` cells, rescaled so that the edge maps to 0: separable,
     so much cheaper than a distance transform, and smooth, which is all a cross-fade needs. The frame's
     border is not an edge: a wave that runs off the grid goes on past it, and fading it there would bend the
     moved wave down to the old water in the last rows (a hard line across a render's edge).
     """
     if width <= 0:
         return region.astype(np.float32)
-    size = 2 * int(round(width)) + 1
+    # smoothstep over 1.5x the width: as steep at its middle as a linear ramp over the width, but without the
+    # kinks where a linear ramp starts and stops, which crease a cross-fade between two surfaces of different
+    # slope (the moved wave's front running over the water ahead). On the Ocean bake's last frames this took
+    # the cross-fades' mean |Laplacian| from 2.7x / 1.5x the sea's (front / back) to 2.2x / 1.0x.
+    size = 2 * int(round(1.5 * width)) + 1
     mean = ndi.uniform_filter(region.astype(np.float32), size=size, mode="nearest")
-    return np.where(region, np.clip(2.0 * mean - 1.0, 0.0, 1.0), 0.0).astype(np.float32)
+    ramp = np.where(region, np.clip(2.0 * mean - 1.0, 0.0, 1.0), 0.0)
+    return (ramp * ramp * (3.0 - 2.0 * ramp)).astype(np.float32)
 
 
 @dataclass

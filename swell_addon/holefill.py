@@ -146,7 +146,7 @@ def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: 
 def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
          params: FillParams | None = None, rng=None, sources: np.ndarray | None = None,
          prev_water: np.ndarray | None = None, fallback: np.ndarray | None = None,
-         ignore: np.ndarray | None = None):
+         ignore: np.ndarray | None = None, cover: np.ndarray | None = None):
     """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
 
     Parameters
@@ -171,6 +171,10 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         Where ``prev`` was water (not a wave); the temporal term ignores the other cells.
     ignore : (H, W) ndarray of bool, optional
         Cells that are neither known water nor to be filled (covered by the moved wave).
+    cover : (H, W) ndarray of float32, optional
+        The heights the moved wave puts on the ``ignore`` cells. The smooth surface of the fill then runs into
+        them where the hole meets the moved wave (without it, it arrives there flat, and the cross-fade into a
+        sloping moved wave shows as a crease).
     fallback : (H, W) ndarray of bool, optional
         Where candidates may come from when ``calm`` has fewer whole windows than the hole has cells (too little
         to stand for the water), default: anywhere known.
@@ -198,7 +202,8 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             return fill(texture, hole, calm, prev=prev_texture, params=texture_params, rng=rng, sources=sources,
                         prev_water=prev_water, fallback=fallback, ignore=ignore)
 
-        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search)
+        held = None if cover is None or ignore is None else (ignore, cover)
+        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, held)
         if params.alpha == 0.0 and prev is not None:
             # pure temporal likeness: last frame's own water, a frozen fill (as the plain fill below does)
             still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
@@ -300,16 +305,22 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     return out, src_map
 
 
-def with_structure(out, hole, unknown, prev, sigma, search):
+def with_structure(out, hole, unknown, prev, sigma, search, held=None):
     """The smooth surface continued as a membrane from the rim, plus the texture ``search`` synthesises.
 
     ``search(texture, prev_texture)`` fills the hole of the texture and returns ``(filled, extra)``; the
-    result is ``(out, extra)`` with ``out``'s hole cells replaced.
+    result is ``(out, extra)`` with ``out``'s hole cells replaced. ``held = (cells, heights)``: more cells,
+    outside the hole, where the membrane holds the given heights.
     """
     known = ~unknown
     smooth, texture, prev_texture = split_texture(out, known, prev, sigma)
     filled, extra = search(texture, prev_texture)
-    out[hole] = membrane(out, hole, known, guess=smooth)[hole] + filled[hole]
+    if held is None:
+        surface = membrane(out, hole, known, guess=smooth)
+    else:
+        cells, heights = held
+        surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth)
+    out[hole] = surface[hole] + filled[hole]
     return out, extra
 
 

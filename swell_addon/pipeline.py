@@ -316,7 +316,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         # the fill synthesises the water behind the wave; the moved wave is then laid over it
         background, sources = holefill.fill(heights[i], hole, calm, prev=prev_out, params=params.fill,
                                             rng=frame_rng, sources=sources, prev_water=prev_water,
-                                            fallback=~region, ignore=mv.ignore)
+                                            fallback=~region, ignore=mv.ignore, cover=mv.shifted)
         prev_water = calm | hole
         t2 = time.perf_counter()
         # the temporal term reads the unblended fill: blending what the next frame copies would blur it a

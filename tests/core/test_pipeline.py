@@ -72,6 +72,35 @@ def test_a_wave_whose_source_leaves_the_grid_fades_out_instead_of_ending_in_a_cu
     assert np.abs(np.diff(mv.alpha, axis=1)).max() <= 0.3  # a fade over cells, not a step
 
 
+def test_the_moved_wave_fades_in_without_a_kink():
+    # a linear cross-fade starts and stops with a kink, which creases the blend of two sloping surfaces
+    region = np.zeros((5, 120), bool)
+    region[:, 20:100] = True
+    alpha = deform.feather(region, 10.0)[2]
+    step = np.abs(np.diff(alpha))
+    assert alpha[60] == 1.0 and alpha[19] == 0.0
+    assert np.abs(np.diff(alpha, 2)).max() <= 0.4 * step.max()
+    assert step.max() <= 1.0 / 10.0 + 0.01  # no steeper than a linear ramp over the width
+
+
+def test_the_water_behind_the_wave_runs_into_the_moved_wave_instead_of_meeting_it_flat():
+    shape = (40, 60)
+    known_level, wave_level = 0.0, 1.0
+    frame = np.full(shape, known_level, np.float32)
+    hole = np.zeros(shape, bool)
+    hole[:, 20:40] = True
+    covered = np.zeros(shape, bool)
+    covered[:, 40:] = True  # the moved wave stands here, at wave_level
+    cover = np.full(shape, wave_level, np.float32)
+    params = holefill.FillParams(band=0)
+    flat, _ = holefill.fill(frame, hole, ~(hole | covered), params=params, ignore=covered)
+    joined, _ = holefill.fill(frame, hole, ~(hole | covered), params=params, ignore=covered, cover=cover)
+    assert np.abs(flat[:, 20:40]).max() < 0.05  # without the cover: flat up to the wave (a crease)
+    profile = joined[20, 20:40]
+    assert np.all(np.diff(profile) > 0)  # rises all the way from the old water to the moved wave
+    assert 0.3 < profile[10] < 0.7
+
+
 def test_follow_mode_keeps_travelling_with_the_targets_shape(sample):
     sk = skeleton.extract(sample.seq.heights)
     s0 = sk.primary_skeleton[0]
