@@ -172,9 +172,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     ignore : (H, W) ndarray of bool, optional
         Cells that are neither known water nor to be filled (covered by the moved wave).
     cover : (H, W) ndarray of float32, optional
-        The heights the moved wave puts on the ``ignore`` cells. The smooth surface of the fill then runs into
-        them where the hole meets the moved wave (without it, it arrives there flat, and the cross-fade into a
-        sloping moved wave shows as a crease).
+        The heights the moved wave puts on the ``ignore`` cells. With ``params.structure > 0`` the smooth
+        surface of the fill then runs into them where the hole meets the moved wave (without it, it arrives
+        there flat, and the cross-fade into a sloping moved wave shows as a crease).
     fallback : (H, W) ndarray of bool, optional
         Where candidates may come from when ``calm`` has fewer whole windows than the hole has cells (too little
         to stand for the water), default: anywhere known.
