@@ -117,14 +117,14 @@ def whole_windows(mask: np.ndarray, window: int) -> np.ndarray:
     return ndi.minimum_filter(mask.view(np.uint8), size=window, mode="constant", cval=0).astype(bool)
 
 
-def candidate_centres(calm: np.ndarray, hole: np.ndarray, *, window: int, band: int, limit: int, rng,
+def candidate_centres(whole: np.ndarray, hole: np.ndarray, *, window: int, band: int, limit: int, rng,
                       preferred: np.ndarray | None = None) -> np.ndarray:
-    """Flat indices of candidate window centres: whole window in calm, known water, near the hole.
+    """Flat indices of candidate window centres near the hole, among ``whole`` (:func:`whole_windows` of water).
 
     ``preferred`` (flat indices, e.g. the previous frame's picks) are kept first when they are still valid.
     """
     r = window // 2
-    ok = whole_windows(calm & ~hole, window)
+    ok = whole.copy()
     if band > 0 and hole.any():
         near = grow(hole, band)
         ok_near = ok & near
@@ -214,17 +214,16 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     preferred = None
     if sources is not None:
         preferred = np.unique(sources[hole & (sources >= 0)])
-    centres = candidate_centres(calm, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
-                                preferred=preferred)
     whole = whole_windows(calm & ~unknown, w)
+    centres = candidate_centres(whole, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
+                                preferred=preferred)
     scarce = centres.size < MIN_CANDIDATES or whole.sum() < hole.sum()
     relative = scarce if params.relative is None else params.relative
     if scarce:
         # a sea with crests everywhere (an Ocean bake) has little calm water: sample the waves around instead
-        calm = ~unknown if fallback is None else fallback & ~unknown
-        centres = candidate_centres(calm, hole, window=w, band=0, limit=params.candidates, rng=rng,
+        whole = whole_windows(~unknown if fallback is None else fallback & ~unknown, w)
+        centres = candidate_centres(whole, hole, window=w, band=0, limit=params.candidates, rng=rng,
                                     preferred=preferred)
-        whole = whole_windows(calm, w)
     if centres.size == 0:
         out[hole] = float(out[~unknown].mean())
         return out, src_map
@@ -492,8 +491,8 @@ def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=No
                               ignore=ignore), None
 
         return with_structure(out, hole, unknown, prev, params.structure, search)[0]
-    centres = candidate_centres(calm & ~unknown, hole, window=w, band=params.band, limit=params.candidates,
-                                rng=rng)
+    centres = candidate_centres(whole_windows(calm & ~unknown, w), hole, window=w, band=params.band,
+                                limit=params.candidates, rng=rng)
     cand = np.stack([out[c // cols - r : c // cols + r + 1, c % cols - r : c % cols + r + 1] for c in centres])
     gauss = gaussian_window(w).reshape(w, w)
     alpha = params.alpha if prev is not None else 1.0
