@@ -1,0 +1,206 @@
+"""Ocean test seas made by Blender's Ocean modifier, with top-down Cycles renders of them as video.
+
+Run with a Python that has the ``bpy`` wheel (``make corpus`` does):
+
+    python tools/ocean_corpus.py OUT_DIR [CASE ...]
+
+Each case is one bake of the Ocean modifier (its own FFT spectrum code, not this project's), read back from
+its ``disp_####.exr`` (G = height) and ``foam_####.exr`` files, and rendered from straight above in Cycles as
+a gray video: a diffuse sea lit by a low sun, the modifier's own foam white. It writes
+``OUT_DIR/<case>/heights.npz`` (``heights`` (T, H, W) float32 m, ``cell_size``, ``fps``, ``settings``),
+``OUT_DIR/<case>/frames/frame_0001.png`` … (8-bit gray, image row 0 = grid row 0) and ``foam.npy``.
+The cases cover three spectra, two choppiness settings and two resolutions (the modifier's ``resolution``
+12 → 144², 16 → 256² cells). Everything is seeded: the same wheel gives the same files.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+FRAMES = 24
+FPS = 12.0  # sea seconds per frame: 1/12 s, so crests move about a cell a frame
+SPATIAL_SIZE = 50.0  # metres across the bake
+CASES = {
+    "phillips_144_chop05": dict(spectrum="PHILLIPS", resolution=12, choppiness=0.5, wind_velocity=12.0,
+                                wave_alignment=0.8, random_seed=3),
+    "jonswap_256_chop15": dict(spectrum="JONSWAP", resolution=16, choppiness=1.5, wind_velocity=14.0,
+                               wave_alignment=0.7, fetch_jonswap=60.0, random_seed=5),
+    "tma_144_chop15": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=12, choppiness=1.5, wind_velocity=12.0,
+                           wave_alignment=0.9, depth=20.0, random_seed=11),
+    "tma_256_chop05": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=16, choppiness=0.5, wind_velocity=10.0,
+                           wave_alignment=0.6, depth=12.0, random_seed=2),
+}
+COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
+              bake_foam_fade=0.9)
+
+
+def bake(case: str, folder: Path) -> dict:
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    ob = bpy.context.active_object
+    m = ob.modifiers.new("Ocean", "OCEAN")
+    settings = dict(COMMON, **CASES[case])
+    for key, value in settings.items():
+        setattr(m, key, value)
+    m.frame_start, m.frame_end = 1, FRAMES
+    m.filepath = str(folder)
+    # the bake evaluates the modifier's animated time at every frame: without keys the sea stands still
+    for frame, value in ((1, 0.0), (FRAMES, (FRAMES - 1) / FPS)):
+        m.time = value
+        ob.keyframe_insert(f'modifiers["{m.name}"].time', frame=frame)
+    for fc in _fcurves(ob):
+        for k in fc.keyframe_points:
+            k.interpolation = "LINEAR"
+
+    with bpy.context.temp_override(object=ob, active_object=ob):
+        bpy.ops.object.ocean_bake(modifier="Ocean")
+    _wait_for(folder, "disp_*.exr", FRAMES)
+    _wait_for(folder, "foam_*.exr", FRAMES)
+    return settings
+
+
+def _fcurves(ob):
+    act = ob.animation_data.action
+    if hasattr(act, "fcurves"):  # up to 4.5
+        return act.fcurves
+    from bpy_extras import anim_utils
+
+    return anim_utils.action_get_channelbag_for_slot(act, ob.animation_data.action_slot).fcurves
+
+
+def _wait_for(folder, pattern, count, timeout=300):
+    """The bake runs as a job that returns before its files exist: wait until they stop growing."""
+    deadline, sizes = time.time() + timeout, None
+    while time.time() < deadline:
+        files = sorted(folder.glob(pattern))
+        now = [f.stat().st_size for f in files]
+        if len(files) >= count and now == sizes and all(now):
+            return files
+        sizes = now
+        time.sleep(0.5)
+    raise RuntimeError(f"the Ocean bake did not write {count} {pattern} files in {folder}")
+
+
+def read_channel(path: Path, channel: int) -> np.ndarray:
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        pixels = next(iter(f.channels().values())).pixels
+    a = np.asarray(pixels, np.float32)
+    return a[..., channel] if a.ndim == 3 else a
+
+
+def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path) -> None:
+    """Top-down Cycles renders: a grid carrying the heights, diffuse gray water, the bake's foam white."""
+    import bpy
+    from PIL import Image
+
+    t, rows, cols = heights.shape
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    me = bpy.data.meshes.new("sea")
+    yy, xx = np.mgrid[0:rows, 0:cols].astype(np.float32) * cell
+    me.vertices.add(rows * cols)
+    quads = (np.arange(rows - 1)[:, None] * cols + np.arange(cols - 1)[None, :]).ravel()
+    loops = np.stack([quads, quads + 1, quads + cols + 1, quads + cols], axis=1).ravel()
+    me.loops.add(loops.size)
+    me.loops.foreach_set("vertex_index", loops.astype(np.int32))
+    me.polygons.add(quads.size)
+    me.polygons.foreach_set("loop_start", np.arange(0, loops.size, 4, dtype=np.int32))
+    me.polygons.foreach_set("use_smooth", np.ones(quads.size, bool))
+    attr = me.attributes.new("foam", "FLOAT", "POINT")
+    ob = bpy.data.objects.new("sea", me)
+    scene.collection.objects.link(ob)
+    mat = bpy.data.materials.new("water")
+    mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    bsdf = nodes["Principled BSDF"]
+    bsdf.inputs["Roughness"].default_value = 0.6
+    foam_in = nodes.new("ShaderNodeAttribute")
+    foam_in.attribute_name = "foam"
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["A"].default_value = (0.12, 0.16, 0.18, 1.0)
+    mix.inputs["B"].default_value = (0.95, 0.95, 0.95, 1.0)
+    mat.node_tree.links.new(foam_in.outputs["Fac"], mix.inputs["Factor"])
+    mat.node_tree.links.new(mix.outputs["Result"], bsdf.inputs["Base Color"])
+    me.materials.append(mat)
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy = 4.0
+    sun.rotation_euler = (np.radians(60), 0.0, np.radians(-90))  # low, from -x: wave fronts lit
+    scene.collection.objects.link(sun)
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = max(rows, cols) * cell
+    cam.location = ((cols - 1) / 2 * cell, (rows - 1) / 2 * cell, 100.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 8
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x, scene.render.resolution_y = cols, rows
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "BW"
+    scene.world = bpy.data.worlds.new("sky")
+    scene.world.color = (0.05, 0.05, 0.05)
+    frames = out / "frames"
+    frames.mkdir(parents=True, exist_ok=True)
+    for i in range(t):
+        co = np.stack([xx, yy, heights[i]], axis=-1).ravel()
+        me.vertices.foreach_set("co", co)
+        attr.data.foreach_set("value", np.clip(foam[i], 0, 1).ravel())
+        me.update()
+        path = out / f"render_{i:04d}.png"
+        scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+        img = np.asarray(Image.open(path).convert("L"))
+        # the camera looks down, so the image's top row is the grid's last row
+        Image.fromarray(np.ascontiguousarray(img[::-1])).save(frames / f"frame_{i + 1:04d}.png")
+        path.unlink()
+
+
+def make_case(case: str, root: Path) -> Path:
+    out = root / case
+    bake_dir = out / "bake"
+    t0 = time.time()
+    settings = bake(case, bake_dir)
+    disp = sorted(bake_dir.glob("disp_*.exr"))[:FRAMES]
+    foams = sorted(bake_dir.glob("foam_*.exr"))[:FRAMES]
+    # EXR rows run top to bottom; the grid's row 0 is the image's bottom row, as Blender shows the texture
+    heights = np.stack([read_channel(f, 1)[::-1] for f in disp]).astype(np.float32)
+    foam = np.stack([read_channel(f, 0)[::-1] for f in foams]).astype(np.float32)
+    cell = SPATIAL_SIZE / heights.shape[2]
+    fps = FPS
+    np.savez_compressed(out / "heights.npz", heights=heights, cell_size=np.float32(cell), fps=np.float32(fps),
+                        settings=np.array(json.dumps(settings)))
+    np.save(out / "foam.npy", foam)
+    render_video(heights, foam, cell, out)
+    for f in bake_dir.iterdir():
+        f.unlink()
+    bake_dir.rmdir()
+    print(f"{case}: {heights.shape} cells of {cell:.3f} m, foam {np.mean(foam > 0.5):.1%}, {time.time() - t0:.0f} s")
+    return out
+
+
+def main(argv) -> int:
+    root = Path(argv[0])
+    cases = argv[1:] or list(CASES)
+    for case in cases:
+        if case not in CASES:
+            print(f"unknown case {case!r}; known: {', '.join(CASES)}", file=sys.stderr)
+            return 2
+        make_case(case, root)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
