@@ -150,5 +150,6 @@ def run(inputs, progress):
 def summary(res, seconds):
     sec = res.seconds
     t = len(res.frames)
+    bent = f"; bent wave {res.moved} in {res.moved_frames} frames" if res.moved else ""
     return (f"Synthesized {t} frames in {seconds:.1f} s "
-            f"(deform {1000 * sec['deform'] / t:.0f} ms, fill {1000 * sec['holefill'] / t:.0f} ms per frame)")
+            f"(deform {1000 * sec['deform'] / t:.0f} ms, fill {1000 * sec['holefill'] / t:.0f} ms per frame){bent}")

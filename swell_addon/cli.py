@@ -127,7 +127,7 @@ def cmd_skeleton(args) -> int:
     _check_out(args.out)
     seq, frames, t_load = _load(args)
     t0 = time.perf_counter()
-    res = extract(seq.heights, video=frames)
+    res = extract(seq.heights, video=frames, land=seq.land)
     t_sk = time.perf_counter() - t0
     _save(args.out, masks=res.masks, labels=res.labels.astype(np.int32),  # DESIGN §5: int32 in the file
           skeletons=res.primary_skeleton)
@@ -173,14 +173,16 @@ def cmd_synth(args) -> int:
     sec = dict(res.seconds)
     sec["load"] = t_load
     sec["total"] = sec["total"] + t_load
-    _print_json(args, seq.heights.shape, sec)
+    _print_json(args, seq.heights.shape, sec, moved=int(res.moved), moved_frames=int(res.moved_frames))
+    if res.moved and not args.json:
+        print(f"bent wave {res.moved} in {res.moved_frames} of {seq.frames} frames")
     return 0
 
 
-def _print_json(args, shape, seconds):
+def _print_json(args, shape, seconds, **extra):
     if not args.json:
         print(f"wrote {args.out}")
         return
     keys = ("load", "skeleton", "deform", "holefill", "decay", "total")
     print(json.dumps({"frames": int(shape[0]), "shape": [int(v) for v in shape],
-                      "seconds": {k: round(float(seconds.get(k, 0.0)), 6) for k in keys}}))
+                      "seconds": {k: round(float(seconds.get(k, 0.0)), 6) for k in keys}, **extra}))

@@ -170,7 +170,6 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         ring = (dist <= params.grow + params.ring) & ~mask
         if not ring.any():
             continue
-        h_end = np.float32(base[sub][ring].mean())  # eq. 15
         crest = np.asarray(skeletons[w][r0 + y0 : r0 + y1], np.float64)
         ok = ~np.isnan(crest)
         if not ok.any():
@@ -179,8 +178,12 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         width = mask.sum(axis=1)
         sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])), 1.0)
         across = cgrid[:, x0:x1] - crest[:, None].astype(np.float32)
-        beyond = np.maximum(dist - np.float32(params.grow), 0)
-        soft = np.clip(1 - beyond / np.float32(params.ring), 0, 1) ** 2  # no edge where the decay ends
+        h_end = _ring_level(base[sub], ring, across)  # eq. 15, per row and side
+        # the weight falls smoothly (C1) from the grown mask's inner half to the ring's outer edge: a decay that
+        # stopped within a few cells left a crease all round the flattened wave
+        reach = np.float32(0.5 * params.grow + params.ring)
+        u = np.clip((np.float32(params.grow + params.ring) - dist) / max(reach, np.float32(1.0)), 0, 1)
+        soft = u * u * (3 - 2 * u)
         wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
         # where two waves' skirts overlap, the stronger one decides (weights never add up past 1)
         stronger = wgt > weight[sub]
@@ -194,7 +197,36 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     return DecayParts(box, base, detail, weight, level, new_base.astype(np.float32), new_detail)
 
 
-def _crest_profile(detail, across, mask, reach: int = 6):
+def _ring_level(base, ring, across, smooth: float = 4.0):
+    """The level a wave decays to (eq. 15), taken per row and per side of the crest and blended across it.
+
+    One mean over the whole ring flattens the wave to a plane, a plateau on a sea that slopes or swells
+    around it; the ring's own level on each row, in front of and behind the crest, smoothed along the crest and
+    blended linearly between the two sides, meets the water around the wave everywhere.
+    """
+    rows = base.shape[0]
+    out = np.empty_like(base)
+    sides = []
+    for side in (across < 0, across >= 0):
+        cells = ring & side
+        count = cells.sum(axis=1).astype(np.float64)
+        total = np.where(cells, base, 0).sum(axis=1, dtype=np.float64)
+        num = ndi.gaussian_filter1d(total, smooth, mode="nearest")
+        den = ndi.gaussian_filter1d(count, smooth, mode="nearest")
+        sides.append(np.where(den > 1e-3, num / np.maximum(den, 1e-3), np.nan))
+    back, front = sides
+    whole = float(base[ring].mean())
+    back = np.where(np.isnan(back), np.where(np.isnan(front), whole, front), back)
+    front = np.where(np.isnan(front), back, front)
+    # the blend runs across the crest over the wave's half-width, from the back's level to the front's
+    half = max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
+    t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
+    out[:] = (back[:, None] + t * (front - back)[:, None]).astype(np.float32)
+    del rows
+    return out
+
+
+def _crest_profile(detail, across, mask, reach: int = 3):
     """The detail every row shares at the same distance from the crest (its sharp tip), as a field.
 
     The detail of eq. 14 also holds the crest's own sharp tip, the same in every row; left in, a flattened

@@ -43,7 +43,7 @@ def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mo
     if frames < 1:
         raise SwellInputError(f"deform frames must be >= 1, got {frames}")
     s = np.asarray(skeletons, np.float64)
-    s0 = _first_valid(s)
+    s0 = first_valid(s)
     u = np.minimum(np.arange(s.shape[0]) / frames, 1.0)[:, None]
     shapes = s0[None, :] + u * (target[None, :] - s0[None, :])
     if mode == "follow":
@@ -55,7 +55,7 @@ def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mo
     return shapes
 
 
-def _first_valid(s):
+def first_valid(s):
     """Per row, the skeleton at the first frame where it exists (``S_0``)."""
     ok = ~np.isnan(s)
     first = np.argmax(ok, axis=0)

@@ -36,15 +36,20 @@ class HeightSequence:
         Frames per second of the source, > 0.
     source : str
         Where the sequence came from (for messages).
+    land : (H, W) or (T, H, W) ndarray of bool, optional
+        Dry cells (never part of a wave), when the source says which they are.
     """
 
     heights: np.ndarray
     cell_size: float = 1.0
     fps: float = 24.0
     source: str = "<memory>"
+    land: np.ndarray | None = None
 
     def __post_init__(self):
         self.heights = validate_heights(self.heights, source=self.source)
+        if self.land is not None:
+            self.land = validate_land(self.land, self.heights.shape, source=self.source)
         if not np.isfinite(self.cell_size) or self.cell_size <= 0:
             raise SwellInputError(f"{self.source}: cell_size must be > 0, got {self.cell_size!r}")
         if not np.isfinite(self.fps) or self.fps <= 0:
@@ -88,13 +93,24 @@ def validate_heights(heights, *, source: str = "<memory>") -> np.ndarray:
     return a
 
 
+def validate_land(land, shape, *, source: str = "<memory>") -> np.ndarray:
+    """Check a dry-cell mask against a ``(T, H, W)`` sequence: bool, ``(H, W)`` or ``(T, H, W)``."""
+    a = np.asarray(land)
+    if a.dtype != bool:
+        raise SwellInputError(f"{source}: 'land' must be a boolean array, got dtype {a.dtype}")
+    if a.shape not in (tuple(shape[1:]), tuple(shape)):
+        raise SwellInputError(f"{source}: 'land' has shape {a.shape}; the heights need {tuple(shape[1:])} or "
+                              f"{tuple(shape)}")
+    return a
+
+
 def load_heights(path, *, cell_size: float | None = None, height_scale: float = 1.0, fps: float = 24.0):
     """Read a height-field sequence from a file or a folder.
 
     Parameters
     ----------
     path : str or Path
-        ``.npz`` (array ``heights``; optional ``cell_size``, ``fps``), ``.npy``, or a folder of ``.exr`` or
+        ``.npz`` (array ``heights``; optional ``cell_size``, ``fps`` and a boolean ``land`` of dry cells), ``.npy``, or a folder of ``.exr`` or
         16-bit ``.png`` frames, sorted by name.
     cell_size : float, optional
         Overrides the file's cell size (default: the file's, else 1 m).
@@ -110,11 +126,11 @@ def load_heights(path, *, cell_size: float | None = None, height_scale: float = 
     p = Path(path)
     if not p.exists():
         raise SwellInputError(f"{p}: no such file or folder")
-    stored_cell, stored_fps = None, None
+    stored_cell, stored_fps, land = None, None, None
     if p.is_dir():
         heights = _load_folder(p)
     elif p.suffix.lower() == ".npz":
-        heights, stored_cell, stored_fps = _load_npz(p)
+        heights, stored_cell, stored_fps, land = _load_npz(p)
     elif p.suffix.lower() == ".npy":
         heights = _load_npy(p)
     else:
@@ -125,7 +141,7 @@ def load_heights(path, *, cell_size: float | None = None, height_scale: float = 
             raise SwellInputError(f"{p}: height scale must be finite and non-zero, got {height_scale!r}")
         heights = heights * np.float32(height_scale)
     cs = cell_size if cell_size is not None else (stored_cell if stored_cell is not None else 1.0)
-    return HeightSequence(heights, cell_size=float(cs), fps=float(stored_fps or fps), source=str(p))
+    return HeightSequence(heights, cell_size=float(cs), fps=float(stored_fps or fps), source=str(p), land=land)
 
 
 def _load_npz(p: Path):
@@ -142,11 +158,16 @@ def _load_npz(p: Path):
             heights = z["heights"]
             cell = _scalar(z, "cell_size", p)
             fps = _scalar(z, "fps", p)
+            land = None
+            if "land" in z.files:
+                with z.zip.open("land.npy") as member:
+                    _check_npy_header(member, p)
+                land = z["land"]
     except SwellInputError:
         raise
     except Exception as e:  # untrusted bytes: zip, header and array parsing fail in many ways
         raise _unreadable(p, ".npz archive", e) from None
-    return heights, cell, fps
+    return heights, cell, fps, land
 
 
 def _unreadable(p, what, e):

@@ -86,6 +86,8 @@ class SynthResult:
         ``np.asarray(holes)`` all of them.
     moved : int
         Id of the wave that was moved (0 = none).
+    moved_frames : int
+        Frames in which the moved wave was bent (0 when nothing moved).
     seconds : dict of str to float
         Wall seconds per stage, summed over frames.
     input : SkeletonResult
@@ -101,6 +103,7 @@ class SynthResult:
     moved: int
     seconds: dict
     input: skeleton.SkeletonResult | None = None
+    moved_frames: int = 0
     decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
     _heights: np.ndarray | None = field(default=None, repr=False)
 
@@ -195,7 +198,7 @@ def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
     """The wave whose crest is nearest to the target at its first frame (mean distance over shared rows)."""
     best, best_d = 0, np.inf
     for w, sk in skeletons.items():
-        s0 = deform._first_valid(sk)
+        s0 = deform.first_valid(sk)
         both = ~np.isnan(s0) & ~np.isnan(target)
         if both.sum() < 3:
             continue
@@ -206,7 +209,8 @@ def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
 
 
 def synthesize(seq, params: SwellParams | None = None, frames=None, target=None, progress=None,
-               skeleton_result: skeleton.SkeletonResult | None = None, lazy_decay: bool = False) -> SynthResult:
+               skeleton_result: skeleton.SkeletonResult | None = None, lazy_decay: bool = False,
+               land=None) -> SynthResult:
     """Run the pipeline on a sequence.
 
     Parameters
@@ -224,12 +228,22 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     lazy_decay : bool
         Leave the decay to ``result.frames[i]`` (one frame at a time, when it is needed) instead of building the
         whole decayed sequence here; saves a copy of the sequence in memory.
+    land : (H, W) or (T, H, W) ndarray of bool, optional
+        Dry cells, never part of a wave (``seq.land`` when ``seq`` carries one).
 
     Returns
     -------
     SynthResult
+
+    Raises
+    ------
+    SwellInputError
+        Bad input, or a target that would bend nothing: no wave crosses its rows, or the wave nearest to it is
+        lost before the deformation ends (the message names the frame).
     """
     heights = seq.heights if isinstance(seq, HeightSequence) else validate_heights(seq)
+    if land is None and isinstance(seq, HeightSequence):
+        land = seq.land
     params = (params or SwellParams()).validate(heights.shape[1:])
     check_memory(heights.shape)
     t_total = time.perf_counter()
@@ -242,7 +256,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
 
     t0 = time.perf_counter()
     if skeleton_result is None:
-        skeleton_result = skeleton.extract(heights, video=frames, params=params.skeleton,
+        skeleton_result = skeleton.extract(heights, video=frames, land=land, params=params.skeleton,
                                            progress=lambda f, m: report(0.3 * f, m))
     seconds["skeleton"] = time.perf_counter() - t0
     sk = skeleton_result
@@ -251,7 +265,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     # nothing is written into ``deformed`` unless a wave moves, so without a target it can be the input itself
     deformed = heights.copy() if target is not None else heights
     holes = PackedMasks(heights.shape)
-    moved = 0
+    moved = moved_frames = 0
 
     if target is not None:
         target = np.asarray(target, np.float64)
@@ -260,13 +274,17 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         moved = nearest_wave(sk.skeletons, target)
         if moved == 0:
             raise SwellInputError("no wave crosses the target's rows; nothing to deform")
-        check_overlap(target, deform._first_valid(sk.skeletons[moved]))
-        _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel, seconds,
-                         lambda f, m: report(0.3 + 0.6 * f, m))
+        check_overlap(target, deform.first_valid(sk.skeletons[moved]))
+        check_followed(sk, moved, params.deform_frames)
+        moved_frames = _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel,
+                                        seconds, lambda f, m: report(0.3 + 0.6 * f, m))
+        if moved_frames == 0:
+            raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
 
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
+        moved_frames=moved_frames,
     )
     frames = res.frames
     if not lazy_decay and frames.decays_any():
@@ -277,6 +295,22 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         res._heights = out
     seconds["total"] = time.perf_counter() - t_total
     return res
+
+
+def check_followed(sk: skeleton.SkeletonResult, wave: int, deform_frames: int) -> None:
+    """Refuse to bend a wave that is not followed until the deformation ends: it would stop half way."""
+    present = sk.frames_of(wave)
+    n = sk.labels.shape[0]
+    need = min(deform_frames, n - 1)
+    if present.size == 0:
+        raise SwellInputError(f"wave {wave} has no crest in any frame; nothing to deform")
+    gaps = np.setdiff1d(np.arange(present[0], need + 1), present)
+    if present[-1] < need or gaps.size:
+        lost = int(gaps[0]) if gaps.size else int(present[-1]) + 1
+        raise SwellInputError(
+            f"the wave nearest the target (wave {wave}, first seen in frame {int(present[0])}) is lost in frame "
+            f"{lost}, before the deformation ends in frame {need}; use at most {max(lost - 1, 1)} deform frames "
+            f"or draw the curve nearer a wave that stays in view")
 
 
 def _frame_skeletons(skeletons: dict, i: int) -> dict:
@@ -298,6 +332,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
     calm_share = 1.0 - float(morph.grow(sk.labels[0] > 0, margin).mean())
     soft = max(margin / (2.0 if calm_share < CROWDED else 5.0), 2.0)
     prev_out, sources, prev_water = None, None, None
+    bent = 0
     for i in range(n):
         t0 = time.perf_counter()
         mine = sk.labels[i] == moved
@@ -308,6 +343,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         region = deform.wave_region(mine, margin=margin)
         offsets = deform.row_offsets(own[i], shapes[i])
         mv = deform.move_wave(heights[i], region, offsets, soft=soft)
+        bent += bool(mv.active.any())
         hole, new_region = mv.hole, mv.new_region
         new_mask = mv.shift_mask(mine)
         calm = _calm_water(sk.labels[i] > 0, region | new_region, hole, margin, params.fill.band)
@@ -333,6 +369,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         seconds["deform"] += (t1 - t0) + (t3 - t2)
         seconds["holefill"] += (t2 - t1)
         report((i + 1) / n, f"deform + fill {i + 1}/{n}")
+    return bent
 
 
 def _calm_water(waves, moving, hole, margin, band):

@@ -16,10 +16,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage import morphology
 
-from .errors import SwellInputError
+from .errors import SwellCancelled, SwellInputError
 
 EIGHT = np.ones((3, 3), bool)
-MAX_COVER = 0.6  # a "wave" over more of the frame than this is the whole sea, not a crest
+FLAT = 1e-6  # a 3x3 window whose heights vary less than this share of the frame's range is a plateau (dry land)
 
 
 @dataclass
@@ -29,23 +29,30 @@ class SkeletonParams:
     Attributes
     ----------
     radius : int or None
-        Disk radius of the structuring element in cells; None scales 4 px per 288 rows of grid.
+        Disk radius of the structuring element of eq. 2–3 in cells; None scales 4 px per 288 rows of grid.
     h : float
-        Dynamic of the regional maxima, in units of the frame's normalised range [0, 1].
+        Dynamic of the regional maxima (eq. 4), in units of the local wave height (the range between the
+        troughs and crests within one wavelength), in (0, 1].
     level : float
         Fraction of ``h`` a cell's dome must reach to be in the mask, in (0, 1].
     min_area : int or None
         Smallest wave region in cells; None scales 0.2% of the grid.
     downsample : int
-        Work at up to 1/downsample resolution for the morphology (1 = full; never below 72 cells across),
-        the mask's edge is then refined at full resolution.
+        Work at up to 1/downsample resolution for the morphology (1 = full; never below 72 cells across).
+    calm : float
+        Water whose local wave height is below this share of the frame's holds no crest (ripples on calm water
+        are not waves), in [0, 1).
+    max_gap : int
+        Frames a crest may go unseen (merged with a neighbour, broken up) and still keep its id.
     """
 
     radius: int | None = None
-    h: float = 0.7
-    level: float = 0.5
+    h: float = 0.6
+    level: float = 0.35
     min_area: int | None = None
     downsample: int = 4
+    calm: float = 0.25
+    max_gap: int = 2
 
     def resolved(self, shape):
         rows, cols = shape
@@ -59,6 +66,10 @@ class SkeletonParams:
             raise SwellInputError(f"skeleton level must be in (0, 1], got {self.level}")
         if self.downsample not in (1, 2, 4):
             raise SwellInputError(f"skeleton downsample must be 1, 2 or 4, got {self.downsample}")
+        if not 0 <= self.calm < 1:
+            raise SwellInputError(f"skeleton calm must be in [0, 1), got {self.calm}")
+        if self.max_gap < 0:
+            raise SwellInputError(f"skeleton max_gap must be >= 0, got {self.max_gap}")
         return radius, min_area
 
 
@@ -92,17 +103,65 @@ class SkeletonResult:
         t, h, _ = self.labels.shape
         return self.skeletons.get(self.primary, np.full((t, h), np.nan))
 
+    def frames_of(self, wave: int) -> np.ndarray:
+        """Frame indices where ``wave`` has a crest line."""
+        sk = self.skeletons.get(wave)
+        return np.zeros(0, np.int64) if sk is None else np.flatnonzero(~np.isnan(sk).all(axis=1))
 
-def normalise(frame: np.ndarray) -> np.ndarray:
-    """Map a frame to [0, 1] by its 1st and 99.9th percentiles (robust to a few spikes)."""
-    lo, hi = np.percentile(frame, (1.0, 99.9))
+
+def normalise(frame: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """Map a frame to [0, 1] by its 1st and 99.9th percentiles (robust to a few spikes), on ``valid`` cells."""
+    sample = frame if valid is None or not valid.any() else frame[valid]
+    lo, hi = np.percentile(sample, (1.0, 99.9))
     if hi - lo < 1e-9:
         return np.zeros(frame.shape, np.float32)
     return np.clip((frame - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
 
 
-def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.7, level: float = 0.5) -> np.ndarray:
-    """The wave mask of one gray frame (paper eq. 2–4).
+def plateau(frame: np.ndarray, *, min_area: int) -> np.ndarray:
+    """Dry land stored as a constant height: connected areas of at least ``min_area`` cells where it is flat.
+
+    Water always moves a little; a model that stores its dry cells at one height leaves an exactly flat area.
+    """
+    span = float(np.ptp(frame))
+    if span <= 0:
+        return np.zeros(frame.shape, bool)
+    flat = (ndi.maximum_filter(frame, 3) - ndi.minimum_filter(frame, 3)) <= FLAT * span
+    if not flat.any():
+        return flat
+    return morphology.remove_small_objects(flat, max_size=min_area - 1, connectivity=2)
+
+
+def wavelength(images: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """The dominant crest spacing along ``x`` in cells: the peak of the rows' mean power spectrum.
+
+    Wavelengths longer than two thirds of the grid are not counted (a slope or a swell that does not repeat
+    within the frame says nothing about the crest spacing).
+    """
+    frames = np.asarray(images[: min(len(images), 4)], np.float32)
+    cols = frames.shape[-1]
+    if valid is not None:
+        fill = np.array([np.median(f[v]) if v.any() else 0.0 for f, v in zip(frames, valid[: len(frames)])],
+                        np.float32)
+        frames = np.where(valid[: len(frames)], frames, fill[:, None, None])
+    rows = frames.reshape(-1, cols)
+    rows = (rows - rows.mean(axis=1, keepdims=True)) * np.hanning(cols).astype(np.float32)
+    power = (np.abs(np.fft.rfft(rows, axis=1)) ** 2).mean(axis=0)
+    k = np.arange(power.size)
+    usable = k >= 1.5
+    if not usable.any() or not power[usable].any():
+        return float(cols)
+    return float(cols / k[usable][np.argmax(power[usable])])
+
+
+def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.6, level: float = 0.5, window: float | None = None,
+              valid: np.ndarray | None = None, calm: float = 0.25) -> np.ndarray:
+    """The wave mask of one gray frame (paper eq. 2–4), with the dynamic ``h`` taken locally.
+
+    Eq. 2–3 filter the frame (opening then closing by reconstruction). Eq. 4's regional maxima are then taken
+    on the frame normalised by its local wave height, the range between the lowest and the highest cell within
+    ``window`` cells (about one wavelength): a sea with many crests of different heights gives every crest its
+    own dome, where one ``h`` for the whole frame would merge the low ones or lose them.
 
     Parameters
     ----------
@@ -111,9 +170,15 @@ def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.7, level: float = 
     radius : int
         Radius of the disk ``B`` in cells.
     h : float
-        Dynamic of the regional maxima (eq. 4).
+        Dynamic of the regional maxima, in units of the local wave height.
     level : float
         A cell belongs to the mask when its h-dome reaches ``level * h``.
+    window : float, optional
+        Side of the local window in cells; None: a quarter of the smaller grid side.
+    valid : (H, W) ndarray of bool, optional
+        Water cells; the others (dry land) are never in the mask and do not count as crest or trough.
+    calm : float
+        Where the local wave height is below this share of the frame's, there is no crest.
 
     Returns
     -------
@@ -122,34 +187,52 @@ def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.7, level: float = 
     img = np.asarray(image, np.float32)
     if img.ndim != 2:
         raise SwellInputError(f"wave_mask needs a 2-D frame, got shape {img.shape}")
-    if np.ptp(img) < 1e-6:
+    valid = np.ones(img.shape, bool) if valid is None else valid
+    if not valid.any() or np.ptp(img[valid]) < 1e-6:
         return np.zeros(img.shape, bool)
+    low = np.float32(np.percentile(img[valid], 5))
+    img = np.where(valid, img, low)  # land reads as a trough: it neither stands out nor joins a crest
     disk = morphology.disk(radius)
     opened = morphology.reconstruction(ndi.grey_erosion(img, footprint=disk), img, method="dilation")
     dilated = ndi.grey_dilation(opened, footprint=disk)
     closed = 1.0 - morphology.reconstruction(1.0 - dilated, 1.0 - opened, method="dilation")
-    dome = closed - morphology.reconstruction(closed - h, closed, method="dilation")
-    mask = dome >= level * h
-    # a frame with no crest standing out (flat water, or detail the opening removed) is all within h of its
-    # top: that is no wave, not one wave everywhere
-    return mask if mask.mean() <= MAX_COVER else np.zeros(img.shape, bool)
+    size = max(3, int(round(window if window is not None else min(img.shape) / 4)))
+    big = np.float32(np.inf)
+    lo = ndi.minimum_filter(np.where(valid, closed, big), size=size)
+    hi = ndi.maximum_filter(np.where(valid, closed, -big), size=size)
+    lo = ndi.uniform_filter(np.where(np.isfinite(lo), lo, closed), size)
+    hi = ndi.uniform_filter(np.where(np.isfinite(hi), hi, closed), size)
+    span = float(np.percentile(closed[valid], 99.5) - np.percentile(closed[valid], 0.5))
+    local = np.maximum(hi - lo, max(calm * span, 1e-6))
+    norm = np.clip((closed - lo) / local, 0.0, 1.0)
+    dome = norm - morphology.reconstruction(norm - h, norm, method="dilation")
+    return (dome >= level * h) & (norm >= 0.4) & valid
 
 
-def frame_masks(images: np.ndarray, params: SkeletonParams) -> np.ndarray:
-    """Masks ``(T, H, W)`` bool of every frame, small regions removed."""
+def frame_masks(images: np.ndarray, params: SkeletonParams, *, land: np.ndarray | None = None,
+                window: float | None = None) -> np.ndarray:
+    """Masks ``(T, H, W)`` bool of every frame, small regions and dry land removed.
+
+    ``land`` is ``(T, H, W)`` bool (True = dry) or None; ``window`` the local window of :func:`wave_mask`
+    in full-resolution cells.
+    """
     t, rows, cols = images.shape
     radius, min_area = params.resolved((rows, cols))
     # the coarse grid keeps at least 72 cells across, so small grids are not reduced to a few blobs
     f = max(1, min(params.downsample, min(rows, cols) // 72))
     out = np.zeros(images.shape, bool)
     for i in range(t):
-        img = normalise(images[i])
+        valid = np.ones((rows, cols), bool) if land is None else ~land[i]
+        img = normalise(images[i], valid)
         if f > 1:
             small = _downsample(img, f)
-            m = wave_mask(small, radius=max(1, round(radius / f)), h=params.h, level=params.level)
-            m = _upsample_mask(m, f, (rows, cols), img, small)
+            small_valid = _downsample(valid.astype(np.float32), f) > 0.5
+            m = wave_mask(small, radius=max(1, round(radius / f)), h=params.h, level=params.level,
+                          window=None if window is None else window / f, valid=small_valid, calm=params.calm)
+            m = _upsample_mask(m, f, (rows, cols), img, small) & valid
         else:
-            m = wave_mask(img, radius=radius, h=params.h, level=params.level)
+            m = wave_mask(img, radius=radius, h=params.h, level=params.level, window=window, valid=valid,
+                          calm=params.calm)
         out[i] = morphology.remove_small_objects(m, max_size=min_area - 1, connectivity=2) if m.any() else m
     return out
 
@@ -165,7 +248,8 @@ def _upsample_mask(mask_small, f, shape, img, small):
     """Nearest upsampling of a coarse mask, with the edge refined at full resolution.
 
     A full-resolution cell joins the mask when its coarse cell is in it, or when it touches the coarse mask and
-    is at least as bright as the coarse mask's dimmest cell (so the border is not blocky).
+    is at least as bright as the coarse mask's dimmest cell next to it (so the border is not blocky, and a low
+    crest's edge is judged against that crest, not against the frame's highest).
     """
     rows, cols = shape
     big = np.zeros(shape, bool)
@@ -174,7 +258,11 @@ def _upsample_mask(mask_small, f, shape, img, small):
     if not big.any():
         return big
     edge = ndi.binary_dilation(big, EIGHT, iterations=f) & ~big
-    threshold = small[mask_small].min()
+    dimmest = ndi.minimum_filter(np.where(mask_small, small, np.inf), size=3)
+    dimmest = np.repeat(np.repeat(dimmest, f, axis=0), f, axis=1)
+    threshold = np.full(shape, np.inf, np.float32)
+    threshold[: up.shape[0], : up.shape[1]] = dimmest
+    threshold = ndi.minimum_filter(threshold, size=2 * f + 1)
     return big | (edge & (img >= threshold))
 
 
@@ -184,52 +272,131 @@ def label_frame(mask: np.ndarray) -> tuple[np.ndarray, int]:
     return lab.astype(np.int32), n
 
 
-def track(masks: np.ndarray) -> np.ndarray:
+def row_centres(lab: np.ndarray, n: int) -> np.ndarray:
+    """``(n + 1, H)`` mean column of each region on each row, NaN where the region does not cross the row."""
+    rows, cols = lab.shape
+    flat = lab.astype(np.int64) * rows + np.arange(rows)[:, None]
+    weights = np.broadcast_to(np.arange(cols, dtype=np.float64)[None, :], lab.shape)
+    sums = np.bincount(flat.ravel(), weights=weights.ravel(), minlength=(n + 1) * rows).reshape(n + 1, rows)
+    counts = np.bincount(flat.ravel(), minlength=(n + 1) * rows).reshape(n + 1, rows)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(counts > 0, sums / counts, np.nan)
+    out[0] = np.nan
+    return out
+
+
+@dataclass
+class _Track:
+    line: np.ndarray  # (H,) crest centre per row when last seen
+    last: int  # frame it was last seen
+    speed: float | None = None  # cells per frame along x, None until measured
+
+
+def _crest_distance(pred: np.ndarray, line: np.ndarray, *, min_shared: int = 3) -> float:
+    """Median |column difference| over the rows two crest lines share; inf when they share too few rows."""
+    both = ~np.isnan(pred) & ~np.isnan(line)
+    shared = int(both.sum())
+    need = max(min_shared, int(0.3 * min(np.sum(~np.isnan(pred)), np.sum(~np.isnan(line)))))
+    if shared < need:
+        return np.inf
+    return float(np.median(np.abs(pred[both] - line[both])))
+
+
+def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2) -> np.ndarray:
     """Label the waves of every frame with ids that persist across frames.
 
-    A region of frame ``t`` takes the id of the region of frame ``t-1`` it overlaps most; when two regions
-    claim the same id, the larger overlap wins and the other gets a new id. Unmatched regions get new ids;
-    ids of vanished waves are retired, never reused.
+    Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
+    speed), then regions and predictions are paired by :func:`scipy.optimize.linear_sum_assignment` on the
+    crest lines' distance; pairs farther apart than ``gate`` cells are not the same crest. A crest that goes
+    unseen (merged with a neighbour, broken up) keeps its id for ``max_gap`` frames; a part of a broken crest
+    on rows its partner does not cover takes the same id. Ids of vanished waves are retired, never reused.
+
+    Parameters
+    ----------
+    masks : (T, H, W) ndarray of bool
+    gate : float, optional
+        Largest distance in cells between a predicted crest and the region that continues it; None: half
+        the crest spacing, estimated from the masks.
+    max_gap : int
 
     Returns
     -------
     (T, H, W) ndarray of uint8, uint16 or int32: the smallest that holds every id
     """
+    from scipy.optimize import linear_sum_assignment
+
     # the (T, H, W) labels are the largest array after the heights; retired ids are never reused, so a long,
     # busy sea can outgrow a small type, and the whole array then moves up to the next
     labels = np.zeros(masks.shape, np.uint8)
+    tracks: dict[int, _Track] = {}
     next_id = 1
-    prev = None
     for t in range(masks.shape[0]):
         lab, n = label_frame(masks[t])
         if n == 0:
-            prev = labels[t]
             continue
-        ids = np.zeros(n + 1, np.int32)
-        if prev is not None and prev.any():
-            pairs = np.bincount(prev.ravel().astype(np.int64) * (n + 1) + lab.ravel(), minlength=0)
-            nprev = int(prev.max())
-            pairs = np.pad(pairs, (0, (nprev + 1) * (n + 1) - pairs.size)).reshape(nprev + 1, n + 1)
-            pairs[0, :] = 0
-            pairs[:, 0] = 0
-            taken = set()
-            for new, old in sorted(
-                ((j, int(pairs[:, j].argmax())) for j in range(1, n + 1) if pairs[:, j].max() > 0),
-                key=lambda jo: -pairs[jo[1], jo[0]],
-            ):
-                if old not in taken:
-                    ids[new] = old
-                    taken.add(old)
+        lines = row_centres(lab, n)
+        live = [w for w, tr in tracks.items() if t - tr.last <= max_gap + 1]
+        speeds = [tracks[w].speed for w in live if tracks[w].speed is not None]
+        sea = float(np.median(speeds)) if speeds else 0.0
+        limit = gate if gate is not None else _default_gate(lines[1:])
+        ids = np.zeros(n + 1, np.int64)
+        if live:
+            preds = [tracks[w].line + (tracks[w].speed if tracks[w].speed is not None else sea) * (t - tracks[w].last)
+                     for w in live]
+            cost = np.array([[_crest_distance(p, lines[j]) for j in range(1, n + 1)] for p in preds])
+            big = 1e6
+            rows_i, cols_j = linear_sum_assignment(np.where(cost <= limit, cost, big))
+            for i, j in zip(rows_i, cols_j):
+                if cost[i, j] <= limit:
+                    ids[j + 1] = live[i]
+            # a broken crest: a part on rows its matched partner leaves free joins the same id
+            for j in np.flatnonzero(ids[1:] == 0):
+                for i in np.argsort(cost[:, j]):
+                    if cost[i, j] > limit:
+                        break
+                    w = live[i]
+                    taken = [k for k in np.flatnonzero(ids == w)]
+                    if all(not np.any(~np.isnan(lines[k]) & ~np.isnan(lines[j + 1])) for k in taken):
+                        ids[j + 1] = w
+                        break
         for j in range(1, n + 1):
-            if ids[j] == 0:
-                ids[j] = next_id
+            w = int(ids[j])
+            if w == 0:
+                ids[j] = w = next_id
                 next_id += 1
-            next_id = max(next_id, int(ids[j]) + 1)
+                tracks[w] = _Track(lines[j].copy(), t, None)
+                continue
+        for w in set(int(v) for v in ids[1:]):
+            parts = np.flatnonzero(ids == w)
+            line = _merge_lines(lines[parts])
+            tr = tracks[w]
+            if tr.last < t:
+                moved = np.nanmedian(line - tr.line) if np.any(~np.isnan(line) & ~np.isnan(tr.line)) else np.nan
+                if np.isfinite(moved):
+                    step = moved / (t - tr.last)
+                    tr.speed = step if tr.speed is None else 0.5 * (tr.speed + step)
+            tr.line, tr.last = line, t
         while next_id - 1 > np.iinfo(labels.dtype).max:
             labels = labels.astype(np.uint16 if labels.dtype == np.uint8 else np.int32)
         labels[t] = ids[lab]
-        prev = labels[t]
     return labels
+
+
+def _merge_lines(lines: np.ndarray) -> np.ndarray:
+    """One crest line from the parts of a broken crest (mean where parts share a row, NaN where none is)."""
+    if len(lines) == 1:
+        return lines[0]
+    count = np.sum(~np.isnan(lines), axis=0)
+    return np.where(count > 0, np.nansum(lines, axis=0) / np.maximum(count, 1), np.nan)
+
+
+def _default_gate(lines: np.ndarray) -> float:
+    """Half the median spacing between neighbouring crests of one frame (a crest cannot be nearer another)."""
+    centres = np.sort(np.nanmedian(lines, axis=1)) if lines.size else np.zeros(0)
+    centres = centres[np.isfinite(centres)]
+    if centres.size < 2:
+        return 12.0
+    return float(max(4.0, 0.5 * np.median(np.diff(centres))))
 
 
 def longest_path(skel: np.ndarray) -> np.ndarray:
@@ -373,6 +540,7 @@ def extract(
     heights: np.ndarray,
     *,
     video: np.ndarray | None = None,
+    land: np.ndarray | None = None,
     params: SkeletonParams | None = None,
     progress=None,
 ) -> SkeletonResult:
@@ -384,9 +552,11 @@ def extract(
         The height field; it is the mask source when ``video`` is None, and the ridge the skeleton is refined to.
     video : (T, H, W) ndarray of float in [0, 1], optional
         Gray frames with bright foam on the crest, the paper's input.
+    land : (H, W) or (T, H, W) ndarray of bool, optional
+        Dry cells, never part of a wave. Areas where the heights are exactly flat count as dry as well.
     params : SkeletonParams, optional
     progress : callable(fraction, message) -> bool, optional
-        Called after each frame; returning False stops with :class:`InterruptedError`.
+        Called after each frame; returning False stops with :class:`~swell_addon.errors.SwellCancelled`.
 
     Returns
     -------
@@ -395,13 +565,16 @@ def extract(
     params = params or SkeletonParams()
     if video is not None and video.shape != heights.shape:
         raise SwellInputError(f"video frames {video.shape} do not match the height field {heights.shape}")
+    dry = dry_cells(heights, land, params)
     source = heights if video is None else video
     t = heights.shape[0]
+    spacing = wavelength(source, None if dry is None else ~dry)
     masks = np.zeros(heights.shape, bool)
     for i in range(t):
-        masks[i] = frame_masks(source[i : i + 1], params)[0]
+        masks[i] = frame_masks(source[i : i + 1], params, land=None if dry is None else dry[i : i + 1],
+                               window=spacing)[0]
         _report(progress, 0.7 * (i + 1) / t, f"mask {i + 1}/{t}")
-    labels = track(masks)
+    labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap)
     del masks  # the labels say it all: masks == labels > 0
     primary = _primary_id(labels, source)
     skeletons = {}
@@ -413,6 +586,21 @@ def extract(
             sk[i] = skeleton_columns(labels[i] == w, ridge, search=max(3, 2 * params.downsample))
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary)
+
+
+def dry_cells(heights: np.ndarray, land: np.ndarray | None, params: SkeletonParams) -> np.ndarray | None:
+    """``(T, H, W)`` bool of dry cells (given, or flat plateaus of the heights), or None when all is water."""
+    t, rows, cols = heights.shape
+    _, min_area = params.resolved((rows, cols))
+    out = np.zeros(heights.shape, bool)
+    if land is not None:
+        land = np.asarray(land, bool)
+        if land.shape not in ((rows, cols), heights.shape):
+            raise SwellInputError(f"land must be ({rows}, {cols}) or {heights.shape}, got {land.shape}")
+        out |= np.broadcast_to(land, heights.shape)
+    for i in range(t):
+        out[i] |= plateau(heights[i], min_area=min_area)
+    return out if out.any() else None
 
 
 def _smooth_ridge(heights):
@@ -433,4 +621,4 @@ def _primary_id(labels, source):
 
 def _report(progress, fraction, message):
     if progress is not None and progress(fraction, message) is False:
-        raise InterruptedError("cancelled")
+        raise SwellCancelled("cancelled")
