@@ -110,7 +110,8 @@ def load_heights(path, *, cell_size: float | None = None, height_scale: float = 
     Parameters
     ----------
     path : str or Path
-        ``.npz`` (array ``heights``; optional ``cell_size``, ``fps`` and a boolean ``land`` of dry cells), ``.npy``, or a folder of ``.exr`` or
+        ``.npz`` (array ``heights``; optional ``cell_size``, ``fps`` and a boolean ``land`` of dry cells),
+        ``.npy``, or a folder of ``.exr`` or
         16-bit ``.png`` frames, sorted by name.
     cell_size : float, optional
         Overrides the file's cell size (default: the file's, else 1 m).

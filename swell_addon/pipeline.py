@@ -195,17 +195,24 @@ def available_memory():
 
 
 def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
-    """The wave whose crest is nearest to the target at its first frame (mean distance over shared rows)."""
-    best, best_d = 0, np.inf
-    for w, sk in skeletons.items():
-        s0 = deform.first_valid(sk)
-        both = ~np.isnan(s0) & ~np.isnan(target)
-        if both.sum() < 3:
-            continue
-        d = float(np.mean(np.abs(s0[both] - target[both])))
-        if d < best_d:
-            best, best_d = w, d
-    return best
+    """The wave whose crest is nearest to the target (mean distance over shared rows) when the shot starts.
+
+    The artist draws the curve over the first frame, so a wave in view there wins over one that only
+    enters later; waves that first appear later are compared at their first frame only when none is there.
+    """
+    for first_frame_only in (True, False):
+        best, best_d = 0, np.inf
+        for w, sk in skeletons.items():
+            s0 = sk[0] if first_frame_only else deform.first_valid(sk)
+            both = ~np.isnan(s0) & ~np.isnan(target)
+            if both.sum() < 3:
+                continue
+            d = float(np.mean(np.abs(s0[both] - target[both])))
+            if d < best_d:
+                best, best_d = w, d
+        if best:
+            return best
+    return 0
 
 
 def synthesize(seq, params: SwellParams | None = None, frames=None, target=None, progress=None,

@@ -1,0 +1,148 @@
+"""What the corpus tests and bench/corpus.py measure on seas this project did not make.
+
+Every figure is taken from the output heights, not from the add-on's own masks: the crest's distance to the
+curve is the distance from each curve row to the nearest height maximum of that output row.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage as ndi
+
+ROOT = Path(__file__).resolve().parents[1]
+COASTAL = ROOT / "tests" / "corpus" / "coastal_anuga.npz"
+OCEAN_CASES = ("phillips_144_chop05", "jonswap_256_chop15", "tma_144_chop15", "tma_256_chop05")
+
+
+def load_video(folder: Path) -> np.ndarray:
+    from PIL import Image
+
+    files = sorted(folder.glob("frame_*.png"))
+    return np.stack([np.asarray(Image.open(f).convert("L")) for f in files]).astype(np.float32) / 255.0
+
+
+def target_for(skeletons: dict, wave: int, frames: int, *, shift: float = 4.0, amplitude: float = 3.0):
+    """A drawn curve near ``wave``'s first crest: the crest shifted ``shift`` cells ahead, with a gentle bend."""
+    from swell_addon.deform import first_valid
+
+    s0 = first_valid(skeletons[wave])
+    rows = np.arange(s0.size)
+    ok = ~np.isnan(s0)
+    mid = float(np.median(s0[ok]))
+    bend = amplitude * np.sin(np.pi * (rows - rows[ok][0]) / max(ok.sum(), 1))
+    target = np.where(ok, mid + shift + bend, np.nan)
+    return target
+
+
+def longest_lived(res, frames_needed: int) -> int:
+    """The largest wave at frame 0 among those followed through ``frames_needed`` frames (0 if none is)."""
+    best, area = 0, 0
+    for w in res.skeletons:
+        present = res.frames_of(w)
+        if present.size == 0 or present[0] != 0 or not np.all(np.isin(np.arange(frames_needed + 1), present)):
+            continue
+        a = int(np.sum(res.labels[0] == w))
+        if a > area:
+            best, area = w, a
+    return best
+
+
+def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float = 12.0):
+    """Per curve row, the distance in cells from the curve to the nearest height maximum of the output row.
+
+    Returns ``(median, share within 3 cells)`` over the rows the curve covers (rows with no maximum within
+    ``search`` cells count as misses).
+    """
+    smooth = ndi.gaussian_filter1d(out_frame.astype(np.float64), 1.0, axis=1)
+    peak = (smooth > np.roll(smooth, 1, axis=1)) & (smooth >= np.roll(smooth, -1, axis=1))
+    peak[:, [0, -1]] = False
+    d = []
+    for r in np.flatnonzero(~np.isnan(target)):
+        cols = np.flatnonzero(peak[r])
+        near = np.abs(cols - target[r])
+        d.append(near.min() if near.size and near.min() <= search else np.inf)
+    d = np.asarray(d)
+    return float(np.median(d)), float(np.mean(d <= 3.0))
+
+
+def roughness(inp: np.ndarray, out: np.ndarray) -> tuple[float, float]:
+    """Over the cells a run changed in one frame: mean |Laplacian| of the output over the input's on the same
+    cells, and the output's 99.9th-percentile |Laplacian| there over the input frame's own 99.9th percentile.
+
+    ``(nan, nan)`` when no cell changed.
+    """
+    changed = np.abs(out - inp) > 1e-4 * max(float(np.ptp(inp)), 1e-9)
+    if changed.sum() < 20:
+        return float("nan"), float("nan")
+    la = np.abs(ndi.laplace(inp.astype(np.float64)))
+    lb = np.abs(ndi.laplace(out.astype(np.float64)))
+    return float(lb[changed].mean() / la[changed].mean()), float(np.percentile(lb[changed], 99.9)
+                                                                 / np.percentile(la, 99.9))
+
+
+def decay_figures(inp: np.ndarray, out: np.ndarray, wave_mask: np.ndarray, sigma_base: float = 2.5):
+    """``(prominence left, detail kept)`` of a decayed wave in one frame.
+
+    Prominence: the wave's 95th-percentile height above the mean of a ring 16–20 cells out, after over before.
+    Detail: the high-pass (minus a Gaussian of ``sigma_base``) std inside the wave, after over before.
+    """
+    ring = ndi.binary_dilation(wave_mask, iterations=20) & ~ndi.binary_dilation(wave_mask, iterations=16)
+    before = np.percentile(inp[wave_mask], 95) - inp[ring].mean()
+    after = np.percentile(out[wave_mask], 95) - out[ring].mean()
+    inner = ndi.binary_erosion(wave_mask, iterations=2)
+
+    def detail(a):
+        return a - ndi.gaussian_filter(a, sigma_base, mode="nearest")
+
+    return float(after / before), float(detail(out)[inner].std() / detail(inp)[inner].std())
+
+
+def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None):
+    """The whole check on one sea: bend its longest-lived large wave onto a curve, then decay it fully.
+
+    Returns a dict of figures (see bench/corpus.py for what each means).
+    """
+    from swell_addon import decay, pipeline, skeleton
+    from swell_addon.errors import SwellInputError
+
+    n = heights.shape[0]
+    frames = deform_frames or min(12, n // 2)
+    sk = skeleton.extract(heights, video=video, land=land)
+    wave = longest_lived(sk, frames)
+    figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)}
+    lens = [len(sk.frames_of(w)) for w in sk.skeletons]
+    figures["longest_track"] = int(max(lens) if lens else 0)
+    figures["regions_per_frame"] = [int(v) for v in np.percentile([len(np.unique(f)) - 1 for f in sk.labels],
+                                                                   (0, 100))]
+    figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
+                                                                 (0, 100))]
+    if wave == 0:
+        return figures
+    target = target_for(sk.skeletons, wave, frames)
+    params = pipeline.SwellParams(deform_frames=frames)
+    try:
+        res = pipeline.synthesize(heights, params, target=target, skeleton_result=sk, land=land)
+    except SwellInputError as e:  # refused with a reason: recorded, never a silent success
+        figures["error"] = str(e)
+        return figures
+    figures["moved"], figures["moved_frames"] = int(res.moved), int(res.moved_frames)
+    dist = [crest_distance(res.heights[t], target) for t in range(frames, n)]
+    figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))
+    figures["crest_within_3"] = float(np.mean([d[1] for d in dist]))
+    rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
+    figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
+    figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))
+    # full decay of the moved wave at its new place, on the last frame
+    present = [i for i in range(frames, n) if np.any(res.out_labels[i] == wave)]
+    if not present:
+        return figures
+    t = present[-1]
+    only = np.where(res.out_labels[t] == wave, wave, 0)
+    p = decay.DecayParams(ratio=0.0)
+    flat = decay.decay_frame(res.deformed[t], only, {wave: res.out_skeletons[wave][t]}, 0.0, p)
+    rough_d = roughness(res.deformed[t], flat)
+    figures["decay_lap_mean"], figures["decay_lap_spike"] = rough_d
+    figures["decay_prominence"], figures["decay_detail"] = decay_figures(res.deformed[t], flat, only > 0)
+    return figures
