@@ -20,7 +20,7 @@ if "bpy" not in sys.modules:
     os.environ["BLENDER_USER_RESOURCES"] = _USER
 else:
     _USER = None
-for path in (ROOT, Path(__file__).resolve().parent):  # the core, and blender_helpers
+for path in (ROOT, Path(__file__).resolve().parent, ROOT / "tests"):  # the core, blender_helpers, corpus_checks
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 

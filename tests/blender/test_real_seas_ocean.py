@@ -1,0 +1,62 @@
+"""The core stages on Blender Ocean-modifier seas (three spectra, two choppiness settings, two resolutions).
+
+The seas and their top-down Cycles renders are made by tools/ocean_corpus.py in a process of its own (the bake
+is a job that outlives the operator) into build/corpus/, once; see tests/corpus_checks.py for the figures.
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from corpus_checks import OCEAN_CASES, ROOT, load_video, run_case
+
+CORPUS = ROOT / "build" / "corpus"
+
+
+@pytest.fixture(scope="session")
+def ocean_corpus():
+    missing = [c for c in OCEAN_CASES if not (CORPUS / c / "heights.npz").exists()]
+    if missing:
+        r = subprocess.run([sys.executable, str(ROOT / "tools" / "ocean_corpus.py"), str(CORPUS), *missing],
+                           capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, r.stderr[-2000:]
+    return CORPUS
+
+
+@pytest.fixture(scope="session")
+def figures(ocean_corpus):
+    out = {}
+    for case in OCEAN_CASES:
+        heights = np.load(ocean_corpus / case / "heights.npz")["heights"]
+        out[case, "heights"] = run_case(heights)
+        out[case, "video"] = run_case(heights, video=load_video(ocean_corpus / case / "frames"))
+    for key, f in out.items():
+        print(key, f)
+    return out
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_every_frame_has_its_crests_and_one_is_followed_through_the_shot(figures, case, source):
+    f = figures[case, source]
+    assert f["regions_per_frame"][0] >= 2, f  # no frame thrown away whole
+    assert f["cover"][1] <= 0.6, f  # no region is the whole sea
+    assert f["longest_track"] >= f["frames"] - 2, f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, case, source):
+    f = figures[case, source]
+    if "error" in f:
+        assert "lost in frame" in f["error"], f
+    else:
+        assert f["moved"] > 0 and f["moved_frames"] >= 12, f
+
+
+def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):
+    f = figures["phillips_144_chop05", "heights"]
+    assert f["crest_median_cells"] <= 1.0 and f["crest_within_3"] >= 0.9, f
+    assert f["lap_mean_max"] <= 1.5, f
+    assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0 and f["decay_prominence"] <= 0.25, f
