@@ -1,0 +1,101 @@
+"""The real-seas figures for every corpus case, as JSON, and one picture per case for docs/.
+
+    python bench/corpus.py [--pictures docs] [--json]
+
+Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). Per case and
+mask source (heights; the top-down renders as video): regions per frame and mask cover (min, max), the
+longest track, the wave moved and in how many frames, the crest's distance to the curve (median cells from
+each curve row to the nearest height maximum of the output row, frames N..T; share within 3 cells), the
+roughness over the changed cells (worst frame's mean |Laplacian| ratio and 99.9th-percentile spike ratio),
+and a full decay of the moved wave (roughness, prominence left, detail kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+
+import numpy as np  # noqa: E402
+from corpus_checks import COASTAL, OCEAN_CASES, load_video, run_case, target_for, longest_lived  # noqa: E402
+
+
+def shade(h: np.ndarray) -> np.ndarray:
+    """A hill-shaded height map, (H, W, 3) uint8: light from the upper left, blue-green by height."""
+    gy, gx = np.gradient(h.astype(np.float64))
+    scale = 3.0 / max(float(np.std(np.hypot(gx, gy))), 1e-9) * 0.15
+    nx, ny, nz = -gx * scale, -gy * scale, np.ones_like(h)
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    light = np.array([-0.5, 0.5, 0.7]) / np.linalg.norm([-0.5, 0.5, 0.7])
+    lit = np.clip((nx * light[0] + ny * light[1] + nz * light[2]) / norm, 0, 1)
+    u = (h - h.min()) / max(float(np.ptp(h)), 1e-9)
+    base = np.stack([0.15 + 0.5 * u, 0.35 + 0.45 * u, 0.45 + 0.4 * u], axis=-1)
+    return (255 * np.clip(base * (0.35 + 0.65 * lit[..., None]), 0, 1)).astype(np.uint8)
+
+
+def picture(name, heights, out_dir: Path, land=None, video=None):
+    from PIL import Image
+
+    from swell_addon import pipeline, skeleton
+
+    n = heights.shape[0]
+    frames = min(12, n // 2)
+    sk = skeleton.extract(heights, video=video, land=land)
+    wave = longest_lived(sk, frames)
+    if not wave:
+        return
+    target = target_for(sk.skeletons, wave, frames)
+    from swell_addon.errors import SwellInputError
+
+    try:
+        res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=frames), target=target,
+                                  skeleton_result=sk, land=land)
+    except SwellInputError:
+        return  # the figures say why
+
+    t = frames
+    tiles = []
+    for img in (heights[t], res.heights[t]):
+        rgb = shade(img)
+        rows = np.flatnonzero(~np.isnan(target))
+        rgb[rows, np.clip(np.rint(target[rows]).astype(int), 0, img.shape[1] - 1)] = (255, 60, 40)
+        tiles.append(np.pad(rgb, ((3, 3), (3, 3), (0, 0)), constant_values=255))
+    pic = Image.fromarray(np.concatenate(tiles, axis=1))
+    scale = max(1, 512 // pic.width + 1)
+    pic = pic.resize((pic.width * scale, pic.height * scale), Image.NEAREST)
+    pic.save(out_dir / f"corpus_{name}.png", optimize=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--pictures", type=Path)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    z = np.load(COASTAL)
+    cases = [("coastal_anuga", z["heights"], z["land"], None)]
+    for case in OCEAN_CASES:
+        folder = ROOT / "build" / "corpus" / case
+        h = np.load(folder / "heights.npz")["heights"]
+        cases.append((case, h, None, None))
+        cases.append((case + "_video", h, None, load_video(folder / "frames")))
+    out = {}
+    for name, h, land, video in cases:
+        t0 = time.perf_counter()
+        f = run_case(h, land=land, video=video)
+        f["seconds"] = round(time.perf_counter() - t0, 2)
+        out[name] = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in f.items()}
+        if args.pictures and video is None:
+            picture(name, h, args.pictures, land=land)
+        if not args.json:
+            print(name, out[name], flush=True)
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
