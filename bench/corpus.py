@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import numpy as np  # noqa: E402
-from corpus_checks import COASTAL, OCEAN_CASES, load_video, run_case, target_for, longest_lived  # noqa: E402
+from corpus_checks import COASTAL, OCEAN_CASES, load_video, longest_lived, run_case, target_for  # noqa: E402
 
 
 def shade(h: np.ndarray) -> np.ndarray:

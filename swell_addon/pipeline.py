@@ -200,12 +200,14 @@ def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
     The artist draws the curve over the first frame, so a wave in view there wins over one that only
     enters later; waves that first appear later are compared at their first frame only when none is there.
     """
-    for first_frame_only in (True, False):
+    # a wave crossing a third of the curve's rows beats a small blob that happens to lie nearer a few of them
+    rows = int(np.sum(~np.isnan(target)))
+    for first_frame_only, share in ((True, 1 / 3), (False, 1 / 3), (True, 0.0), (False, 0.0)):
         best, best_d = 0, np.inf
         for w, sk in skeletons.items():
             s0 = sk[0] if first_frame_only else deform.first_valid(sk)
             both = ~np.isnan(s0) & ~np.isnan(target)
-            if both.sum() < 3:
+            if both.sum() < max(3, share * rows):
                 continue
             d = float(np.mean(np.abs(s0[both] - target[both])))
             if d < best_d:
