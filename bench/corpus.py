@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import numpy as np  # noqa: E402
-from corpus_checks import COASTAL, OCEAN_CASES, load_video, longest_lived, run_case, target_for  # noqa: E402
+from corpus_checks import COASTAL, OCEAN_CASES, load_video, run_case  # noqa: E402
 
 
 def shade(h: np.ndarray) -> np.ndarray:
@@ -38,27 +38,11 @@ def shade(h: np.ndarray) -> np.ndarray:
     return (255 * np.clip(base * (0.35 + 0.65 * lit[..., None]), 0, 1)).astype(np.uint8)
 
 
-def picture(name, heights, out_dir: Path, land=None, video=None):
+def picture(name, heights, kept: dict, out_dir: Path):
+    """Input and output at the end of the deformation, side by side, the curve in red."""
     from PIL import Image
 
-    from swell_addon import pipeline, skeleton
-
-    n = heights.shape[0]
-    frames = min(12, n // 2)
-    sk = skeleton.extract(heights, video=video, land=land)
-    wave = longest_lived(sk, frames)
-    if not wave:
-        return
-    target = target_for(sk.skeletons, wave, frames)
-    from swell_addon.errors import SwellInputError
-
-    try:
-        res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=frames), target=target,
-                                  skeleton_result=sk, land=land)
-    except SwellInputError:
-        return  # the figures say why
-
-    t = frames
+    res, target, t = kept["result"], kept["target"], kept["deform_frames"]
     tiles = []
     for img in (heights[t], res.heights[t]):
         rgb = shade(img)
@@ -86,11 +70,12 @@ def main(argv=None) -> int:
     out = {}
     for name, h, land, video in cases:
         t0 = time.perf_counter()
-        f = run_case(h, land=land, video=video)
+        kept = {}
+        f = run_case(h, land=land, video=video, keep=kept)
         f["seconds"] = round(time.perf_counter() - t0, 2)
         out[name] = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in f.items()}
-        if args.pictures and video is None:
-            picture(name, h, args.pictures, land=land)
+        if args.pictures and video is None and kept:
+            picture(name, h, kept, args.pictures)
         if not args.json:
             print(name, out[name], flush=True)
     print(json.dumps(out))

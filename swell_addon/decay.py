@@ -204,8 +204,6 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
     around it; the ring's own level on each row, in front of and behind the crest, smoothed along the crest and
     blended linearly between the two sides, meets the water around the wave everywhere.
     """
-    rows = base.shape[0]
-    out = np.empty_like(base)
     sides = []
     for side in (across < 0, across >= 0):
         cells = ring & side
@@ -221,9 +219,7 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
     # the blend runs across the crest over the wave's half-width, from the back's level to the front's
     half = max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
     t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
-    out[:] = (back[:, None] + t * (front - back)[:, None]).astype(np.float32)
-    del rows
-    return out
+    return (back[:, None] + t * (front - back)[:, None]).astype(np.float32)
 
 
 def _crest_profile(detail, across, mask, reach: int = 3):

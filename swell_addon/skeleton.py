@@ -17,8 +17,10 @@ from scipy.sparse.csgraph import dijkstra
 from skimage import morphology
 
 from .errors import SwellCancelled, SwellInputError
+from .heightfield import validate_land
 
 EIGHT = np.ones((3, 3), bool)
+CREST_HALF = 0.4  # a mask cell is at least this far up from its local trough to its local crest
 FLAT = 1e-6  # a 3x3 window whose heights vary less than this share of the frame's range is a plateau (dry land)
 
 
@@ -126,6 +128,9 @@ def plateau(frame: np.ndarray, *, min_area: int) -> np.ndarray:
     span = float(np.ptp(frame))
     if span <= 0:
         return np.zeros(frame.shape, bool)
+    # water almost never has two equal neighbours: count those first, and only look for areas if there are many
+    if np.count_nonzero(np.abs(np.diff(frame, axis=1)) <= FLAT * span) < min_area:
+        return np.zeros(frame.shape, bool)
     flat = (ndi.maximum_filter(frame, 3) - ndi.minimum_filter(frame, 3)) <= FLAT * span
     if not flat.any():
         return flat
@@ -135,8 +140,8 @@ def plateau(frame: np.ndarray, *, min_area: int) -> np.ndarray:
 def wavelength(images: np.ndarray, valid: np.ndarray | None = None) -> float:
     """The dominant crest spacing along ``x`` in cells: the peak of the rows' mean power spectrum.
 
-    Wavelengths longer than two thirds of the grid are not counted (a slope or a swell that does not repeat
-    within the frame says nothing about the crest spacing).
+    Wavelengths longer than half the grid are not counted (a slope or a swell that does not repeat within the
+    frame says nothing about the crest spacing).
     """
     frames = np.asarray(images[: min(len(images), 4)], np.float32)
     cols = frames.shape[-1]
@@ -148,7 +153,7 @@ def wavelength(images: np.ndarray, valid: np.ndarray | None = None) -> float:
     rows = (rows - rows.mean(axis=1, keepdims=True)) * np.hanning(cols).astype(np.float32)
     power = (np.abs(np.fft.rfft(rows, axis=1)) ** 2).mean(axis=0)
     k = np.arange(power.size)
-    usable = k >= 1.5
+    usable = k >= 2
     if not usable.any() or not power[usable].any():
         return float(cols)
     return float(cols / k[usable][np.argmax(power[usable])])
@@ -202,11 +207,12 @@ def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.6, level: float = 
     hi = ndi.maximum_filter(np.where(valid, closed, -big), size=size)
     lo = ndi.uniform_filter(np.where(np.isfinite(lo), lo, closed), size)
     hi = ndi.uniform_filter(np.where(np.isfinite(hi), hi, closed), size)
-    span = float(np.percentile(closed[valid], 99.5) - np.percentile(closed[valid], 0.5))
+    bottom, top = np.percentile(closed[valid], (0.5, 99.5))
+    span = float(top - bottom)
     local = np.maximum(hi - lo, max(calm * span, 1e-6))
     norm = np.clip((closed - lo) / local, 0.0, 1.0)
     dome = norm - morphology.reconstruction(norm - h, norm, method="dilation")
-    return (dome >= level * h) & (norm >= 0.4) & valid
+    return (dome >= level * h) & (norm >= CREST_HALF) & valid
 
 
 def frame_masks(images: np.ndarray, params: SkeletonParams, *, land: np.ndarray | None = None,
@@ -258,11 +264,10 @@ def _upsample_mask(mask_small, f, shape, img, small):
     if not big.any():
         return big
     edge = ndi.binary_dilation(big, EIGHT, iterations=f) & ~big
-    dimmest = ndi.minimum_filter(np.where(mask_small, small, np.inf), size=3)
-    dimmest = np.repeat(np.repeat(dimmest, f, axis=0), f, axis=1)
+    # the edge reaches f cells past the coarse mask: one coarse cell, so a 5-cell window at the coarse level
+    dimmest = ndi.minimum_filter(np.where(mask_small, small, np.inf), size=5)
     threshold = np.full(shape, np.inf, np.float32)
-    threshold[: up.shape[0], : up.shape[1]] = dimmest
-    threshold = ndi.minimum_filter(threshold, size=2 * f + 1)
+    threshold[: up.shape[0], : up.shape[1]] = np.repeat(np.repeat(dimmest, f, axis=0), f, axis=1)
     return big | (edge & (img >= threshold))
 
 
@@ -355,17 +360,13 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2) -> 
                     if cost[i, j] > limit:
                         break
                     w = live[i]
-                    taken = [k for k in np.flatnonzero(ids == w)]
-                    if all(not np.any(~np.isnan(lines[k]) & ~np.isnan(lines[j + 1])) for k in taken):
+                    if all(not np.any(~np.isnan(lines[k]) & ~np.isnan(lines[j + 1])) for k in np.flatnonzero(ids == w)):
                         ids[j + 1] = w
                         break
-        for j in range(1, n + 1):
-            w = int(ids[j])
-            if w == 0:
-                ids[j] = w = next_id
-                next_id += 1
-                tracks[w] = _Track(lines[j].copy(), t, None)
-                continue
+        for j in np.flatnonzero(ids[1:] == 0) + 1:
+            ids[j] = next_id
+            tracks[next_id] = _Track(lines[j].copy(), t, None)
+            next_id += 1
         for w in set(int(v) for v in ids[1:]):
             parts = np.flatnonzero(ids == w)
             line = _merge_lines(lines[parts])
@@ -460,6 +461,15 @@ def skeleton_columns(
     (H,) ndarray of float64
         Column per row, NaN on rows the wave does not cross.
     """
+    parts, n = label_frame(region)
+    if n > 1:  # a broken crest keeps one id (see track): each part gives its own rows
+        lines = np.stack([_thinned_columns(parts == k, height, search) for k in range(1, n + 1)])
+        return smooth_along_rows(_merge_lines(lines), sigma=smooth)
+    return smooth_along_rows(_thinned_columns(region, height, search), sigma=smooth)
+
+
+def _thinned_columns(region, height, search):
+    """One connected region's crest column per row: thinned, longest path, gaps filled, refined to the ridge."""
     rows, cols = region.shape
     out = np.full(rows, np.nan)
     if not region.any():
@@ -481,7 +491,7 @@ def skeleton_columns(
         out[inner] = np.interp(inner, covered, out[covered])
     if height is not None:
         out = refine_to_ridge(out, height, region, search=search)
-    return smooth_along_rows(out, sigma=smooth)
+    return out
 
 
 def smooth_along_rows(columns: np.ndarray, *, sigma: float) -> np.ndarray:
@@ -594,10 +604,7 @@ def dry_cells(heights: np.ndarray, land: np.ndarray | None, params: SkeletonPara
     _, min_area = params.resolved((rows, cols))
     out = np.zeros(heights.shape, bool)
     if land is not None:
-        land = np.asarray(land, bool)
-        if land.shape not in ((rows, cols), heights.shape):
-            raise SwellInputError(f"land must be ({rows}, {cols}) or {heights.shape}, got {land.shape}")
-        out |= np.broadcast_to(land, heights.shape)
+        out |= np.broadcast_to(validate_land(land, heights.shape), heights.shape)
     for i in range(t):
         out[i] |= plateau(heights[i], min_area=min_area)
     return out if out.any() else None

@@ -23,7 +23,7 @@ def load_video(folder: Path) -> np.ndarray:
     return np.stack([np.asarray(Image.open(f).convert("L")) for f in files]).astype(np.float32) / 255.0
 
 
-def target_for(skeletons: dict, wave: int, frames: int, *, shift: float = 4.0, amplitude: float = 3.0):
+def target_for(skeletons: dict, wave: int, *, shift: float = 4.0, amplitude: float = 3.0):
     """A drawn curve near ``wave``'s first crest: the crest shifted ``shift`` cells ahead, with a gentle bend."""
     from swell_addon.deform import first_valid
 
@@ -32,8 +32,7 @@ def target_for(skeletons: dict, wave: int, frames: int, *, shift: float = 4.0, a
     ok = ~np.isnan(s0)
     mid = float(np.median(s0[ok]))
     bend = amplitude * np.sin(np.pi * (rows - rows[ok][0]) / max(ok.sum(), 1))
-    target = np.where(ok, mid + shift + bend, np.nan)
-    return target
+    return np.where(ok, mid + shift + bend, np.nan)
 
 
 def longest_lived(res, frames_needed: int) -> int:
@@ -99,10 +98,11 @@ def decay_figures(inp: np.ndarray, out: np.ndarray, wave_mask: np.ndarray, sigma
     return float(after / before), float(detail(out)[inner].std() / detail(inp)[inner].std())
 
 
-def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None):
+def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None, keep=None):
     """The whole check on one sea: bend its longest-lived large wave onto a curve, then decay it fully.
 
-    Returns a dict of figures (see bench/corpus.py for what each means).
+    Returns a dict of figures (see bench/corpus.py for what each means). ``keep``, a dict, receives the
+    synthesis result and the curve (``"result"``, ``"target"``) when the run bent a wave.
     """
     from swell_addon import decay, pipeline, skeleton
     from swell_addon.errors import SwellInputError
@@ -120,13 +120,15 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
                                                                  (0, 100))]
     if wave == 0:
         return figures
-    target = target_for(sk.skeletons, wave, frames)
+    target = target_for(sk.skeletons, wave)
     params = pipeline.SwellParams(deform_frames=frames)
     try:
         res = pipeline.synthesize(heights, params, target=target, skeleton_result=sk, land=land)
     except SwellInputError as e:  # refused with a reason: recorded, never a silent success
         figures["error"] = str(e)
         return figures
+    if keep is not None:
+        keep.update(result=res, target=target, deform_frames=frames)
     figures["moved"], figures["moved_frames"] = int(res.moved), int(res.moved_frames)
     dist = [crest_distance(res.heights[t], target) for t in range(frames, n)]
     figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))

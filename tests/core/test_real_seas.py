@@ -95,7 +95,7 @@ def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, c
     heights, land = coastal
     sk = skeleton.extract(heights, land=land)
     wave = cc.longest_lived(sk, 12)
-    target = cc.target_for(sk.skeletons, wave, 12)
+    target = cc.target_for(sk.skeletons, wave)
     rows = np.flatnonzero(~np.isnan(target))
     (tmp_path / "t.json").write_text(json.dumps({"points": [[float(target[r]), float(r)] for r in rows]}))
     args = ["synth", "--heights", str(cc.COASTAL), "--target", str(tmp_path / "t.json"), "--deform-frames", "12",
