@@ -142,9 +142,26 @@ def _keys_weights(u):
     )
 
 
-def wave_region(label_mask: np.ndarray, *, margin: int) -> np.ndarray:
-    """The cells that move with the wave: its mask grown by ``margin`` cells (the wave's skirt)."""
-    return grow(label_mask, margin)
+def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | None = None) -> np.ndarray:
+    """The cells that move with the wave: its mask grown by ``margin`` cells (the wave's skirt).
+
+    With ``others`` (the other waves' masks), the skirt stops half way to them: on a sea crowded with crests a
+    full skirt reaches the next crest, which would then be carried along and torn from its own place.
+    """
+    region = grow(label_mask, margin)
+    if others is None:
+        return region
+    box = bbox(region, 0)
+    if box is None:
+        return region
+    r0, r1, c0, c1 = box
+    near = others[r0:r1, c0:c1]
+    if not near.any():
+        return region
+    mine = ndi.distance_transform_edt(~label_mask[r0:r1, c0:c1])
+    theirs = ndi.distance_transform_edt(~near)
+    region[r0:r1, c0:c1] &= mine <= theirs
+    return region
 
 
 def feather(region: np.ndarray, width: float) -> np.ndarray:
@@ -236,14 +253,17 @@ def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
     """``(rows, c1 - c0)`` weights that fade a moved row out before its source runs off the grid.
 
     Past the grid there is nothing to move in, so a wave that reaches the frame's side would otherwise end
-    in a hard cut where its source leaves the grid. The fade is ``soft`` cells wide, narrower for a row that
-    moves less than that (a small shift shows almost nothing from past the edge).
+    in a hard cut where its source leaves the grid. The fade is ``soft`` cells wide, or half the shift when
+    that is more (a crest that runs off the grid and is moved far inwards would otherwise end in a cliff as
+    high as the wave, a few cells wide), and never wider than the shift (a small shift shows almost nothing
+    from past the edge); a smoothstep, so the fade has no kink where it starts or stops.
     """
     d = np.asarray(offsets, np.float64)[:, None]
     src = np.arange(c0, c1, dtype=np.float64)[None, :] + d
     room = np.where(d < 0, src, cols - 1 - src)
-    width = np.maximum(np.minimum(soft, np.abs(d)), 1e-6)
-    return np.clip((room + 1.0) / width, 0.0, 1.0).astype(np.float32)
+    width = np.maximum(np.minimum(np.maximum(soft, 0.5 * np.abs(d)), np.abs(d)), 1e-6)
+    u = np.clip((room + 1.0) / width, 0.0, 1.0)
+    return (u * u * (3.0 - 2.0 * u)).astype(np.float32)
 
 
 def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, soft: float = 8.0,

@@ -280,6 +280,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         target = np.asarray(target, np.float64)
         if target.shape != (heights.shape[1],):
             raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
+        first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
+        check_on_water(target, skeleton.dry_cells(heights[:1], first_land, params.skeleton))
         moved = nearest_wave(sk.skeletons, target)
         if moved == 0:
             raise SwellInputError("no wave crosses the target's rows; nothing to deform")
@@ -304,6 +306,18 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         res._heights = out
     seconds["total"] = time.perf_counter() - t_total
     return res
+
+
+def check_on_water(target: np.ndarray, dry: np.ndarray | None) -> None:
+    """Refuse a curve drawn mostly over dry land (``dry``: (1, H, W) bool of the first frame, or None)."""
+    if dry is None:
+        return
+    rows = np.flatnonzero(~np.isnan(target))
+    cols = np.clip(np.rint(target[rows]).astype(np.int64), 0, dry.shape[2] - 1)
+    on_land = int(dry[0, rows, cols].sum())
+    if rows.size and on_land > rows.size / 2:
+        raise SwellInputError(f"the target lies on dry land on {on_land} of its {rows.size} rows in frame 0; "
+                              f"draw it over the water")
 
 
 def check_followed(sk: skeleton.SkeletonResult, wave: int, deform_frames: int) -> None:
@@ -349,7 +363,7 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
             prev_out, prev_water = deformed[i], sk.labels[i] == 0
             report((i + 1) / n, f"deform {i + 1}/{n}")
             continue
-        region = deform.wave_region(mine, margin=margin)
+        region = deform.wave_region(mine, margin=margin, others=(sk.labels[i] > 0) & ~mine)
         offsets = deform.row_offsets(own[i], shapes[i])
         mv = deform.move_wave(heights[i], region, offsets, soft=soft)
         bent += bool(mv.active.any())

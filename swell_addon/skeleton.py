@@ -134,7 +134,8 @@ def plateau(frame: np.ndarray, *, min_area: int) -> np.ndarray:
     flat = (ndi.maximum_filter(frame, 3) - ndi.minimum_filter(frame, 3)) <= FLAT * span
     if not flat.any():
         return flat
-    return morphology.remove_small_objects(flat, max_size=min_area - 1, connectivity=2)
+    # a cell whose whole 3x3 window is flat has only plateau cells around it: growing by one takes in the rim
+    return ndi.binary_dilation(morphology.remove_small_objects(flat, max_size=min_area - 1, connectivity=2), EIGHT)
 
 
 def wavelength(images: np.ndarray, valid: np.ndarray | None = None) -> float:
@@ -595,7 +596,48 @@ def extract(
             sk = skeletons.setdefault(int(w), np.full(heights.shape[:2], np.nan))
             sk[i] = skeleton_columns(labels[i] == w, ridge, search=max(3, 2 * params.downsample))
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
+    bridge_gaps(labels, skeletons, dry)
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary)
+
+
+def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = None) -> None:
+    """Fill the frames a tracked crest went unseen in (see :func:`track`), in place.
+
+    A crest that merged with a neighbour or broke up for a frame or two keeps its id, but without a mask and a
+    crest line in those frames a run that bends it would drop it there and the wave would jump back to where
+    it was for a frame. Its crest line is interpolated between the frames around the gap, and its mask is the
+    last one seen moved along with the line (only onto water no other wave holds; ``dry`` is (T, H, W) bool).
+    """
+    for w, sk in skeletons.items():
+        present = np.flatnonzero(~np.isnan(sk).all(axis=1))
+        for a, b in zip(present[:-1], present[1:]):
+            if b - a < 2:
+                continue
+            last = labels[a] == w
+            for t in range(a + 1, b):
+                u = (t - a) / (b - a)
+                with np.errstate(all="ignore"):
+                    line = (1 - u) * sk[a] + u * sk[b]
+                    step = np.nanmedian(line - sk[a])
+                step = 0.0 if not np.isfinite(step) else float(step)
+                line = np.where(np.isnan(line), sk[a] + step, line)
+                cells = _shift_columns(last, int(round(step))) & (labels[t] == 0)
+                if dry is not None:
+                    cells &= ~dry[t]
+                labels[t][cells] = w
+                sk[t] = np.where(cells.any(axis=1), line, np.nan)
+
+
+def _shift_columns(mask: np.ndarray, step: int) -> np.ndarray:
+    """``mask`` moved ``step`` columns (towards higher columns when positive), nothing wrapping round."""
+    out = np.zeros_like(mask)
+    if step > 0:
+        out[:, step:] = mask[:, :-step]
+    elif step < 0:
+        out[:, :step] = mask[:, -step:]
+    else:
+        out[:] = mask
+    return out
 
 
 def dry_cells(heights: np.ndarray, land: np.ndarray | None, params: SkeletonParams) -> np.ndarray | None:
