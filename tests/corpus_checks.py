@@ -24,27 +24,30 @@ def load_video(folder: Path) -> np.ndarray:
 
 
 def target_for(skeletons: dict, wave: int, *, shift: float = 4.0, amplitude: float = 3.0):
-    """A drawn curve near ``wave``'s first crest: the crest shifted ``shift`` cells ahead, with a gentle bend."""
+    """A drawn curve near ``wave``'s first crest: its lean shifted ``shift`` cells ahead, with a gentle bend."""
     from swell_addon.deform import first_valid
+    from swell_addon.skeleton import smooth_along_rows
 
     s0 = first_valid(skeletons[wave])
     rows = np.arange(s0.size)
     ok = ~np.isnan(s0)
-    mid = float(np.median(s0[ok]))
+    # an artist follows the crest's lean, not its wiggles
+    lean = smooth_along_rows(s0, sigma=20.0)
     bend = amplitude * np.sin(np.pi * (rows - rows[ok][0]) / max(ok.sum(), 1))
-    return np.where(ok, mid + shift + bend, np.nan)
+    return np.where(ok, lean + shift + bend, np.nan)
 
 
 def longest_lived(res, frames_needed: int) -> int:
-    """The largest wave at frame 0 among those followed through ``frames_needed`` frames (0 if none is)."""
-    best, area = 0, 0
+    """The wave an artist would pick: in view from frame 0 through ``frames_needed``, then the one followed for
+    the most frames, then the largest at frame 0 (0 if none is in view that long)."""
+    best, key = 0, None
     for w in res.skeletons:
         present = res.frames_of(w)
         if present.size == 0 or present[0] != 0 or not np.all(np.isin(np.arange(frames_needed + 1), present)):
             continue
-        a = int(np.sum(res.labels[0] == w))
-        if a > area:
-            best, area = w, a
+        k = (present.size, int(np.sum(res.labels[0] == w)))
+        if key is None or k > key:
+            best, key = w, k
     return best
 
 
