@@ -204,18 +204,22 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
     around it; the ring's own level on each row, in front of and behind the crest, smoothed along the crest and
     blended linearly between the two sides, meets the water around the wave everywhere.
     """
-    sides = []
+    levels, trust = [], []
     for side in (across < 0, across >= 0):
         cells = ring & side
         count = cells.sum(axis=1).astype(np.float64)
         total = np.where(cells, base, 0).sum(axis=1, dtype=np.float64)
         num = ndi.gaussian_filter1d(total, smooth, mode="nearest")
         den = ndi.gaussian_filter1d(count, smooth, mode="nearest")
-        sides.append(np.where(den > 1e-3, num / np.maximum(den, 1e-3), np.nan))
-    back, front = sides
+        levels.append(num / np.maximum(den, 1e-9))
+        # a side with few ring cells near a row (the grid's edge, the crest's end) hands over to the other side
+        # gradually: switching where it runs out put a step in the level, a crease across the decayed wave
+        trust.append(np.clip(den, 0.0, 1.0))
+    (back, front), (wb, wf) = levels, trust
     whole = float(base[ring].mean())
-    back = np.where(np.isnan(back), np.where(np.isnan(front), whole, front), back)
-    front = np.where(np.isnan(front), back, front)
+    back_or_whole = wb * back + (1 - wb) * whole
+    front_or_whole = wf * front + (1 - wf) * whole
+    back, front = wb * back + (1 - wb) * front_or_whole, wf * front + (1 - wf) * back_or_whole
     # the blend runs across the crest over the wave's half-width, from the back's level to the front's
     half = max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
     t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
@@ -236,7 +240,10 @@ def _crest_profile(detail, across, mask, reach: int = 3):
     idx = offset[near] + reach
     sums = np.bincount(idx, weights=detail[near], minlength=2 * reach + 1)
     counts = np.bincount(idx, minlength=2 * reach + 1)
-    profile = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0).astype(np.float32)
+    profile = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
+    # read back at each cell's own distance, linearly between the bins and tapered to 0 at the reach: taking
+    # the nearest bin put a small step along the crest wherever the rounding flips (a crease down the middle)
+    profile[[0, -1]] = 0.0
     out = np.zeros_like(detail)
-    out[near] = profile[idx]
+    out[near] = np.interp(across[near], np.arange(-reach, reach + 1), profile).astype(np.float32)
     return out

@@ -151,7 +151,8 @@ def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | Non
     region = grow(label_mask, margin)
     if others is None:
         return region
-    box = bbox(region, 0)
+    # a region cell is within ``margin`` of the wave, so only other waves within ``margin`` of it can be nearer
+    box = bbox(region, int(np.ceil(margin)) + 1)
     if box is None:
         return region
     r0, r1, c0, c1 = box

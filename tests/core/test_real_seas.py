@@ -112,3 +112,69 @@ def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, c
     (tmp_path / "b.json").write_text(json.dumps({"points": [[173.0, 0.0], [173.0, 143.0]]}))
     args[4] = str(tmp_path / "b.json")
     assert main(args) == 2
+
+
+def test_a_curve_over_the_dry_beach_is_refused(coastal):
+    heights, land = coastal
+    beach = np.full(heights.shape[1], heights.shape[2] - 3.0)
+    with pytest.raises(SwellInputError, match="dry land"):
+        pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=12), target=beach, land=land)
+
+
+def test_a_crest_unseen_for_a_frame_is_carried_through_it():
+    labels = np.zeros((3, 10, 30), np.uint8)
+    labels[0, :, 4:7] = 1
+    labels[2, :, 12:15] = 1
+    lines = np.full((3, 10), np.nan)
+    lines[0], lines[2] = 5.0, 13.0
+    skeleton.bridge_gaps(labels, {1: lines})
+    assert np.all(np.flatnonzero(labels[1, 5] == 1) == [8, 9, 10])  # half way, moved with the line
+    np.testing.assert_allclose(lines[1], 9.0)
+
+
+def test_a_skirt_stops_half_way_to_the_next_crest():
+    from swell_addon.deform import wave_region
+
+    mine = np.zeros((20, 60), bool)
+    mine[:, 20:22] = True
+    others = np.zeros_like(mine)
+    others[:, 40:42] = True
+    region = wave_region(mine, margin=15, others=others)
+    assert region[:, 21 + 9].all() and not region[:, 21 + 11].any()  # the next crest's side is left alone
+    assert region[:, 21 - 15].all()  # where there is no neighbour the full skirt moves
+
+
+def test_a_crest_moved_in_from_the_grid_edge_ends_without_a_cliff():
+    from scipy import ndimage as ndi
+
+    from swell_addon.deform import move_wave
+
+    cols = np.arange(80)[None, :]
+    height = np.repeat(np.exp(-((cols - 1.0) / 6.0) ** 2), 30, axis=0).astype(np.float32)  # crest at the edge
+    region = np.zeros(height.shape, bool)
+    region[:, :20] = True
+    mv = move_wave(height, region, np.full(30, -24.0), soft=3.0)
+    out = mv.composite(height, np.zeros_like(height))
+    # the moved crest fades in over half its 24-cell shift: no step steeper than a tenth of its height per cell
+    assert np.abs(np.diff(out[15])).max() <= 0.1, np.abs(np.diff(out[15])).max()
+    assert np.abs(ndi.laplace(out)).max() <= 0.05
+
+
+def test_a_wave_decays_without_a_crease_where_its_ring_runs_off_the_grid():
+    from scipy import ndimage as ndi
+
+    from swell_addon import decay
+
+    rows, cols = 80, 60
+    r = np.arange(rows)[:, None]
+    c = np.arange(cols)[None, :]
+    crest = 30.0 + 0.35 * r  # leans towards the right side: the ring in front of it leaves the grid half way
+    rng = np.random.default_rng(3)
+    # the water ahead of the crest stands higher than behind it (the levels of the ring's two sides differ)
+    sea = 0.4 * np.tanh((c - crest) / 6.0) + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    height = (np.exp(-(((c - crest) / 3.0) ** 2)) + sea).astype(np.float32)
+    labels = (np.abs(c - crest) <= 2).astype(np.int32)
+    flat = decay.decay_frame(height, labels, {1: crest[:, 0]}, 0.0, decay.DecayParams(ratio=0.0))
+    changed = np.abs(flat - height) > 1e-4
+    spike = np.percentile(np.abs(ndi.laplace(flat))[changed], 99.9) / np.percentile(np.abs(ndi.laplace(height)), 99.9)
+    assert spike <= 2.0, spike
