@@ -18,6 +18,7 @@ from .target import check_overlap
 # at 48 frames of 288x352, tracemalloc peak), with a margin
 BYTES_PER_CELL = 12
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
+ROUGH_BETWEEN = 0.5  # or when the water between the waves varies by more than this share of the waves' own spread
 
 
 @dataclass
@@ -350,10 +351,15 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
     own = sk.skeletons[moved]
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
-    # a sea crowded with crests (little calm water between them) needs a wider cross-fade where the moved strip
-    # meets water that moved differently; a swell over calm water does with a narrow one
-    calm_share = 1.0 - float(morph.grow(sk.labels[0] > 0, margin).mean())
-    soft = max(margin / (2.0 if calm_share < CROWDED else 5.0), 2.0)
+    # a sea crowded with crests needs a wider cross-fade where the moved strip meets water that moved
+    # differently, never narrower than a tenth of the crest spacing: a fade much narrower than the sea's own
+    # slopes creases it (TMA 144²: a 3-cell fade in a 72-cell swell gave a 6.6x |Laplacian| spike, a 7-cell one
+    # 1.6x). A swell over calm water does with a narrow one, which keeps the filled water steady.
+    if sea_is_crowded(heights[0], sk.labels[0] > 0, margin):
+        spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
+        soft = max(margin / 2.0, spacing / 10.0)
+    else:
+        soft = max(margin / 5.0, 2.0)
     prev_out, sources, prev_water = None, None, None
     bent = 0
     for i in range(n):
@@ -393,6 +399,21 @@ def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_la
         seconds["holefill"] += (t2 - t1)
         report((i + 1) / n, f"deform + fill {i + 1}/{n}")
     return bent
+
+
+def sea_is_crowded(height: np.ndarray, waves: np.ndarray, margin: int) -> bool:
+    """Whether the water between the waves of one frame is a sea of its own rather than calm water.
+
+    Crowded: less than ``CROWDED`` of the frame lies ``margin`` cells clear of every wave, or the water there
+    varies by more than ``ROUGH_BETWEEN`` of the waves' own spread (an Ocean bake's troughs are as high-relief
+    as its crests; the water around our sample's swell has a tenth of its spread).
+    """
+    if not waves.any():
+        return False
+    clear = ~morph.grow(waves, margin)
+    if clear.mean() < CROWDED:
+        return True
+    return float(height[clear].std()) > ROUGH_BETWEEN * float(height[waves].std())
 
 
 def _calm_water(waves, moving, hole, margin, band):

@@ -18,6 +18,7 @@ from skimage import morphology
 
 from .errors import SwellCancelled, SwellInputError
 from .heightfield import validate_land
+from .morph import bbox
 
 EIGHT = np.ones((3, 3), bool)
 CREST_HALF = 0.4  # a mask cell is at least this far up from its local trough to its local crest
@@ -89,11 +90,14 @@ class SkeletonResult:
         Crest column per row of each wave id, NaN where the wave is absent.
     primary : int
         Id of the primary wave (the largest at its first frame); 0 if no wave was found.
+    spacing : float or None
+        The sea's dominant crest spacing in cells (:func:`wavelength`); None when not measured.
     """
 
     labels: np.ndarray
     skeletons: dict = field(default_factory=dict)
     primary: int = 0
+    spacing: float | None = None
 
     @property
     def masks(self) -> np.ndarray:
@@ -308,7 +312,8 @@ def _crest_distance(pred: np.ndarray, line: np.ndarray, *, min_shared: int = 3) 
     return float(np.median(np.abs(pred[both] - line[both])))
 
 
-def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2) -> np.ndarray:
+def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, images: np.ndarray | None = None
+          ) -> np.ndarray:
     """Label the waves of every frame with ids that persist across frames.
 
     Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
@@ -324,6 +329,10 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2) -> 
         Largest distance in cells between a predicted crest and the region that continues it; None: half
         the crest spacing, estimated from the masks.
     max_gap : int
+    images : (T, H, W) ndarray of float, optional
+        The mask source (crests high). With it, a region that two or more predicted crests run through (crests
+        that touched in this frame) is split between them along the valley of the image (a watershed from the
+        predicted lines), so each crest keeps its id instead of one taking the whole region.
 
     Returns
     -------
@@ -349,7 +358,15 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2) -> 
         if live:
             preds = [tracks[w].line + (tracks[w].speed if tracks[w].speed is not None else sea) * (t - tracks[w].last)
                      for w in live]
+            if images is not None:
+                lab, n = split_merged(lab, n, preds, images[t])
+                lines = row_centres(lab, n)
+                ids = np.zeros(n + 1, np.int64)
             cost = np.array([[_crest_distance(p, lines[j]) for j in range(1, n + 1)] for p in preds])
+            # a crest whose own speed is known is predicted to within a few cells: one much farther off is
+            # another crest it touched or that rose near it (a jump of half a wavelength in one frame)
+            known = np.array([tracks[w].speed is not None for w in live])
+            cost[known] = np.where(cost[known] <= max(4.0, 0.5 * limit), cost[known], np.inf)
             big = 1e6
             rows_i, cols_j = linear_sum_assignment(np.where(cost <= limit, cost, big))
             for i, j in zip(rows_i, cols_j):
@@ -382,6 +399,45 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2) -> 
             labels = labels.astype(np.uint16 if labels.dtype == np.uint8 else np.int32)
         labels[t] = ids[lab]
     return labels
+
+
+def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min_rows: int = 8
+                 ) -> tuple[np.ndarray, int]:
+    """Split each region that two or more predicted crest lines run through, along the image's valleys.
+
+    A predicted line runs through a region where, on at least ``min_rows`` rows (and a fifth of its own), the
+    cell at its predicted column lies in the region. Those cells seed a watershed of ``-image`` inside the
+    region, so the region's cells go to the crest whose ridge they drain to. Returns the new labels and count.
+    """
+    from skimage.segmentation import watershed
+
+    rows, cols = lab.shape
+    seeds = []
+    for p in preds:
+        r = np.flatnonzero(np.isfinite(p))
+        c = np.rint(p[r]).astype(np.int64)
+        inside = (c >= 0) & (c < cols)
+        r, c = r[inside], c[inside]
+        seeds.append((r, c, lab[r, c], max(min_rows, int(0.2 * np.sum(np.isfinite(p))))))
+    out, next_label = lab, n
+    for j in range(1, n + 1):
+        through = [(r[hit == j], c[hit == j]) for r, c, hit, need in seeds if np.sum(hit == j) >= need]
+        if len(through) < 2:
+            continue
+        if out is lab:
+            out = lab.copy()
+        region = lab == j
+        r0, r1, c0, c1 = bbox(region, 1)
+        sub = region[r0:r1, c0:c1]
+        markers = np.zeros(sub.shape, np.int32)
+        for k, (r, c) in enumerate(through, start=1):
+            markers[r - r0, c - c0] = k
+        parts = watershed(-np.asarray(image[r0:r1, c0:c1], np.float64), markers, mask=sub)
+        view = out[r0:r1, c0:c1]
+        for k in range(2, len(through) + 1):
+            next_label += 1
+            view[parts == k] = next_label
+    return out, next_label
 
 
 def _merge_lines(lines: np.ndarray) -> np.ndarray:
@@ -585,7 +641,7 @@ def extract(
         masks[i] = frame_masks(source[i : i + 1], params, land=None if dry is None else dry[i : i + 1],
                                window=spacing)[0]
         _report(progress, 0.7 * (i + 1) / t, f"mask {i + 1}/{t}")
-    labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap)
+    labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source)
     del masks  # the labels say it all: masks == labels > 0
     primary = _primary_id(labels, source)
     skeletons = {}
@@ -597,7 +653,7 @@ def extract(
             sk[i] = skeleton_columns(labels[i] == w, ridge, search=max(3, 2 * params.downsample))
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
     bridge_gaps(labels, skeletons, dry)
-    return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary)
+    return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
 
 
 def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = None) -> None:

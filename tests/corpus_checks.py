@@ -39,13 +39,22 @@ def target_for(skeletons: dict, wave: int, *, shift: float = 4.0, amplitude: flo
 
 def longest_lived(res, frames_needed: int) -> int:
     """The wave an artist would pick: in view from frame 0 through ``frames_needed``, then the one followed for
-    the most frames, then the largest at frame 0 (0 if none is in view that long)."""
+    the most frames, then the largest at frame 0 (0 if none is in view that long).
+
+    A wave whose crest runs along the grid's side (within a twentieth of the width) in any frame it is seen is
+    taken only when no other qualifies: holding it on a curve would ask for water from beyond the grid.
+    """
+    cols = res.labels.shape[2]
+    side = cols / 20.0
     best, key = 0, None
     for w in res.skeletons:
         present = res.frames_of(w)
         if present.size == 0 or present[0] != 0 or not np.all(np.isin(np.arange(frames_needed + 1), present)):
             continue
-        k = (present.size, int(np.sum(res.labels[0] == w)))
+        with np.errstate(all="ignore"):
+            centre = np.nanmedian(res.skeletons[w][present], axis=1)
+        inside = bool(np.all((centre > side) & (centre < cols - 1 - side)))
+        k = (inside, present.size, int(np.sum(res.labels[0] == w)))
         if key is None or k > key:
             best, key = w, k
     return best

@@ -178,3 +178,37 @@ def test_a_wave_decays_without_a_crease_where_its_ring_runs_off_the_grid():
     changed = np.abs(flat - height) > 1e-4
     spike = np.percentile(np.abs(ndi.laplace(flat))[changed], 99.9) / np.percentile(np.abs(ndi.laplace(height)), 99.9)
     assert spike <= 2.0, spike
+
+
+def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
+    rows, cols, frames = 40, 60, 4
+    c = np.arange(cols)[None, :]
+    images, masks = [], []
+    for t in range(frames):
+        a, b = 15 + t, 35 + t  # both travel one cell a frame
+        img = np.exp(-((c - a) / 3.0) ** 2) + np.exp(-((c - b) / 3.0) ** 2)
+        m = (np.abs(c - a) <= 2) | (np.abs(c - b) <= 2)
+        if t == 2:  # a saddle between them rises into the mask: one region spans both crests
+            m = m | ((c > a) & (c < b) & (np.arange(rows)[:, None] > 25))
+        images.append(np.repeat(img, rows, axis=0))
+        masks.append(np.repeat(m, rows, axis=0) if m.shape[0] == 1 else m)
+    images, masks = np.array(images, np.float32), np.array(masks)
+    merged = skeleton.track(masks)
+    assert merged[2, 10, 17] == merged[2, 10, 37]  # without the image the touching crests are one region
+    lab = skeleton.track(masks, images=images)
+    for t in range(frames):
+        assert lab[t, 10, 15 + t] == lab[0, 10, 15] and lab[t, 10, 35 + t] == lab[0, 10, 35], t
+    assert lab[0, 10, 15] != lab[0, 10, 35]
+    # the saddle's cells go to the crest they drain to
+    assert lab[2, 30, 20] == lab[0, 10, 15] and lab[2, 30, 32] == lab[0, 10, 35]
+
+
+def test_a_sea_between_the_waves_counts_as_crowded_but_calm_water_does_not():
+    rng = np.random.default_rng(0)
+    c = np.arange(200)[None, :]
+    crest = np.repeat(np.exp(-(((c - 23) / 4.0) ** 2)), 60, axis=0)
+    waves = crest > 0.2
+    calm = crest + 0.01 * rng.normal(size=crest.shape)
+    assert not pipeline.sea_is_crowded(calm, waves, 10)  # a swell over calm water
+    swell = np.repeat(0.5 * np.sin(2 * np.pi * c / 40.0), 60, axis=0)
+    assert pipeline.sea_is_crowded(crest + swell, waves, 10)  # the water between has as much relief
