@@ -20,6 +20,9 @@ from .errors import SwellInputError
 from .morph import bbox
 
 SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
+SOFT_SMOOTH = 2.0  # cells (Gaussian sigma): the decay weight is smoothed by this much
+PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's detail holds the wave's own shape
+PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
 
 
 @dataclass
@@ -184,12 +187,17 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         reach = np.float32(0.5 * params.grow + params.ring)
         u = np.clip((np.float32(params.grow + params.ring) - dist) / max(reach, np.float32(1.0)), 0, 1)
         soft = u * u * (3 - 2 * u)
+        # the distance to a mask with a notch (a crest's broken end, two arms) has creases where the nearest
+        # mask cell jumps from one arm to the other; flattened, the wave kept them as sharp lines
+        soft = ndi.gaussian_filter(soft, SOFT_SMOOTH, mode="nearest")
         wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
         # where two waves' skirts overlap, the stronger one decides (weights never add up past 1)
         stronger = wgt > weight[sub]
         weight[sub] = np.where(stronger, wgt, weight[sub])
         level[sub] = np.where(stronger, h_end, level[sub])
-        new_detail[sub] -= _crest_profile(detail[sub], across, mask) * soft * np.float32(1.0 - ratio)
+        reach = int(np.ceil(PROFILE_REACH * params.sigma_base))
+        shape = _crest_profile(detail[sub], across, mask, reach=reach, along=PROFILE_ALONG)
+        new_detail[sub] -= shape * soft * np.float32(1.0 - ratio)
     # eq. 16 per cell: every cell of a wave moves (1 - ratio) of its way to its h_end; at the crest this is the
     # paper's h_diff, elsewhere it never overshoots h_end, so eq. 19-20's clamp holds by construction and the
     # trough in front of the crest rises as the crest falls (no dark line is left behind)
@@ -214,7 +222,9 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
         levels.append(num / np.maximum(den, 1e-9))
         # a side with few ring cells near a row (the grid's edge, the crest's end) hands over to the other side
         # gradually: switching where it runs out put a step in the level, a crease across the decayed wave
-        trust.append(np.clip(den, 0.0, 1.0))
+        # (over as many rows as the smoothing spans: trusted in full from half the side's usual cell count)
+        usual = float(np.median(den[den > 1e-3])) if np.any(den > 1e-3) else 1.0
+        trust.append(np.clip(den / max(0.5 * usual, 1.0), 0.0, 1.0))
     (back, front), (wb, wf) = levels, trust
     whole = float(base[ring].mean())
     back_or_whole = wb * back + (1 - wb) * whole
@@ -223,27 +233,44 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
     # the blend runs across the crest over the wave's half-width, from the back's level to the front's
     half = max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
     t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
-    return (back[:, None] + t * (front - back)[:, None]).astype(np.float32)
+    level = back[:, None] + t * (front - back)[:, None]
+    # smoothed across the rows as well: where the ring bends round the crest's end its two sides change fast
+    # from row to row, and a kink in the level is a crease in the flattened wave
+    return ndi.gaussian_filter(level, smooth, mode="nearest").astype(np.float32)
 
 
-def _crest_profile(detail, across, mask, reach: int = 3):
-    """The detail every row shares at the same distance from the crest (its sharp tip), as a field.
+def _crest_profile(detail, across, mask, reach: int = 3, along: float | None = None):
+    """The detail the rows near each row share at the same distance from the crest (the wave's own shape).
 
-    The detail of eq. 14 also holds the crest's own sharp tip, the same in every row; left in, a flattened
-    wave would leave a thin ridge behind. Averaged along the crest the random surface texture cancels out and
-    the tip remains, so only that shared part is taken away with the wave.
+    The detail of eq. 14 also holds the crest's sharp tip and the curvature of its faces, the same from row to
+    row; left in, a flattened wave would leave ridges and grooves behind, parallel to the crest. Averaged along
+    the crest the sea's random texture cancels out and the wave's own profile remains, so only that shared part
+    is taken away with the wave. ``along`` (Gaussian sigma in rows) makes the average local, for a crest whose
+    profile changes along its length; None averages over the whole crest.
     """
     offset = np.rint(across).astype(np.int64)
     near = mask & (np.abs(offset) <= reach)
     if not near.any():
         return np.zeros_like(detail)
-    idx = offset[near] + reach
-    sums = np.bincount(idx, weights=detail[near], minlength=2 * reach + 1)
-    counts = np.bincount(idx, minlength=2 * reach + 1)
-    profile = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
+    bins = 2 * reach + 1
+    rows = np.broadcast_to(np.arange(detail.shape[0])[:, None], detail.shape)
+    idx = rows[near] * bins + offset[near] + reach
+    sums = np.bincount(idx, weights=detail[near], minlength=detail.shape[0] * bins).reshape(-1, bins)
+    counts = np.bincount(idx, minlength=detail.shape[0] * bins).reshape(-1, bins).astype(np.float64)
+    if along is None:
+        sums, counts = sums.sum(axis=0, keepdims=True), counts.sum(axis=0, keepdims=True)
+    else:
+        # (the grid's first and last rows are not the crest's ends: "nearest", or they would count half)
+        sums = ndi.gaussian_filter1d(sums, along, axis=0, mode="nearest")
+        counts = ndi.gaussian_filter1d(counts, along, axis=0, mode="nearest")
+    profile = np.where(counts > 0.1, sums / np.maximum(counts, 1e-9), 0.0)
     # read back at each cell's own distance, linearly between the bins and tapered to 0 at the reach: taking
     # the nearest bin put a small step along the crest wherever the rounding flips (a crease down the middle)
-    profile[[0, -1]] = 0.0
+    profile[:, [0, -1]] = 0.0
+    pos = np.clip(across[near] + reach, 0, bins - 1)
+    lo = np.minimum(np.floor(pos).astype(np.int64), bins - 2)
+    u = pos - lo
+    r = rows[near] if along is not None else np.zeros(int(near.sum()), np.int64)
     out = np.zeros_like(detail)
-    out[near] = np.interp(across[near], np.arange(-reach, reach + 1), profile).astype(np.float32)
+    out[near] = ((1 - u) * profile[r, lo] + u * profile[r, lo + 1]).astype(np.float32)
     return out

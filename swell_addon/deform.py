@@ -182,6 +182,11 @@ def feather(region: np.ndarray, width: float) -> np.ndarray:
     size = 2 * int(round(1.5 * width)) + 1
     mean = ndi.uniform_filter(region.astype(np.float32), size=size, mode="nearest")
     ramp = np.where(region, np.clip(2.0 * mean - 1.0, 0.0, 1.0), 0.0)
+    # the box average stays high up to the edge of a notch in the region (a skirt cut short by the next wave
+    # beside the crest's end, most of the box still inside): there the cross-fade would end in a step as high as
+    # the wave, a tear along the notch. The distance to the edge takes it to 0 there; along a straight edge the
+    # two ramps are the same.
+    ramp = np.minimum(ramp, ndi.distance_transform_edt(region) / (0.5 * size))
     return (ramp * ramp * (3.0 - 2.0 * ramp)).astype(np.float32)
 
 

@@ -97,17 +97,36 @@ def decay_figures(inp: np.ndarray, out: np.ndarray, wave_mask: np.ndarray, sigma
     """``(prominence left, detail kept)`` of a decayed wave in one frame.
 
     Prominence: the wave's 95th-percentile height above the mean of a ring 16–20 cells out, after over before.
-    Detail: the high-pass (minus a Gaussian of ``sigma_base``) std inside the wave, after over before.
+    Detail: the high-pass (minus a Gaussian of ``sigma_base``) std inside the wave, after over before. Before,
+    that includes the crest's own tip and faces, which a flattened wave loses by design (see
+    :func:`texture_kept`).
     """
     ring = ndi.binary_dilation(wave_mask, iterations=20) & ~ndi.binary_dilation(wave_mask, iterations=16)
     before = np.percentile(inp[wave_mask], 95) - inp[ring].mean()
     after = np.percentile(out[wave_mask], 95) - out[ring].mean()
     inner = ndi.binary_erosion(wave_mask, iterations=2)
+    return float(after / before), float(high_pass(out, sigma_base)[inner].std()
+                                        / high_pass(inp, sigma_base)[inner].std())
 
-    def detail(a):
-        return a - ndi.gaussian_filter(a, sigma_base, mode="nearest")
 
-    return float(after / before), float(detail(out)[inner].std() / detail(inp)[inner].std())
+def high_pass(a: np.ndarray, sigma: float) -> np.ndarray:
+    return a - ndi.gaussian_filter(a, sigma, mode="nearest")
+
+
+def texture_kept(decay_fn, inp: np.ndarray, wave_mask: np.ndarray, *, sigma_base: float = 2.5, seed: int = 7):
+    """How much of a known texture laid on the sea comes through a decay: ``(std ratio, correlation)``.
+
+    The decay is linear in the heights for fixed masks, so ``decay(h + T) - decay(h)`` is what it does to the
+    texture ``T`` alone (Gaussian noise smoothed by one cell, at a tenth of the frame's std): its high-pass over
+    ``T``'s inside the wave, and how alike the two are (1, 1 = the sea's detail kept exactly).
+    """
+    rng = np.random.default_rng(seed)
+    tex = ndi.gaussian_filter(rng.normal(size=inp.shape), 1.0)
+    tex = (tex * (0.1 * float(inp.std()) / tex.std())).astype(np.float32)
+    kept = decay_fn(inp + tex) - decay_fn(inp)
+    inner = ndi.binary_erosion(wave_mask, iterations=2)
+    a, b = high_pass(tex, sigma_base)[inner], high_pass(kept, sigma_base)[inner]
+    return float(b.std() / a.std()), float(np.corrcoef(a, b)[0, 1])
 
 
 def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None, keep=None):
@@ -159,4 +178,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     rough_d = roughness(res.deformed[t], flat)
     figures["decay_lap_mean"], figures["decay_lap_spike"] = rough_d
     figures["decay_prominence"], figures["decay_detail"] = decay_figures(res.deformed[t], flat, only > 0)
+    skel = {wave: res.out_skeletons[wave][t]}
+    figures["decay_texture_kept"], figures["decay_texture_corr"] = texture_kept(
+        lambda h: decay.decay_frame(h, only, skel, 0.0, p), res.deformed[t], only > 0)
     return figures

@@ -251,13 +251,17 @@ def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     before = np.percentile(h[mask], 95) - level_in
     after = np.percentile(out[mask], 95) - level_out
     assert after <= 0.2 * before
-    # surface detail: the mask's texture away from the crest line itself (the crest's sharpness is its shape)
-    line = sk.skeletons[w][0]
-    cols = np.arange(h.shape[1])[None, :]
-    off_crest = np.abs(cols - np.nan_to_num(line, nan=-99)[:, None]) > 3
-    inner = ndi.binary_erosion(mask, iterations=2) & off_crest
-    d_in, d_out = _detail(h)[inner], _detail(out)[inner]
+    # surface detail: a texture laid on the sea comes through the decay. (The input's own high-pass inside the
+    # mask is partly the crest's shape, its tip and the curvature of its faces, which must go with the wave.)
+    rng = np.random.default_rng(7)
+    texture = ndi.gaussian_filter(rng.normal(size=h.shape), 1.0).astype(np.float32)
+    texture *= np.float32(0.03 / texture.std())
+    skels = {k: s[0] for k, s in sk.skeletons.items()}
+    kept = decay.decay_frame(h + texture, sk.labels[0], skels, 0.0, p) - out
+    inner = ndi.binary_erosion(mask, iterations=2)
+    d_in, d_out = _detail(texture)[inner], _detail(kept)[inner]
     assert 0.7 <= d_out.std() / d_in.std() <= 1.5
+    assert np.corrcoef(d_in, d_out)[0, 1] >= 0.9  # the same texture, not noise of the same strength
 
 
 def test_decay_ratio_one_is_identity_and_schedules_are_monotonic(sample):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import ndimage as ndi
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import corpus_checks as cc  # noqa: E402
@@ -212,3 +213,35 @@ def test_a_sea_between_the_waves_counts_as_crowded_but_calm_water_does_not():
     assert not pipeline.sea_is_crowded(calm, waves, 10)  # a swell over calm water
     swell = np.repeat(0.5 * np.sin(2 * np.pi * c / 40.0), 60, axis=0)
     assert pipeline.sea_is_crowded(crest + swell, waves, 10)  # the water between has as much relief
+
+
+def test_a_cross_fade_ends_smoothly_at_a_notch_in_the_skirt():
+    from swell_addon.deform import feather
+
+    region = np.ones((60, 60), bool)
+    region[40:, 30:] = False  # the next wave's skirt cuts a corner out of this one's
+    width = 4.0
+    ramp = feather(region, width)
+    size = 2 * int(round(1.5 * width)) + 1
+    steepest = 1.5 / (0.5 * size)  # a smoothstep over half the box, as along a straight edge
+    assert np.abs(np.diff(ramp, axis=0)).max() <= steepest + 1e-3
+    assert np.abs(np.diff(ramp, axis=1)).max() <= steepest + 1e-3
+
+
+def test_a_flattened_crest_leaves_no_ridge_where_its_tip_sharpens_along_it():
+    from swell_addon import decay
+
+    rows, cols = 120, 80
+    r = np.arange(rows)[:, None]
+    c = np.arange(cols)[None, :]
+    width = 1.0 + 3.0 * r / rows  # a sharp tip at the top, a blunt crest at the bottom
+    rng = np.random.default_rng(5)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    height = (np.exp(-(((c - 40.0) / width) ** 2)) + texture).astype(np.float32)
+    labels = (np.abs(c - 40) <= 3).repeat(rows, axis=0).astype(np.int32)
+    flat = decay.decay_frame(height, labels, {1: np.full(rows, 40.0)}, 0.0, decay.DecayParams(ratio=0.0))
+    left = flat - texture  # what the decay left of the wave itself
+    for band in (slice(10, 40), slice(80, 110)):
+        ridge = np.abs(left[band, 30:51]).max()
+        # the tip and the faces went with the wave at both ends, not only on average: no ridge, no grooves
+        assert ridge <= 0.05, (band, ridge)
