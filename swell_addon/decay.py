@@ -20,7 +20,7 @@ from .errors import SwellInputError
 from .morph import bbox
 
 SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
-SOFT_SMOOTH = 2.0  # cells (Gaussian sigma): the decay weight is smoothed by this much
+SOFT_SMOOTH = 2  # cells: the decay weight is averaged over a box this many cells either side
 PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's detail holds the wave's own shape
 PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
 
@@ -150,7 +150,9 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         return None
     rows, cols = height.shape
     ys, xs = np.nonzero(labels)
-    pad = int(3 * params.sigma_base + params.ring + params.grow + 4 * (params.sigma or 6))
+    # the weight reaches grow + ring cells from a wave (and the smoothing of its edge a little further); the base
+    # split needs 3 sigma_base more of untouched water for the Gaussian not to see the box's edge
+    pad = int(np.ceil(params.grow + params.ring + SOFT_SMOOTH + 3 * params.sigma_base)) + 2
     r0, r1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, rows)
     c0, c1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, cols)
     box = (slice(r0, r1), slice(c0, c1))
@@ -189,7 +191,7 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         soft = u * u * (3 - 2 * u)
         # the distance to a mask with a notch (a crest's broken end, two arms) has creases where the nearest
         # mask cell jumps from one arm to the other; flattened, the wave kept them as sharp lines
-        soft = ndi.gaussian_filter(soft, SOFT_SMOOTH, mode="nearest")
+        soft = ndi.uniform_filter(soft, 2 * SOFT_SMOOTH + 1, mode="nearest")
         wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
         # where two waves' skirts overlap, the stronger one decides (weights never add up past 1)
         stronger = wgt > weight[sub]
@@ -233,10 +235,11 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
     # the blend runs across the crest over the wave's half-width, from the back's level to the front's
     half = max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
     t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
-    level = back[:, None] + t * (front - back)[:, None]
-    # smoothed across the rows as well: where the ring bends round the crest's end its two sides change fast
+    # smoothed again after the hand-over: where the ring bends round the crest's end its two sides change fast
     # from row to row, and a kink in the level is a crease in the flattened wave
-    return ndi.gaussian_filter(level, smooth, mode="nearest").astype(np.float32)
+    back = ndi.gaussian_filter1d(back, smooth, mode="nearest")
+    front = ndi.gaussian_filter1d(front, smooth, mode="nearest")
+    return (back[:, None] + t * (front - back)[:, None]).astype(np.float32)
 
 
 def _crest_profile(detail, across, mask, reach: int = 3, along: float | None = None):

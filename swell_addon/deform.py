@@ -185,7 +185,8 @@ def feather(region: np.ndarray, width: float) -> np.ndarray:
     # the box average stays high up to the edge of a notch in the region (a skirt cut short by the next wave
     # beside the crest's end, most of the box still inside): there the cross-fade would end in a step as high as
     # the wave, a tear along the notch. The distance to the edge takes it to 0 there; along a straight edge the
-    # two ramps are the same.
+    # two ramps are the same. (The Euclidean distance: a taxicab or chessboard one, 5x cheaper, is off by up to
+    # 1.4x along a slanted edge, and let the tears back in or steepened the fade: spikes 3.4-7x on the Ocean seas.)
     ramp = np.minimum(ramp, ndi.distance_transform_edt(region) / (0.5 * size))
     return (ramp * ramp * (3.0 - 2.0 * ramp)).astype(np.float32)
 
