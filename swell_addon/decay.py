@@ -198,7 +198,8 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         weight[sub] = np.where(stronger, wgt, weight[sub])
         level[sub] = np.where(stronger, h_end, level[sub])
         reach = int(np.ceil(PROFILE_REACH * params.sigma_base))
-        shape = _crest_profile(detail[sub], across, mask, reach=reach, along=PROFILE_ALONG)
+        # over every cell the weight reaches: cut at the grown mask, the taken profile left a step round its end
+        shape = _crest_profile(detail[sub], across, soft > 0, reach=reach, along=PROFILE_ALONG)
         new_detail[sub] -= shape * soft * np.float32(1.0 - ratio)
     # eq. 16 per cell: every cell of a wave moves (1 - ratio) of its way to its h_end; at the crest this is the
     # paper's h_diff, elsewhere it never overshoots h_end, so eq. 19-20's clamp holds by construction and the

@@ -300,6 +300,10 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     reach = int(np.ceil(np.abs(offsets).max())) + 3
     r0, r1, c0, c1 = bbox(region, 0)
     c0, c1 = max(c0 - reach, 0), min(c1 + reach, region.shape[1])
+    # a row of water above and below the region, unless the frame ends there: the feather takes a window's
+    # border for the frame's (not an edge), so a region cut at its own first and last rows kept its full
+    # opacity there and ended in a tear across the sea as high as the wave
+    r0, r1 = max(r0 - 1, 0), min(r1 + 1, region.shape[0])
     win = (slice(r0, r1), slice(c0, c1))
     shifted = height.copy()
     shifted[win] = shift_rows(height[win], offsets[r0:r1])

@@ -367,8 +367,11 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             # another crest it touched or that rose near it (a jump of half a wavelength in one frame)
             known = np.array([tracks[w].speed is not None for w in live])
             cost[known] = np.where(cost[known] <= max(4.0, 0.5 * limit), cost[known], np.inf)
+            # of the pieces a crest may continue as, the one that covers more of its rows wins: a perfect match on a
+            # short broken-off end would otherwise take the id and leave the rest of the crest a new wave
+            covered = np.array([[_coverage(p, lines[j]) for j in range(1, n + 1)] for p in preds])
             big = 1e6
-            rows_i, cols_j = linear_sum_assignment(np.where(cost <= limit, cost, big))
+            rows_i, cols_j = linear_sum_assignment(np.where(cost <= limit, cost + 0.5 * limit * (1 - covered), big))
             for i, j in zip(rows_i, cols_j):
                 if cost[i, j] <= limit:
                     ids[j + 1] = live[i]
@@ -378,7 +381,7 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
                     if cost[i, j] > limit:
                         break
                     w = live[i]
-                    if all(not np.any(~np.isnan(lines[k]) & ~np.isnan(lines[j + 1])) for k in np.flatnonzero(ids == w)):
+                    if all(_overlap(lines[k], lines[j + 1]) <= 0.1 for k in np.flatnonzero(ids == w)):
                         ids[j + 1] = w
                         break
         for j in np.flatnonzero(ids[1:] == 0) + 1:
@@ -438,6 +441,18 @@ def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min
             next_label += 1
             view[parts == k] = next_label
     return out, next_label
+
+
+def _coverage(pred: np.ndarray, line: np.ndarray) -> float:
+    """The share of a predicted crest's rows that ``line`` crosses."""
+    rows = int(np.sum(~np.isnan(pred)))
+    return float(np.sum(~np.isnan(pred) & ~np.isnan(line))) / rows if rows else 0.0
+
+
+def _overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """The share of the shorter of two crest lines' rows that both cross (parts of one broken crest barely do)."""
+    shorter = min(int(np.sum(~np.isnan(a))), int(np.sum(~np.isnan(b))))
+    return float(np.sum(~np.isnan(a) & ~np.isnan(b))) / shorter if shorter else 0.0
 
 
 def _merge_lines(lines: np.ndarray) -> np.ndarray:

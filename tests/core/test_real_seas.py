@@ -245,3 +245,30 @@ def test_a_flattened_crest_leaves_no_ridge_where_its_tip_sharpens_along_it():
         ridge = np.abs(left[band, 30:51]).max()
         # the tip and the faces went with the wave at both ends, not only on average: no ridge, no grooves
         assert ridge <= 0.05, (band, ridge)
+
+
+def test_a_moved_region_that_ends_inside_the_frame_fades_out_at_its_ends():
+    from swell_addon.deform import move_wave
+
+    rows, cols = 60, 80
+    c = np.arange(cols)[None, :]
+    height = np.repeat(np.exp(-(((c - 30.0) / 4.0) ** 2)), rows, axis=0).astype(np.float32)
+    region = np.zeros(height.shape, bool)
+    region[20:40, 15:45] = True  # the crest's part that moves ends 20 rows from either edge
+    mv = move_wave(height, region, np.full(rows, -10.0), soft=4.0)
+    out = mv.composite(height, np.zeros_like(height))
+    # the moved crest (height 1) fades in over the feather, not from one row to the next
+    assert np.abs(np.diff(out, axis=0)).max() <= 0.25, np.abs(np.diff(out, axis=0)).max()
+
+
+def test_a_broken_crest_keeps_its_id_on_its_longer_part():
+    m = np.zeros((3, 60, 40), bool)
+    m[0, :, 19:22] = True  # one crest
+    m[1, :44, 22:25] = True  # the long part, three cells on: a looser match than ...
+    m[1, 38:, 18:21] = True  # ... a short piece beside its end, one cell the other way
+    m[2, :44, 23:26] = True
+    m[2, 38:, 17:20] = True
+    lab = skeleton.track(m, gate=20.0)  # the gate extract() sets on a sea of 40-cell crest spacing
+    first = lab[0, 30, 20]
+    assert lab[1, 10, 23] == first and lab[2, 10, 24] == first
+    assert lab[1, 55, 19] != first  # the piece beside it overlaps its rows: another crest
