@@ -687,10 +687,10 @@ def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = No
             last = labels[a] == w
             for t in range(a + 1, b):
                 u = (t - a) / (b - a)
-                with np.errstate(all="ignore"):
-                    line = (1 - u) * sk[a] + u * sk[b]
-                    step = np.nanmedian(line - sk[a])
-                step = 0.0 if not np.isfinite(step) else float(step)
+                line = (1 - u) * sk[a] + u * sk[b]
+                moved = line - sk[a]
+                # the two ends share no row (the crest broke and came back elsewhere): carried along unmoved
+                step = float(np.median(moved[~np.isnan(moved)])) if np.any(~np.isnan(moved)) else 0.0
                 line = np.where(np.isnan(line), sk[a] + step, line)
                 cells = _shift_columns(last, int(round(step))) & (labels[t] == 0)
                 if dry is not None:
