@@ -4,10 +4,12 @@
 
 Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). Per case and
 mask source (heights; the top-down renders as video): regions per frame and mask cover (min, max), the
-longest track, the wave moved and in how many frames, the crest's distance to the curve (median cells from
+longest track, the crest rows followed steadily (corpus_checks.steady_crest_rows), the wave moved and in how
+many frames, the crest's distance to the curve (median cells from
 each curve row to the nearest height maximum of the output row, frames N..T; share within 3 cells), the
 roughness over the changed cells (worst frame's mean |Laplacian| ratio and 99.9th-percentile spike ratio),
-and a full decay of the moved wave (roughness, prominence left, detail kept).
+and a full decay of the moved wave (roughness, prominence left, detail kept, and how much of a known
+texture laid on the sea comes through it: std ratio and correlation).
 """
 
 from __future__ import annotations

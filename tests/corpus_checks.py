@@ -60,6 +60,32 @@ def longest_lived(res, frames_needed: int) -> int:
     return best
 
 
+def steady_crest_rows(res, *, min_run: int = 12, jump: float = 6.0) -> int:
+    """How much of the sea the tracker follows steadily: crest rows, summed over frames, of tracks in the frames
+    where they have run at least ``min_run`` frames without a jump.
+
+    A jump: the crest line moves more than ``jump`` cells (median over the rows it shares with the frame before)
+    or shares fewer than half of the shorter line's rows with it (the id went to another crest, or to a piece).
+    """
+    total = 0
+    for sk in res.skeletons.values():
+        run, prev = 0, None
+        for line in sk:
+            ok = ~np.isnan(line)
+            if ok.sum() < 10:
+                run, prev = 0, None
+                continue
+            if prev is not None:
+                both = ok & ~np.isnan(prev)
+                if both.sum() < 0.5 * min(ok.sum(), (~np.isnan(prev)).sum()) or np.median(
+                        np.abs(line[both] - prev[both])) > jump:
+                    run = 0
+            run, prev = run + 1, line
+            if run >= min_run:
+                total += int(ok.sum())
+    return total
+
+
 def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float = 12.0):
     """Per curve row, the distance in cells from the curve to the nearest height maximum of the output row.
 
@@ -145,6 +171,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)}
     lens = [len(sk.frames_of(w)) for w in sk.skeletons]
     figures["longest_track"] = int(max(lens) if lens else 0)
+    figures["steady_crest_rows"] = steady_crest_rows(sk)
     figures["regions_per_frame"] = [int(v) for v in np.percentile([len(np.unique(f)) - 1 for f in sk.labels],
                                                                    (0, 100))]
     figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
@@ -164,6 +191,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     dist = [crest_distance(res.heights[t], target) for t in range(frames, n)]
     figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))
     figures["crest_within_3"] = float(np.mean([d[1] for d in dist]))
+    figures["crest_at_end_of_bend"] = list(dist[0])  # frame N, where the curve is first reached
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))

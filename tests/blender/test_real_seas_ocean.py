@@ -60,3 +60,19 @@ def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):
     assert f["crest_median_cells"] <= 1.0 and f["crest_within_3"] >= 0.9, f
     assert f["lap_mean_max"] <= 1.5, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0 and f["decay_prominence"] <= 0.25, f
+    assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+def test_crest_reaches_the_curve_when_the_bend_completes(figures, case):
+    # frame N, where the curve is first reached; later frames are in bench/RESULTS.md (on the short-crested
+    # seas the track goes over to another crest a few frames on)
+    median, within = figures[case, "heights"]["crest_at_end_of_bend"]
+    assert median <= 1.0 and within >= 0.7, (median, within)
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_a_full_decay_keeps_the_seas_own_texture(figures, case, source):
+    f = figures[case, source]
+    assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f

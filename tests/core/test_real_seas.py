@@ -68,6 +68,8 @@ def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     assert f["crest_median_cells"] <= 1.5 and f["crest_within_3"] >= 0.9, f
     assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
+    # the sea's own texture comes through the full decay (a known texture laid on the frame)
+    assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
 
 
 def test_a_run_that_would_bend_nothing_is_an_error(coastal):
