@@ -1,11 +1,23 @@
-"""Per-grid cache of arrays (source heights, skeleton, undecayed result) in an .npz beside the .blend.
+"""Per-grid cache of arrays (source heights, video, skeleton, undecayed result) in .npz files (bpy side).
 
-Kept in memory too, so the decay slider's preview does not touch the disk. The file sits at
-``//swell_cache/<object>.npz`` when the .blend is saved (a relative path, so the shot moves between machines),
-else in the extension's user cache folder.
+Every grid has its own id (``Object.swell.cache_id``), so its files belong to exactly one grid:
+
+- ``<id>.npz`` holds what the grid was made from (source heights, video, skeleton);
+- ``<id>_<token>.npz`` holds one synthesis result, and ``Object.swell.result_token`` names the one the grid
+  shows. Undo restores the token together with the shape keys, so the decay slider and a new synthesis act on
+  the result the scene shows. The newest ``KEEP_RESULTS`` results of a grid are kept.
+
+Both sit in ``//swell_cache/`` beside a saved .blend (relative, so the shot moves between machines with its
+folder; Save As into another folder takes them along) or, for an unsaved file, in the extension's user cache
+with Blender's process id in their names (removed when Blender quits, or at the next start if it crashed).
+Each file records its grid's id and sequence shape, checked on every load: a mismatch is an error, never
+wrong heights. Arrays are kept in memory too (the slider's preview does not touch the disk), keyed by file and
+dropped when the file on disk changes or another .blend is opened.
 """
 
+import atexit
 import os
+import shutil
 import tempfile
 import uuid
 import zipfile
@@ -13,10 +25,22 @@ from pathlib import Path
 
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 from numpy.lib import format as npy_format
 
-_MEMORY: dict = {}
-_PARTIAL: set = set()  # entries of _MEMORY with arrays released: the rest is read from the file when asked for
+from ..swell_addon.errors import SwellInputError
+
+CACHE_DIR = "swell_cache"
+KEEP_RESULTS = 8  # results of one grid kept for undo; older ones are deleted
+RESULT_ARRAYS = ("deformed", "out_labels", "out_skeleton_ids", "out_skeleton_lines")
+_META = ("_owner", "_shape")
+
+_MEMORY: dict = {}  # path -> (stamp of the file when read, {name: array})
+_SAVING: dict = {}  # the .blend path before a save, for save_post
+
+
+def new_id() -> str:
+    return uuid.uuid4().hex[:16]
 
 
 def _user_cache_dir() -> Path:
@@ -29,84 +53,169 @@ def _user_cache_dir() -> Path:
         return d
 
 
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+def cache_dir(blend: str | None = None) -> tuple[Path, str]:
+    """The folder of the caches of the .blend at ``blend`` (default: the open one) and their name prefix."""
+    blend = bpy.data.filepath if blend is None else blend
+    if blend:
+        return Path(blend).parent / CACHE_DIR, ""
+    return _user_cache_dir(), f"{os.getpid()}_"
 
 
-def cache_file(ob) -> Path:
-    if ob.swell.cache_path:
-        return Path(bpy.path.abspath(ob.swell.cache_path))
-    return new_cache_path(ob)
+def base_file(ob, blend: str | None = None) -> Path:
+    folder, prefix = cache_dir(blend)
+    return folder / f"{prefix}{ob.swell.cache_id}.npz"
 
 
-def new_cache_path(ob) -> Path:
-    if bpy.data.filepath:
-        return Path(bpy.path.abspath("//swell_cache")) / f"{_safe(ob.name)}.npz"
-    return _user_cache_dir() / f"{_safe(ob.name)}_{uuid.uuid4().hex[:12]}.npz"
+def result_file(ob, token: str | None = None, blend: str | None = None) -> Path | None:
+    token = ob.swell.result_token if token is None else token
+    if not token:
+        return None
+    folder, prefix = cache_dir(blend)
+    return folder / f"{prefix}{ob.swell.cache_id}_{token}.npz"
+
+
+def _legacy_file(ob) -> Path | None:
+    """The single cache file of a grid made before grids had ids (``cache_path``)."""
+    return Path(bpy.path.abspath(ob.swell.cache_path)) if ob.swell.cache_path else None
 
 
 def load(ob) -> dict:
-    path = cache_file(ob)
-    key = str(path)
-    if key in _MEMORY and key not in _PARTIAL:
-        return _MEMORY[key]
-    data = _read(path, keep=_MEMORY.get(key, {}))
-    _MEMORY[key] = data
-    _PARTIAL.discard(key)
+    """The grid's arrays: its base file and its current result, checked to be this grid's."""
+    if not ob.swell.cache_id:
+        legacy = _legacy_file(ob)
+        return dict(_read(ob, legacy)) if legacy is not None else {}
+    data = dict(_read(ob, base_file(ob)))
+    res = result_file(ob)
+    if res is not None:
+        # missing when more than KEEP_RESULTS syntheses were undone: the slider then has nothing to preview
+        data.update(_read(ob, res))
     return data
 
 
-def _read(path: Path, keep: dict, skip=()) -> dict:
-    """The arrays of the cache file, reusing those already in ``keep`` and leaving out ``skip``."""
-    data = dict(keep)
-    if not path.is_file():
-        return data
-    with np.load(path, allow_pickle=False) as z:
-        for k in z.files:
-            if k not in data and k not in skip:
-                data[k] = z[k]
+def _stamp(path: Path):
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size
+
+
+def _read(ob, path: Path) -> dict:
+    """The arrays of one cache file (from memory while the file is unchanged), checked against ``ob``."""
+    key, stamp = str(path), _stamp(path)
+    if stamp is None:
+        _MEMORY.pop(key, None)
+        return {}
+    held = _MEMORY.get(key)
+    if held is not None and held[0] == stamp:
+        data = held[1]
+    else:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile) as e:
+            raise SwellInputError(f"{ob.name}: its cache file {path} cannot be read ({e}); import again") from e
+        _MEMORY[key] = (stamp, data)
+    _check_owner(ob, path, data)
     return data
+
+
+def _check_owner(ob, path: Path, data: dict) -> None:
+    s = ob.swell
+    owner = str(data["_owner"]) if "_owner" in data else None
+    if owner is not None and s.cache_id and owner != s.cache_id:
+        raise SwellInputError(f"{ob.name}: the cache file {path} belongs to another grid ({owner}, this one is "
+                              f"{s.cache_id}); import the height field again")
+    shape = tuple(int(v) for v in data["_shape"]) if "_shape" in data else None
+    if shape is None and "source" in data:
+        shape = tuple(data["source"].shape)
+    if shape is not None and shape != (s.frames, s.rows, s.cols):
+        raise SwellInputError(f"{ob.name}: the cache file {path} holds a {shape[0]}x{shape[1]}x{shape[2]} "
+                              f"sequence, but the grid is {s.frames}x{s.rows}x{s.cols}; import again")
 
 
 def release(ob, *names: str) -> None:
-    """Drop arrays from memory (not from the file) while a new result is built; read again if asked for."""
-    key = str(cache_file(ob))
-    data = _MEMORY.get(key)
-    if data is not None and any(n in data for n in names):
-        for n in names:
-            data.pop(n, None)
-        _PARTIAL.add(key)
+    """Drop arrays of the grid's current result from memory (not from the file) while a new one is built."""
+    res = result_file(ob) if ob.swell.cache_id else None
+    if res is not None:
+        _MEMORY.pop(str(res), None)
 
 
 def store(ob, fresh: bool = False, **arrays) -> None:
     """Merge ``arrays`` into the grid's cache (None removes a key) and write it; ``fresh`` starts it anew.
 
-    A new grid always starts fresh, so it never inherits the arrays of a deleted grid of the same name.
+    Result arrays (``RESULT_ARRAYS``) go to a new result file, which the grid then shows; the rest to its base
+    file. A new grid always starts fresh with a new id, so it never inherits another grid's arrays, and a grid
+    that shares its id with another (a duplicate) gets its own id and copy on its first write.
     """
-    if fresh:
-        data = {}
-    else:
-        old = str(cache_file(ob))
-        # arrays about to be replaced are not read back from the file first (they may be the size of the shot)
-        data = _read(Path(old), keep=_MEMORY.get(old, {}), skip=arrays) if old in _PARTIAL else dict(load(ob))
+    s = ob.swell
+    if fresh or not s.cache_id or _shared(ob):
+        old = {} if fresh else load(ob)
+        s.cache_id = new_id()
+        s.result_token = ""
+        if old:
+            base_part = {k: v for k, v in old.items() if k not in RESULT_ARRAYS and k not in _META}
+            result_part = {k: v for k, v in old.items() if k in RESULT_ARRAYS}
+            _write(ob, base_file(ob), base_part)
+            if result_part:
+                _write_result(ob, result_part)
+    base_new = {k: v for k, v in arrays.items() if k not in RESULT_ARRAYS}
+    result_new = {k: v for k, v in arrays.items() if k in RESULT_ARRAYS}
+    if base_new or not base_file(ob).is_file():
+        data = {k: v for k, v in _read(ob, base_file(ob)).items() if k not in _META}
+        _merge(data, base_new)
+        _write(ob, base_file(ob), data)
+    if result_new:
+        _write_result(ob, {k: v for k, v in result_new.items() if v is not None})
+    s.cache_path = _shown_path(base_file(ob))
+
+
+def _merge(data: dict, arrays: dict) -> None:
     for k, v in arrays.items():
         if v is None:
             data.pop(k, None)
         else:
             data[k] = np.asarray(v)
-    path = cache_file(ob)
-    if bpy.data.filepath and not ob.swell.cache_path.startswith("//"):
-        path = new_cache_path(ob)
+
+
+def _write_result(ob, arrays: dict) -> None:
+    token = new_id()
+    _write(ob, result_file(ob, token), arrays)
+    ob.swell.result_token = token
+    _prune_results(ob)
+
+
+def _prune_results(ob) -> None:
+    """Delete this grid's results beyond the newest ``KEEP_RESULTS`` (never the one it shows)."""
+    folder, prefix = cache_dir()
+    mine = sorted(folder.glob(f"{prefix}{ob.swell.cache_id}_*.npz"), key=lambda p: p.stat().st_mtime_ns)
+    current = result_file(ob)
+    for old in mine[:-KEEP_RESULTS]:
+        if old != current:
+            old.unlink(missing_ok=True)
+            _MEMORY.pop(str(old), None)
+
+
+def _shared(ob) -> bool:
+    cid = ob.swell.cache_id
+    return any(o is not ob and o.type == "MESH" and o.swell.is_grid and o.swell.cache_id == cid
+               for o in bpy.data.objects)
+
+
+def _shown_path(path: Path) -> str:
+    return bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
+
+
+def _write(ob, path: Path, arrays: dict) -> None:
+    s = ob.swell
+    data = dict(arrays)
+    data["_owner"] = np.str_(s.cache_id)
+    data["_shape"] = np.array([s.frames, s.rows, s.cols], np.int64)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     write_npz(tmp, data)
     os.replace(tmp, path)
-    old_key = str(cache_file(ob))
-    _MEMORY.pop(old_key, None)
-    _PARTIAL.discard(old_key)
-    ob.swell.cache_path = bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
-    _MEMORY[str(path)] = data
-    _PARTIAL.discard(str(path))
+    _MEMORY[str(path)] = (_stamp(path), data)
 
 
 def write_npz(path: Path, arrays: dict) -> None:
@@ -118,3 +227,100 @@ def write_npz(path: Path, arrays: dict) -> None:
             with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
                 npy_format.write_array_header_2_0(f, npy_format.header_data_from_array_1_0(a))
                 f.write(memoryview(a.reshape(-1).view(np.uint8)))
+
+
+def grids():
+    return [o for o in bpy.data.objects if o.type == "MESH" and o.swell.is_grid and o.swell.cache_id]
+
+
+@persistent
+def _before_save(target, *_):
+    _SAVING["from"] = bpy.data.filepath
+
+
+@persistent
+def _after_save(target, *_):
+    """Take the caches along to the folder the .blend was saved in (Save As, Save Copy, a first save)."""
+    before = _SAVING.pop("from", bpy.data.filepath)
+    moved = not before and bpy.data.filepath == target  # an unsaved session became this file
+    for ob in grids():
+        pairs = [(base_file(ob, before), base_file(ob, target))]
+        if ob.swell.result_token:
+            pairs.append((result_file(ob, blend=before), result_file(ob, blend=target)))
+        for src, dst in pairs:
+            if src == dst or not src.is_file():
+                continue
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            if not dst.is_file() or _stamp(dst) != _stamp(src):
+                shutil.copy2(src, dst)
+            if moved:
+                src.unlink(missing_ok=True)
+                _MEMORY.pop(str(src), None)
+        if bpy.data.filepath == target:
+            ob.swell.cache_path = _shown_path(base_file(ob))
+
+
+@persistent
+def _after_load(*_):
+    """Another .blend is open: the caches of the one before leave memory."""
+    _MEMORY.clear()
+
+
+def _remove_session_files(pid: int) -> None:
+    for p in _user_cache_dir().glob(f"{pid}_*.npz"):
+        p.unlink(missing_ok=True)
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    if os.name == "nt":
+        import ctypes
+
+        handle = ctypes.windll.kernel32.OpenProcess(0x1000, False, pid)  # PROCESS_QUERY_LIMITED_INFORMATION
+        if not handle:
+            return False
+        code = ctypes.c_ulong()
+        ctypes.windll.kernel32.GetExitCodeProcess(handle, ctypes.byref(code))
+        ctypes.windll.kernel32.CloseHandle(handle)
+        return code.value == 259  # STILL_ACTIVE
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_orphans() -> int:
+    """Delete the caches of unsaved sessions whose Blender is no longer running (it crashed); their count."""
+    gone = 0
+    for p in _user_cache_dir().glob("*_*.npz"):
+        head = p.name.split("_", 1)[0]
+        if head.isdigit() and not _pid_alive(int(head)):
+            p.unlink(missing_ok=True)
+            gone += 1
+    return gone
+
+
+_HANDLERS = ((bpy.app.handlers.save_pre, _before_save), (bpy.app.handlers.save_post, _after_save),
+             (bpy.app.handlers.load_post, _after_load))
+
+
+def register():
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
+    atexit.register(_remove_session_files, os.getpid())
+    try:
+        remove_orphans()
+    except OSError:
+        pass  # a read-only or missing user folder: nothing to clean
+
+
+def unregister():
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
+    atexit.unregister(_remove_session_files)

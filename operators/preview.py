@@ -3,6 +3,7 @@
 import numpy as np
 
 from ..swell_addon import decay
+from ..swell_addon.errors import SwellInputError
 from . import cache, grid
 from .settings import decay_params
 
@@ -20,7 +21,10 @@ def preview_decay(ob, scene) -> bool:
     s = ob.swell
     if not s.is_grid:
         return False
-    res = cached_result(ob)
+    try:
+        res = cached_result(ob)
+    except SwellInputError:  # a cache that is not this grid's: no preview rather than wrong heights
+        return False
     if res is None:
         return False
     deformed, labels, skels = res

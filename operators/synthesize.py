@@ -27,7 +27,7 @@ def gather(context, ob):
     return heights, params, video, tgt, sk
 
 
-RESULT_ARRAYS = ("result", "deformed", "out_labels", "out_skeleton_ids", "out_skeleton_lines")
+RESULT_ARRAYS = cache.RESULT_ARRAYS
 
 
 def apply_result(context, ob, res, sk_was_cached):
@@ -39,7 +39,7 @@ def apply_result(context, ob, res, sk_was_cached):
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
     # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
-    cache.store(ob, result=None, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
+    cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                 out_skeleton_lines=lines)
     if not sk_was_cached:
         store_skeleton(ob, res.input)

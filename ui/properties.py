@@ -26,7 +26,12 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
     baked: BoolProperty(name="Baked", default=False,
                         description="The swell_#### keys hold a synthesized result, not the source heights")
     cache_path: StringProperty(name="Cache", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
-                               description="File holding this grid's source heights, skeleton and result")
+                               description="File holding this grid's source heights and skeleton (shown; the "
+                                           "files are found by the grid's cache id)")
+    cache_id: StringProperty(name="Cache Id", description="Names this grid's cache files in swell_cache/; "
+                                                          "unique to the grid")
+    result_token: StringProperty(name="Result", description="Which synthesis result in the cache the shape keys "
+                                                            "show (undo restores it with them)")
     video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                               description="Optional folder of gray video frames (foam bright) for the wave mask")
     target: PointerProperty(name="Target", type=bpy.types.Object, poll=_target_poll,

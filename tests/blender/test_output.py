@@ -93,7 +93,8 @@ def test_headless_synthesize_on_a_saved_blend(sample_grid, tmp_path):
 def test_lost_cache_after_a_bake_is_a_clear_error_not_a_silent_rebake(sample_grid, tmp_path):
     ob = sample_grid
     synthesized(ob)
-    ob.swell.cache_path = str(tmp_path / "gone.npz")  # as if the .blend moved without its swell_cache folder
+    cache = addon_module("operators.cache")
+    cache.base_file(ob).unlink()  # as if the .blend moved without its swell_cache folder
     before = addon_module("operators.grid").state_hash(ob)
     with pytest.raises(RuntimeError, match="shape keys hold a result"):
         bpy.ops.swell.synthesize()

@@ -1,0 +1,215 @@
+"""A shot's cache belongs to exactly one grid in one file, follows the file, and stays in step with undo."""
+
+import os
+import shutil
+
+import bpy
+import numpy as np
+import pytest
+from blender_helpers import addon_module
+
+from swell_addon import decay as decay_core
+from swell_addon.samples import make_sample
+
+ROWS, COLS, FRAMES = 64, 80, 8
+
+
+def cache():
+    return addon_module("operators.cache")
+
+
+def source(ob):
+    return addon_module("operators.common").source_heights(ob)
+
+
+def new_grid(seed: int):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES, seed=seed) == {"FINISHED"}
+    return bpy.context.active_object
+
+
+def sample_heights(seed: int):
+    return make_sample(rows=ROWS, cols=COLS, frames=FRAMES, seed=seed).seq.heights
+
+
+def synthesize(ob, **settings):
+    ob.swell.target_source = "FORMULA"
+    ob.swell.deform_frames = 4
+    for k, v in settings.items():
+        setattr(ob.swell, k, v)
+    bpy.context.view_layer.objects.active = ob
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+
+
+def key_z(ob, frame):
+    kb = ob.data.shape_keys.key_blocks[f"swell_{frame:04d}"]
+    co = np.empty(len(kb.data) * 3, np.float32)
+    kb.data.foreach_get("co", co)
+    return co[2::3].reshape(ob.swell.rows, ob.swell.cols)
+
+
+def test_two_shots_saved_in_one_folder_keep_their_own_caches(tmp_path):
+    a = new_grid(seed=0)
+    assert a.name == "Swell Grid"
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "a.blend"))
+    synthesize(a)
+    bpy.ops.wm.save_mainfile()
+    b = new_grid(seed=1)
+    assert b.name == "Swell Grid"  # the same name in the same folder
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "b.blend"))
+    synthesize(b)
+    bpy.ops.wm.save_mainfile()
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "a.blend"))
+    a = bpy.data.objects["Swell Grid"]
+    np.testing.assert_array_equal(source(a), sample_heights(0))
+    assert cache().result_file(a).is_file()
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "b.blend"))
+    np.testing.assert_array_equal(source(bpy.data.objects["Swell Grid"]), sample_heights(1))
+
+
+def test_grids_with_similar_names_in_one_file_keep_their_own_caches(tmp_path):
+    a = new_grid(seed=0)
+    assert bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES, seed=2) == {"FINISHED"}
+    b = bpy.context.active_object
+    a.name, b.name = "Swell Grid", "Swell_Grid"
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    synthesize(a)
+    synthesize(b)
+    assert cache().base_file(a) != cache().base_file(b)
+    np.testing.assert_array_equal(source(a), sample_heights(0))
+    np.testing.assert_array_equal(source(b), sample_heights(2))
+
+
+def test_save_as_into_another_folder_takes_the_cache_along(tmp_path):
+    ob = new_grid(seed=0)
+    first, second = tmp_path / "first", tmp_path / "second"
+    first.mkdir()
+    second.mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(first / "shot.blend"))
+    synthesize(ob)
+    shown = key_z(ob, 5)
+    bpy.ops.wm.save_as_mainfile(filepath=str(second / "shot.blend"))
+    shutil.rmtree(first)  # the original folder is gone
+    bpy.ops.wm.open_mainfile(filepath=str(second / "shot.blend"))
+    ob = bpy.data.objects["Swell Grid"]
+    np.testing.assert_array_equal(source(ob), sample_heights(0))
+    assert (second / "swell_cache").is_dir() and ob.swell.cache_path.startswith("//")
+    # the decay slider works on the copy: it has the undecayed result the keys were made from
+    bpy.context.scene.frame_set(5)
+    ob.swell.decay_ratio = 0.0
+    assert np.abs(key_z(ob, 5) - shown).max() > 0.01
+    ob.swell.decay_ratio = 1.0
+    np.testing.assert_allclose(key_z(ob, 5), shown, atol=1e-6)
+
+
+def test_a_first_save_moves_the_unsaved_cache_next_to_the_blend(tmp_path):
+    ob = new_grid(seed=0)
+    unsaved = cache().base_file(ob)
+    assert unsaved.name.startswith(f"{os.getpid()}_") and unsaved.is_file()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    assert not unsaved.exists()
+    assert cache().base_file(ob) == tmp_path / "swell_cache" / f"{ob.swell.cache_id}.npz"
+    np.testing.assert_array_equal(source(ob), sample_heights(0))
+
+
+def test_a_duplicate_gets_its_own_cache_on_its_first_write():
+    ob = new_grid(seed=0)
+    synthesize(ob)
+    original = key_z(ob, 5)
+    token = ob.swell.result_token
+    dup = ob.copy()
+    dup.data = ob.data.copy()
+    bpy.context.scene.collection.objects.link(dup)
+    assert dup.swell.cache_id == ob.swell.cache_id  # a copy shares the cache until it writes
+    synthesize(dup, formula_amplitude=-0.1)
+    assert dup.swell.cache_id != ob.swell.cache_id
+    assert ob.swell.result_token == token and cache().result_file(ob).is_file()
+    # the original's slider still decays its own result
+    bpy.context.view_layer.objects.active = ob
+    bpy.context.scene.frame_set(5)
+    ob.swell.decay_ratio = 0.5
+    ob.swell.decay_ratio = 1.0
+    np.testing.assert_allclose(key_z(ob, 5), original, atol=1e-6)
+    np.testing.assert_array_equal(source(dup), sample_heights(0))
+
+
+def test_another_grids_cache_is_a_clear_error_not_wrong_heights():
+    a = new_grid(seed=0)
+    assert bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES, seed=1) == {"FINISHED"}
+    b = bpy.context.active_object
+    shutil.copyfile(cache().base_file(a), cache().base_file(b))  # a's file where b's should be
+    with pytest.raises(Exception, match="belongs to another grid"):
+        source(b)
+    b.swell.target_source = "FORMULA"
+    before = addon_module("operators.grid").state_hash(b)
+    with pytest.raises(RuntimeError, match="belongs to another grid"):
+        bpy.ops.swell.synthesize()
+    assert addon_module("operators.grid").state_hash(b) == before
+
+
+def test_a_cache_for_another_shape_is_refused():
+    ob = new_grid(seed=0)
+    ob.swell.frames = FRAMES - 2  # as if the file were of another import of other length
+    with pytest.raises(Exception, match=f"holds a {FRAMES}x{ROWS}x{COLS} sequence"):
+        source(ob)
+
+
+def test_caches_leave_memory_when_another_file_opens_and_a_changed_file_wins(tmp_path):
+    ob = new_grid(seed=0)
+    path = cache().base_file(ob)
+    source(ob)
+    assert str(path) in cache()._MEMORY
+    # the file changes on disk (another Blender wrote it): the next load reads it, not the copy in memory
+    data = dict(np.load(path))
+    data["source"] = data["source"] + np.float32(1.0)
+    cache().write_npz(path, data)
+    os.utime(path, ns=(1, 1))
+    np.testing.assert_array_equal(source(ob), sample_heights(0) + np.float32(1.0))
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "x.blend"))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert cache()._MEMORY == {}
+
+
+def test_caches_of_a_crashed_unsaved_session_are_removed_at_the_next_start():
+    folder, _ = cache().cache_dir("")
+    dead = folder / "999999999_deadbeef.npz"  # no process has this id
+    dead.write_bytes(b"x")
+    live = folder / f"{os.getpid()}_cafe.npz"
+    live.write_bytes(b"x")
+    assert cache().remove_orphans() >= 1
+    assert not dead.exists() and live.exists()
+    live.unlink()
+
+
+def test_undo_of_a_synthesis_brings_back_the_result_the_slider_decays():
+    # Blender's undo (ed.undo) cannot run without a window; it restores the object's properties and shape keys
+    # as they were, which is what this does by hand: the slider must then act on the restored result
+    ob = new_grid(seed=0)
+    synthesize(ob, formula_amplitude=0.06)
+    first_token, first = ob.swell.result_token, key_z(ob, 6)
+    first_deformed = np.array(cache().load(ob)["deformed"][5])
+    synthesize(ob, formula_amplitude=-0.1)
+    assert ob.swell.result_token != first_token
+    assert np.abs(key_z(ob, 6) - first).max() > 0.01
+    ob.swell.result_token = first_token  # "undo"
+    addon_module("operators.grid").write_key_heights(
+        ob.data.shape_keys.key_blocks["swell_0006"], first, cell_size=ob.swell.cell_size)
+    bpy.context.scene.frame_set(6)
+    ob.swell.decay_ratio = 0.0
+    data = cache().load(ob)
+    np.testing.assert_array_equal(data["deformed"][5], first_deformed)
+    params = addon_module("operators.settings").decay_params(ob.swell)
+    skels = {int(i): data["out_skeleton_lines"][k][5] for k, i in enumerate(data["out_skeleton_ids"])}
+    expected = decay_core.decay_frame(first_deformed, data["out_labels"][5], skels, decay_core.ratio_at(5, params),
+                                      params)
+    np.testing.assert_allclose(key_z(ob, 6), expected, atol=1e-5)
+
+
+def test_only_the_newest_results_are_kept():
+    ob = new_grid(seed=0)
+    keep = cache().KEEP_RESULTS
+    for k in range(keep + 2):
+        synthesize(ob, formula_amplitude=0.02 + 0.01 * k)
+    folder, prefix = cache().cache_dir()
+    results = list(folder.glob(f"{prefix}{ob.swell.cache_id}_*.npz"))
+    assert len(results) == keep and cache().result_file(ob) in results
