@@ -1,5 +1,6 @@
 import threading
 import time
+import traceback
 
 import bpy
 import numpy as np
@@ -33,18 +34,25 @@ RESULT_ARRAYS = cache.RESULT_ARRAYS
 def apply_result(context, ob, res, sk_was_cached):
     """Write the result: cache, then shape keys. Runs only after the pipeline fully succeeded.
 
-    The cache goes first: if it cannot be written (disk full), the scene is still untouched.
+    The cache goes first: if it cannot be written (disk full), the scene is still untouched. If the keys then
+    cannot be written, the grid goes back to showing its previous result.
     """
     s = ob.swell
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
+    before = s.result_token, s.cache_id
     # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
     cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                 out_skeleton_lines=lines)
     if not sk_was_cached:
         store_skeleton(ob, res.input)
-    grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
-                          height_scale=s.height_scale)
+    try:
+        grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
+                              height_scale=s.height_scale)
+    except Exception:
+        if s.cache_id == before[1]:
+            s.result_token = before[0]
+        raise
     s.baked = True
     if res.moved:
         show_skeleton(context, ob, res.out_skeletons[res.moved])
@@ -75,6 +83,12 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
         except SwellCancelled:
             self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
             return {"CANCELLED"}
+        except Exception as e:  # a bug or a library failure: said plainly, the scene untouched
+            traceback.print_exc()
+            return fail(self, failure(ob, e))
+        return self.finish(context, ob, res, inputs, t0)
+
+    def finish(self, context, ob, res, inputs, t0):
         try:
             apply_result(context, ob, res, inputs[4] is not None)
         except OSError as e:
@@ -85,6 +99,10 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
+        return self.start(context)
+
+    def start(self, context):
+        """Gather the inputs, start the worker thread, the timer and the modal handler."""
         ob = active_grid(context)
         try:
             self._inputs = gather(context, ob)
@@ -109,36 +127,46 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
 
         try:
             self._result = run(self._inputs, progress)
-        except (SwellInputError, SwellCancelled, MemoryError) as e:
+        except BaseException as e:  # whatever it is, the main thread reports it; the thread never dies silently
+            traceback.print_exc()
             self._error = e
 
     def modal(self, context, event):
-        wm = context.window_manager
+        """Esc cancels; the timer shows progress and, when the worker is done, applies or reports; every other
+        event goes on to Blender, so the viewport and the rest of the UI keep working meanwhile."""
         if event.type == "ESC":
             self._cancel = True
-        if event.type != "TIMER":
             return {"RUNNING_MODAL"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        wm = context.window_manager
         wm.progress_update(int(100 * self._fraction))
         context.workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
         if self._thread.is_alive():
-            return {"RUNNING_MODAL"}
+            return {"PASS_THROUGH"}
         wm.event_timer_remove(self._timer)
         wm.progress_end()
         context.workspace.status_text_set(None)
         if isinstance(self._error, SwellCancelled):
             self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
             return {"CANCELLED"}
-        if self._error is not None:
-            return fail(self, self._error)
         ob = bpy.data.objects.get(self._ob_name)
+        if isinstance(self._error, SwellInputError):
+            return fail(self, self._error)
+        if self._error is not None:
+            return fail(self, failure(ob or self._ob_name, self._error))
         if ob is None:
             return fail(self, f"{self._ob_name}: the grid was deleted during synthesis")
-        try:
-            apply_result(context, ob, self._result, self._inputs[4] is not None)
-        except OSError as e:
-            return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
-        self.report({"INFO"}, summary(self._result, time.perf_counter() - self._t0))
-        return {"FINISHED"}
+        return self.finish(context, ob, self._result, self._inputs, self._t0)
+
+
+def failure(ob, err) -> str:
+    """An error the pipeline did not expect, as the artist reads it (the traceback is on the console)."""
+    name = getattr(ob, "name", ob)
+    if isinstance(err, MemoryError):
+        return f"{name}: out of memory during synthesis; use fewer frames or a smaller grid. Nothing was changed"
+    return (f"{name}: synthesis failed ({type(err).__name__}: {err}); nothing was changed. The details are on "
+            "the system console; please report them")
 
 
 def run(inputs, progress):

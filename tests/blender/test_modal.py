@@ -1,0 +1,145 @@
+"""The modal Synthesize: invoke → worker thread → modal timer steps, run without a window.
+
+Blender runs `INVOKE_DEFAULT` as `execute()` in background mode (tests, `blender -b`), so these call what
+invoke() runs with a window, the operator's start(), then its modal(), with stand-ins for the window manager
+and the operator instance; Blender's own event loop is the one part they cannot run.
+"""
+
+import time
+import types
+
+import bpy
+import numpy as np
+import pytest
+from blender_helpers import addon_module
+
+
+class _WindowManager:
+    def __init__(self):
+        self.progress, self.handlers, self.timers = [], [], 0
+
+    def event_timer_add(self, step, window=None):
+        self.timers += 1
+        return object()
+
+    def event_timer_remove(self, timer):
+        self.timers -= 1
+
+    def modal_handler_add(self, op):
+        self.handlers.append(op)
+
+    def progress_begin(self, a, b):
+        self.progress.append("begin")
+
+    def progress_update(self, v):
+        self.progress.append(v)
+
+    def progress_end(self):
+        self.progress.append("end")
+
+
+class _Context:
+    """``bpy.context`` with a window, a window manager and a workspace status bar that record what they get."""
+
+    def __init__(self):
+        self.window = object()
+        self.window_manager = _WindowManager()
+        self.status = []
+        self.workspace = types.SimpleNamespace(status_text_set=self.status.append)
+
+    def __getattr__(self, name):
+        return getattr(bpy.context, name)
+
+
+def _operator():
+    cls = addon_module("operators.synthesize").SWELL_OT_synthesize
+    op = types.SimpleNamespace(reports=[])
+    op.report = lambda kind, msg: op.reports.append((set(kind), msg))
+    for name in ("start", "_work", "modal", "finish"):
+        setattr(op, name, types.MethodType(getattr(cls, name), op))
+    return cls, op
+
+
+def _event(kind):
+    return types.SimpleNamespace(type=kind)
+
+
+def _drive(op, ctx, timeout=60.0):
+    """Timer steps until the operator finishes, as Blender would send them."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        out = op.modal(ctx, _event("TIMER"))
+        if out != {"PASS_THROUGH"}:
+            return out
+        time.sleep(0.02)
+    raise AssertionError("the modal synthesis did not finish")
+
+
+def test_invoke_runs_in_a_thread_lets_events_through_and_bakes(sample_grid):
+    ob = sample_grid
+    ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
+    grid = addon_module("operators.grid")
+    before = grid.state_hash(ob)
+    cls, op = _operator()
+    ctx = _Context()
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert ctx.window_manager.handlers == [op] and ctx.window_manager.timers == 1
+    # the viewport and the rest of the UI get their events while the worker runs
+    for kind in ("MOUSEMOVE", "LEFTMOUSE", "WHEELUPMOUSE", "G"):
+        assert op.modal(ctx, _event(kind)) == {"PASS_THROUGH"}
+    assert _drive(op, ctx) == {"FINISHED"}
+    assert ctx.window_manager.timers == 0 and ctx.window_manager.progress[-1] == "end"
+    assert ctx.status[-1] is None  # the status bar is given back
+    assert grid.state_hash(ob) != before and ob.swell.baked
+    assert any("Synthesized" in msg for _, msg in op.reports)
+
+
+def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(sample_grid, monkeypatch):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    grid = addon_module("operators.grid")
+    before = grid.state_hash(ob)
+    mod = addon_module("operators.synthesize")
+    real = mod.run
+
+    def slow(inputs, progress):
+        def later(f, m):
+            time.sleep(0.01)
+            return progress(f, m)
+        return real(inputs, later)
+
+    monkeypatch.setattr(mod, "run", slow)
+    cls, op = _operator()
+    ctx = _Context()
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert op.modal(ctx, _event("ESC")) == {"RUNNING_MODAL"}  # Esc is the operator's, not the viewport's
+    assert _drive(op, ctx) == {"CANCELLED"}
+    assert grid.state_hash(ob) == before
+    assert any("cancelled" in msg for _, msg in op.reports)
+
+
+@pytest.mark.parametrize("error", [np.linalg.LinAlgError("Matrix is singular"), MemoryError(), KeyError("x")])
+def test_any_failure_of_the_worker_is_a_clear_error_and_changes_nothing(sample_grid, monkeypatch, error):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    grid = addon_module("operators.grid")
+    before = grid.state_hash(ob)
+    mod = addon_module("operators.synthesize")
+
+    def broken(inputs, progress):
+        progress(0.3, "fill")
+        raise error
+
+    monkeypatch.setattr(mod, "run", broken)
+    cls, op = _operator()
+    ctx = _Context()
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert _drive(op, ctx) == {"CANCELLED"}
+    assert grid.state_hash(ob) == before and not ob.swell.baked
+    kinds, msg = op.reports[-1]
+    assert kinds == {"ERROR"} and ob.name in msg and "nothing was changed" in msg.lower()
+    assert ("out of memory" in msg) if isinstance(error, MemoryError) else (type(error).__name__ in msg)
+    # the same failure in the non-modal path (blender -b) is reported the same way
+    with pytest.raises(RuntimeError, match="(?i)nothing was changed"):
+        bpy.ops.swell.synthesize()
+    assert grid.state_hash(ob) == before
