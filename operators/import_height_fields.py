@@ -6,7 +6,7 @@ from bpy_extras.io_utils import ImportHelper
 
 from ..swell_addon.errors import SwellInputError
 from ..swell_addon.heightfield import load_heights
-from ..swell_addon.pipeline import check_memory
+from ..swell_addon.pipeline import IMPORT_BYTES_PER_CELL, check_memory
 from .common import fail, make_grid
 
 
@@ -31,10 +31,13 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
             path = path.parent
         try:
             seq = load_heights(path, cell_size=self.cell_size or None)
-            check_memory(seq.heights.shape, bytes_per_cell=16)
+            check_memory(seq.heights.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
             make_grid(context, seq, name=path.stem or "Swell Grid", frame_start=self.frame_start,
                       height_scale=self.height_scale)
         except SwellInputError as e:
             return fail(self, e)
+        except MemoryError:
+            return fail(self, f"{path}: out of memory while importing; use fewer frames or a smaller grid. "
+                              "Nothing was changed")
         self.report({"INFO"}, f"Imported {seq.frames} frames of {seq.grid_shape[0]}x{seq.grid_shape[1]}")
         return {"FINISHED"}

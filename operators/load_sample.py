@@ -2,6 +2,7 @@ import bpy
 from bpy.props import IntProperty
 
 from ..swell_addon.errors import SwellInputError
+from ..swell_addon.pipeline import LOAD_BYTES_PER_CELL, check_memory
 from ..swell_addon.samples import make_sample
 from .common import fail, make_grid
 
@@ -20,10 +21,14 @@ class SWELL_OT_load_sample(bpy.types.Operator):
 
     def execute(self, context):
         try:
+            check_memory((self.frames, self.rows, self.cols), bytes_per_cell=LOAD_BYTES_PER_CELL, what="sample")
             sample = make_sample(rows=self.rows, cols=self.cols, frames=self.frames, seed=self.seed)
             make_grid(context, sample.seq, name="Swell Grid", frame_start=context.scene.frame_start,
                       height_scale=1.0)
         except SwellInputError as e:
             return fail(self, e)
+        except MemoryError:
+            return fail(self, f"a {self.frames}x{self.rows}x{self.cols} sample does not fit in memory; use fewer "
+                              "frames or a smaller grid. Nothing was changed")
         self.report({"INFO"}, f"Sample swell: {self.rows}x{self.cols}, {self.frames} frames")
         return {"FINISHED"}

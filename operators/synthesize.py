@@ -17,6 +17,7 @@ from .target_input import target_columns
 def gather(context, ob):
     """Everything the pipeline needs, read from Blender on the main thread."""
     heights = source_heights(ob)
+    pipeline.check_memory(heights.shape, what="synthesis")  # before the worker starts, not inside it
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
     sk = cached_skeleton(ob, heights.shape)

@@ -194,6 +194,20 @@ def _check_npy_header(f, p):
 
 
 def free_memory():
+    """Bytes of memory the system can give a new job without swapping (None where it cannot say).
+
+    psutil's ``virtual_memory().available`` (Linux, macOS, Windows; bundled with the extension), else Linux's
+    ``/proc/meminfo``.
+    """
+    try:
+        import psutil
+    except ImportError:
+        psutil = None
+    if psutil is not None:
+        try:
+            return int(psutil.virtual_memory().available)
+        except (OSError, RuntimeError, AttributeError):
+            pass
     try:
         with open("/proc/meminfo") as f:
             for line in f:

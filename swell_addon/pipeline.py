@@ -14,9 +14,14 @@ from .errors import SwellCancelled, SwellInputError
 from .heightfield import HeightSequence, free_memory, validate_heights
 from .target import check_overlap
 
-# beyond the input: deformed copy, decayed copy, labels, moved labels, skeleton and fill scratch (10.7 measured
-# at 48 frames of 288x352, tracemalloc peak), with a margin
+# Memory a job needs beyond what is already held, per cell of the (T, H, W) sequence, from the process's peak
+# resident memory measured in Blender 4.5 and 5.3 (100 frames of 288x352; bench/RESULTS.md), with a margin:
+# Synthesize 9.3 B (the deformed copy, labels, moved labels, skeleton, fill scratch, the new keys),
+# Load Sample Swell 29.8 B and Import 28.0 B (the sequence, its cache, the shape keys and Blender's evaluated
+# copy of them). The command line's synth needs about the same as Synthesize without the keys.
 BYTES_PER_CELL = 12
+LOAD_BYTES_PER_CELL = 36
+IMPORT_BYTES_PER_CELL = 34
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
 ROUGH_BETWEEN = 0.5  # or when the water between the waves varies by more than this share of the waves' own spread
 
@@ -179,13 +184,13 @@ class DecayedFrames:
         return out
 
 
-def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL) -> None:
-    """Refuse a job whose arrays would not fit in the memory this machine has free."""
+def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL, what: str = "job") -> None:
+    """Refuse a job whose arrays would not fit in the memory this machine has free (before any work starts)."""
     need = int(np.prod(shape, dtype=np.int64)) * bytes_per_cell
     avail = available_memory()
     if avail is not None and need > avail:
         raise SwellInputError(
-            f"a {shape[0]}x{shape[1]}x{shape[2]} job needs about {need / 2**30:.1f} GiB, but only "
+            f"a {shape[0]}x{shape[1]}x{shape[2]} {what} needs about {need / 2**30:.1f} GiB, but only "
             f"{avail / 2**30:.1f} GiB of memory is free; use fewer frames or a smaller grid"
         )
 

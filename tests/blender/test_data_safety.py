@@ -213,3 +213,32 @@ def test_only_the_newest_results_are_kept():
     folder, prefix = cache().cache_dir()
     results = list(folder.glob(f"{prefix}{ob.swell.cache_id}_*.npz"))
     assert len(results) == keep and cache().result_file(ob) in results
+
+
+@pytest.mark.parametrize("job", ["load", "import", "synthesize"])
+def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, monkeypatch, job):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    if job == "synthesize":
+        assert bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES) == {"FINISHED"}
+        ob = bpy.context.active_object
+        ob.swell.target_source = "FORMULA"
+        before = addon_module("operators.grid").state_hash(ob)
+    elif job == "import":
+        np.savez(tmp_path / "h.npz", heights=sample_heights(0), cell_size=1.0)
+    objects = set(bpy.data.objects)
+    monkeypatch.setattr(addon_module("swell_addon.pipeline"), "available_memory", lambda: 1024)
+    with pytest.raises(RuntimeError, match=r"needs about .* GiB, but only 0\.0 GiB of memory is free"):
+        if job == "load":
+            bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES)
+        elif job == "import":
+            bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "h.npz"))
+        else:
+            bpy.ops.swell.synthesize()
+    assert set(bpy.data.objects) == objects
+    if job == "synthesize":
+        assert addon_module("operators.grid").state_hash(ob) == before
+
+
+def test_free_memory_is_known_on_this_platform():
+    free = addon_module("swell_addon.heightfield").free_memory()
+    assert free is not None and 2**20 < free < 2**50

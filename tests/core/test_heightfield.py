@@ -75,3 +75,12 @@ def test_truncated_exr_is_reported(tmp_path):
     f.write_bytes(f.read_bytes()[:40])
     with pytest.raises(SwellInputError, match="not a readable EXR"):
         load_heights(tmp_path)
+
+
+def test_free_memory_comes_from_psutil_where_it_is_installed(monkeypatch):
+    import psutil
+
+    from swell_addon.heightfield import free_memory
+
+    monkeypatch.setattr(psutil, "virtual_memory", lambda: type("vm", (), {"available": 123456789})())
+    assert free_memory() == 123456789
