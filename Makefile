@@ -46,8 +46,15 @@ test: setup $(ZIP_STAMP)
 demo: $(VENV311)/.installed $(ZIP_STAMP)
 	$(PY) tools/demo.py
 
-bench: setup $(ZIP_STAMP)
-	$(PY) bench/run.py --json
+# every table of bench/RESULTS.md: the core stages and the Blender shot on both Blender lines, the real seas
+bench: setup $(ZIP_STAMP) build/corpus/.made
+	$(PY) bench/run.py --json --blender
+	$(PY313) bench/run.py --json --blender
+	$(PY) bench/corpus.py --json
+
+build/corpus/.made: $(VENV311)/.installed tools/ocean_corpus.py
+	$(PY) tools/ocean_corpus.py build/corpus
+	touch $@
 
 fuzz: $(VENV311)/.installed
 	SWELL_FUZZ_EXAMPLES=5000 $(PY) -m pytest tests/core/test_fuzz.py -q

@@ -101,21 +101,53 @@ def test_lost_cache_after_a_bake_is_a_clear_error_not_a_silent_rebake(sample_gri
     assert addon_module("operators.grid").state_hash(ob) == before
 
 
-def test_the_saved_shot_renders_in_eevee_without_the_add_on(sample_grid, tmp_path):
+def _render_saved(args, tmp_path):
+    """Run render_saved.py in a fresh process with an empty user folder: no add-on installed."""
+    script = Path(__file__).with_name("render_saved.py")
+    return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True, text=True,
+                          timeout=600, env={**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")})
+
+
+def _stats(r):
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RENDER_STATS ")), None)
+    assert r.returncode == 0 and line is not None, (r.stderr or r.stdout)[-2000:]
+    return json.loads(line.split(" ", 1)[1])
+
+
+@pytest.fixture
+def saved_shot(sample_grid, tmp_path):
     ob = sample_grid
     ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     blend = tmp_path / "shot.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
-    script = Path(__file__).with_name("eevee_render.py")
-    r = subprocess.run([sys.executable, str(script), str(blend), str(tmp_path), "2", "11"], capture_output=True,
-                       text=True, timeout=600, env={**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")})
-    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("EEVEE_STATS ")), None)
-    if r.returncode != 0 or line is None:
-        pytest.skip(f"EEVEE cannot render on this machine: {(r.stderr or r.stdout)[-300:]}")
-    stats = json.loads(line.split(" ", 1)[1])
+    return blend
+
+
+def test_the_saved_shot_renders_in_cycles_without_the_add_on_as_in_the_session(saved_shot, tmp_path):
+    """`blender -b shot.blend -a` on a machine without the add-on: the same frame as rendered in the session."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from render_saved import preview_settings, render_frame
+
+    scene = bpy.context.scene
+    preview_settings(scene, "CYCLES")
+    here = render_frame(scene, 11, tmp_path / "session.png")
+    there = np.array(_stats(_render_saved(["CYCLES", saved_shot, tmp_path, 2, 11], tmp_path))["11"]["pixels"])
+    assert here.mean() > 0.02 and here.std() > 0.01  # neither black nor uniform
+    assert here[:, 2].mean() > here[:, 0].mean()  # blue-green water
+    assert np.abs(there - here).mean() < 0.01, np.abs(there - here).mean()
+    stats = _stats(_render_saved(["CYCLES", saved_shot, tmp_path, 2], tmp_path))
+    assert np.abs(np.array(stats["2"]["pixels"]) - here).mean() > 0.005  # the keys play: frame 2 differs
+
+
+def test_the_saved_shot_renders_in_eevee_without_the_add_on(saved_shot, tmp_path):
+    probe = _render_saved(["--probe-gl"], tmp_path)
+    if "GL_OK" not in probe.stdout:  # checked first: only a machine without any GL context skips
+        pytest.skip(f"no GL context on this machine: {(probe.stdout + probe.stderr)[-300:]}")
+    stats = _stats(_render_saved(["EEVEE", saved_shot, tmp_path, 2, 11], tmp_path))  # must render, then
     a, b = (np.array(stats[f]["pixels"]) for f in ("2", "11"))
     assert stats["2"]["mean"][2] > stats["2"]["mean"][0]  # blue-green water, not a blank or black frame
+    assert a.std() > 0.01
     assert max(stats["2"]["bright"], stats["11"]["bright"]) > 0  # foam on the crest
     assert np.abs(a - b).mean() > 0.005  # the shape keys play: the water moves between the frames

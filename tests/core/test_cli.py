@@ -183,3 +183,30 @@ def test_bad_arguments_exit_2(capsys):
         cli.main(["synth"])
     code = e.value.code
     assert code == 2
+
+
+def _synth_in_a_process_of_its_own(sample_dir, tmp_path, name, seed):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tgt = tmp_path / "t.json"
+    tgt.write_text(json.dumps({"points": [[90, 8], [99, 72], [90, 136]]}))
+    out = tmp_path / f"{name}.npz"
+    root = Path(__file__).resolve().parents[2]
+    subprocess.run([sys.executable, "-m", "swell_addon", "synth", "--heights", str(sample_dir / "heights.npz"),
+                    "--target", str(tgt), "--deform-frames", "3", "--seed", str(seed), "--out", str(out)],
+                   cwd=root, check=True, capture_output=True)
+    with np.load(out) as z:
+        return z["heights"]
+
+
+def test_a_seed_gives_the_same_fill_in_every_process_and_another_seed_another_fill(sample_dir, tmp_path):
+    a = _synth_in_a_process_of_its_own(sample_dir, tmp_path, "a", seed=0)
+    b = _synth_in_a_process_of_its_own(sample_dir, tmp_path, "b", seed=0)
+    c = _synth_in_a_process_of_its_own(sample_dir, tmp_path, "c", seed=7)
+    np.testing.assert_array_equal(a, b)  # bitwise, across processes
+    changed = np.abs(a - c) > 1e-6
+    assert changed[3:].mean() > 0.005  # another seed, another fill in every bent frame ...
+    assert changed.mean() < 0.25  # ... and only there: the seed is the fill's, nothing else moves
+    assert not changed[0].any()  # frame 0 is not bent: no fill, nothing the seed could change

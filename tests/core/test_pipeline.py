@@ -173,7 +173,9 @@ def test_seam_is_no_rougher_than_calm_water(bent):
     band = ndi.binary_dilation(res.holes[t], iterations=1) & ~ndi.binary_erosion(res.holes[t], iterations=1)
     band &= ~ndi.binary_dilation(res.out_labels[t] > 0, iterations=14)
     calm = ~ndi.binary_dilation((res.out_labels[t] > 0) | res.holes[t] | (sk.labels[t] > 0), iterations=25)
-    assert np.percentile(g[band], 50) <= np.percentile(g[calm], 95)
+    # like with like: the seam's median slope against calm water's median, its steepest against calm's steepest
+    for q in (50, 95, 99):
+        assert np.percentile(g[band], q) <= 1.2 * np.percentile(g[calm], q), q
 
 
 def test_same_seed_same_output_bitwise(bent):
@@ -323,11 +325,22 @@ def test_strokes_in_any_direction_and_pieces_join(rng):
     np.testing.assert_allclose(a, c, atol=1e-9)
 
 
-def test_scribbled_stroke_is_thinned_to_one_column_per_row():
-    r = np.linspace(0, 39, 200)
-    c = 15 + 1.2 * np.sin(r * 3.0)  # back-and-forth scribble
-    line = target.columns_from_strokes([np.stack([c, np.r_[r[:100], r[100:][::-1] * 0 + r[100:]]], 1)], (40, 30))
-    assert np.nanmax(np.abs(line - 15)) <= 2.5 and np.isnan(line).mean() < 0.2
+def test_scribbled_stroke_is_thinned_to_one_column_per_row(monkeypatch):
+    # an artist's scribble: down the crest, back up a third of the way, down again, wobbling either side
+    down = np.linspace(0, 39, 120)
+    back = np.linspace(39, 26, 40)
+    again = np.linspace(26, 39, 40)
+    rows_drawn = np.r_[down, back, again]
+    cols_drawn = 15 + 1.2 * np.sin(np.arange(rows_drawn.size) * 0.7)
+    thinned = []
+    real = target._rasterise_and_thin
+    monkeypatch.setattr(target, "_rasterise_and_thin", lambda *a: thinned.append(1) or real(*a))
+    line = target.columns_from_strokes([np.stack([cols_drawn, rows_drawn], 1)], (40, 30))
+    assert thinned  # rows that go back and forth are thinned, not resampled as a function of the row
+    assert line.shape == (40,)
+    assert np.nanmax(np.abs(line - 15)) <= 2.0 and np.isnan(line).mean() < 0.15
+    # the thinned line runs down the middle of the scribble: its wobble averaged out, no zig-zag
+    assert np.nanmax(np.abs(np.diff(line))) <= 1.5
 
 
 def test_decayed_base_never_drops_below_the_ring_level(sample):
