@@ -318,9 +318,11 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
 
     Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
     speed), then regions and predictions are paired by :func:`scipy.optimize.linear_sum_assignment` on the
-    crest lines' distance; pairs farther apart than ``gate`` cells are not the same crest. A crest that goes
-    unseen (merged with a neighbour, broken up) keeps its id for ``max_gap`` frames; a part of a broken crest
-    on rows its partner does not cover takes the same id. Ids of vanished waves are retired, never reused.
+    crest lines' distance plus a penalty for the predicted rows a region leaves uncovered; pairs farther apart
+    than ``gate`` cells (half of it, at least 4, once a crest's own speed is known) are not the same crest. A
+    crest that goes unseen (merged with a neighbour, broken up) keeps its id for ``max_gap`` frames; a part of
+    a broken crest on rows its partner does not cover takes the same id. Ids of vanished waves are retired,
+    never reused.
 
     Parameters
     ----------

@@ -242,3 +242,27 @@ def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, mon
 def test_free_memory_is_known_on_this_platform():
     free = addon_module("swell_addon.heightfield").free_memory()
     assert free is not None and 2**20 < free < 2**50
+
+
+def test_an_unsaved_sessions_caches_go_when_blender_quits(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    user = tmp_path / "user"
+    script = tmp_path / "session.py"
+    zips = sorted((Path(__file__).resolve().parents[2] / "dist").glob("coastal_swell-*linux*.zip"))
+    script.write_text(
+        "import bpy, os\n"
+        f"bpy.ops.extensions.package_install_files(filepath={str(zips[-1])!r}, repo='user_default', "
+        "enable_on_install=True)\n"
+        "bpy.ops.swell.load_sample(rows=32, cols=40, frames=3)\n"
+        "import sys\n"
+        "cache = sys.modules['bl_ext.user_default.coastal_swell.operators.cache']\n"
+        "print('CACHE', cache.base_file(bpy.context.active_object))\n")
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "BLENDER_USER_RESOURCES": str(user)})
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CACHE ")), None)
+    assert r.returncode == 0 and line is not None, r.stderr[-2000:]
+    path = Path(line.split(" ", 1)[1])
+    assert path.parent.is_dir() and not path.exists()  # written while it ran, gone once it quit
