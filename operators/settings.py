@@ -5,10 +5,16 @@ from ..swell_addon.holefill import FillParams
 from ..swell_addon.pipeline import SwellParams
 
 
+def typed(value: float) -> float:
+    """The number the artist typed: Blender keeps float properties in 32 bits (0.85 comes back as
+    0.8500000238), so the core would otherwise get a slightly other value than the command line does."""
+    return round(float(value), 6)
+
+
 def decay_params(s) -> DecayParams:
     start = max(s.decay_start - s.frame_start, 0)
     end = max(s.decay_end - s.frame_start, start)
-    return DecayParams(ratio=s.decay_ratio, start=start, end=end, schedule=s.decay_schedule)
+    return DecayParams(ratio=typed(s.decay_ratio), start=start, end=end, schedule=s.decay_schedule)
 
 
 def swell_params(s) -> SwellParams:
@@ -16,6 +22,6 @@ def swell_params(s) -> SwellParams:
         deform_frames=s.deform_frames,
         mode=s.mode.lower(),
         seed=s.seed,
-        fill=FillParams(window=s.window if s.window % 2 else s.window + 1, alpha=s.alpha),
+        fill=FillParams(window=s.window, alpha=typed(s.alpha)),  # the core refuses an even window, with its value
         decay=decay_params(s),
     )

@@ -1,4 +1,4 @@
-"""``python -m swell_addon`` — the command line (DESIGN.md §5)."""
+"""``python -m swell_addon`` — the command line (see cli.py and the README's "Command line")."""
 
 import sys
 

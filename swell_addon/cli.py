@@ -1,4 +1,4 @@
-"""Command line: ``sample``, ``skeleton``, ``synth`` (DESIGN.md §5).
+"""Command line: ``sample``, ``skeleton``, ``synth`` (the contract is in the README's "Command line").
 
 Bad input exits with status 2 and one line on stderr naming the file or argument and the problem.
 """
@@ -13,7 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .decay import SCHEDULES, DecayParams
+from .deform import MODES
 from .errors import SwellInputError
+from .holefill import FillParams
+from .pipeline import SwellParams
 
 
 class _Parser(argparse.ArgumentParser):
@@ -50,15 +54,20 @@ def build_parser():
     y.add_argument("--heights", required=True, type=Path)
     y.add_argument("--frames", type=Path)
     y.add_argument("--target", type=Path, help='JSON {"points": [[col, row], ...]} in grid cells')
-    y.add_argument("--deform-frames", type=int, default=24)
-    y.add_argument("--mode", choices=("absolute", "follow"), default="absolute")
-    y.add_argument("--decay-ratio", type=float)
-    y.add_argument("--decay-start", type=int)
-    y.add_argument("--decay-end", type=int)
-    y.add_argument("--decay-schedule", choices=("linear", "smooth", "exponential"), default="linear")
-    y.add_argument("--alpha", type=float, default=0.85)
-    y.add_argument("--window", type=int, default=9)
-    y.add_argument("--seed", type=int, default=0)
+    # every default is the core's (SwellParams, FillParams, DecayParams), as in Blender's N-panel
+    y.add_argument("--deform-frames", type=int, default=SwellParams.deform_frames,
+                   help=f"frames the crest takes to reach the target (default {SwellParams.deform_frames})")
+    y.add_argument("--mode", choices=MODES, default=SwellParams.mode, help=f"(default {SwellParams.mode})")
+    y.add_argument("--decay-ratio", type=float, help=f"final height ratio (default {DecayParams.ratio})")
+    y.add_argument("--decay-start", type=int, help="first frame of the decay (default 0)")
+    y.add_argument("--decay-end", type=int, help="frame where the decay is complete (default: the last)")
+    y.add_argument("--decay-schedule", choices=tuple(k.lower() for k in SCHEDULES),
+                   default=DecayParams.schedule.lower(), help=f"(default {DecayParams.schedule.lower()})")
+    y.add_argument("--alpha", type=float, default=FillParams.alpha,
+                   help=f"hole fill: spatial vs temporal likeness (default {FillParams.alpha})")
+    y.add_argument("--window", type=int, default=FillParams.window,
+                   help=f"hole fill: odd window width in cells (default {FillParams.window})")
+    y.add_argument("--seed", type=int, default=SwellParams.seed, help=f"hole fill seed (default {SwellParams.seed})")
     y.add_argument("--out", required=True, type=Path)
     y.add_argument("--json", action="store_true")
     return p
@@ -129,7 +138,7 @@ def cmd_skeleton(args) -> int:
     t0 = time.perf_counter()
     res = extract(seq.heights, video=frames, land=seq.land)
     t_sk = time.perf_counter() - t0
-    _save(args.out, masks=res.masks, labels=res.labels.astype(np.int32),  # DESIGN §5: int32 in the file
+    _save(args.out, masks=res.masks, labels=res.labels.astype(np.int32),  # int32 in the file, always
           skeletons=res.primary_skeleton)
     _print_json(args, seq.heights.shape, {"load": t_load, "skeleton": t_sk, "deform": 0.0, "holefill": 0.0,
                                           "decay": 0.0, "total": t_load + t_sk})
@@ -137,11 +146,7 @@ def cmd_skeleton(args) -> int:
 
 
 def params_from_args(args, frames_total: int):
-    from .decay import DecayParams
-    from .holefill import FillParams
-    from .pipeline import SwellParams
-
-    ratio = 1.0 if args.decay_ratio is None else args.decay_ratio
+    ratio = DecayParams.ratio if args.decay_ratio is None else args.decay_ratio
     start = args.decay_start if args.decay_start is not None else 0
     end = args.decay_end if args.decay_end is not None else frames_total - 1
     return SwellParams(

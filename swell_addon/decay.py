@@ -36,6 +36,7 @@ class DecayParams:
     start, end : int
         Frames (0-based) over which the ratio goes from 1 to ``ratio``; after ``end`` it stays.
     schedule : {'LINEAR', 'SMOOTH', 'EXPONENTIAL'}
+        How the ratio goes from 1 to ``ratio``: constant rate, ease in and out (default), or fast then settling.
     sigma_base : float
         Gaussian sigma (cells) that splits base from detail (eq. 14).
     sigma : float or None
@@ -50,7 +51,7 @@ class DecayParams:
     ratio: float = 1.0
     start: int = 0
     end: int = 0
-    schedule: str = "LINEAR"
+    schedule: str = "SMOOTH"
     sigma_base: float = 2.5
     sigma: float | None = None
     ring: int = 4

@@ -2,7 +2,7 @@
 
 The crest goes from its own shape to the target over ``N`` frames: ``T_t = S_0 + (t/N)(T - S_0)`` (absolute)
 or, in follow mode, the same plus the wave's own travel ``median_j(S_t - S_0)`` (it keeps moving, with
-the target's shape; DESIGN.md's ``S_t + (t/N)(T - S_0)`` would also keep the wave's own bending).
+the target's shape; the literal ``S_t + (t/N)(T - S_0)`` would also keep the wave's own bending).
 Each row of the wave region moves by ``D_t = S_t - T_t`` (eq. 9): a cell at column ``c`` goes to
 ``c - D_t[j]`` (eq. 10), with linear interpolation so that sub-cell offsets give a smooth crest.
 """

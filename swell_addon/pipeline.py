@@ -1,4 +1,4 @@
-"""The whole synthesis: skeleton → target → deformation → hole fill → decay (DESIGN.md §2)."""
+"""The whole synthesis: skeleton → target → deformation → hole fill → decay (docs/ARCHITECTURE.md)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,11 @@
-"""The grid object's settings, ``Object.swell`` (DESIGN.md §6)."""
+"""The grid object's settings, ``Object.swell``; every setting the core also has takes the core's default."""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+from ..swell_addon.decay import DecayParams
+from ..swell_addon.holefill import FillParams
+from ..swell_addon.pipeline import SwellParams
 
 
 def _target_poll(self, ob):
@@ -51,22 +55,23 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
                                      description="Bend of the formula curve as a fraction of the grid width")
     formula_periods: FloatProperty(name="Periods", default=1.0, min=0.1, max=10.0,
                                    description="Number of sine periods along the crest")
-    deform_frames: IntProperty(name="Deform Frames", default=24, min=1,
+    deform_frames: IntProperty(name="Deform Frames", default=SwellParams.deform_frames, min=1,
                                description="Frames the crest takes to reach the target")
     mode: EnumProperty(
         name="Mode",
         items=(("ABSOLUTE", "Absolute", "The crest settles on the drawn curve and stays there"),
                ("FOLLOW", "Follow", "The crest takes the curve's shape and keeps travelling")),
-        default="ABSOLUTE",
+        default=SwellParams.mode.upper(),
     )
-    alpha: FloatProperty(name="Alpha", default=0.85, min=0.0, max=1.0,
+    alpha: FloatProperty(name="Alpha", default=FillParams.alpha, min=0.0, max=1.0,
                          description="Hole fill: spatial likeness vs. temporal smoothness. Low values freeze the "
                                      "filled water, high values make it flicker; 0.85 balances them")
-    window: IntProperty(name="Window", default=9, min=3, max=31, step=2,
+    window: IntProperty(name="Window", default=FillParams.window, min=3, max=31, step=2,
                         description="Hole fill: width of the matched neighbourhood in cells (odd). Larger copies "
                                     "bigger structures, slower")
-    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the hole fill's random choices")
-    decay_ratio: FloatProperty(name="Height Decay", default=1.0, min=0.0, max=1.0, subtype="FACTOR",
+    seed: IntProperty(name="Seed", default=SwellParams.seed, min=0,
+                      description="Seed of the hole fill's random choices")
+    decay_ratio: FloatProperty(name="Height Decay", default=DecayParams.ratio, min=0.0, max=1.0, subtype="FACTOR",
                                update=_decay_update,
                                description="Final wave height as a fraction of the original: 1 keeps the wave, "
                                            "0 lets it die down to the surrounding water")
@@ -76,7 +81,7 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
         name="Schedule",
         items=(("LINEAR", "Linear", "Constant rate"), ("SMOOTH", "Smooth", "Ease in and out"),
                ("EXPONENTIAL", "Exponential", "Fast at first, then settling")),
-        default="SMOOTH", update=_decay_update,
+        default=DecayParams.schedule, update=_decay_update,
     )
 
 

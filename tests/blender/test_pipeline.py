@@ -164,3 +164,32 @@ def test_a_new_grid_never_inherits_a_deleted_grids_cache(empty_scene):
     ob = bpy.context.active_object
     assert ob.name == "Swell Grid"
     assert addon_module("operators.extract_skeleton").cached_skeleton(ob) is None
+
+
+def test_command_line_and_blender_defaults_give_bit_identical_heights(empty_scene, tmp_path):
+    """`python -m swell_addon synth` with only a target and a decay ratio, and Synthesize with only the same
+    two touched: one set of defaults (the core's), so the same heights to the bit."""
+    import json
+
+    from swell_addon import cli
+    from swell_addon import target as target_core
+
+    assert bpy.ops.swell.load_sample(rows=64, cols=80, frames=10, seed=3) == {"FINISHED"}
+    ob = bpy.context.active_object
+    s = ob.swell
+    source = addon_module("operators.common").source_heights(ob)
+    np.savez(tmp_path / "h.npz", heights=source, cell_size=np.float32(s.cell_size))
+    # the same curve both ways: the panel's formula, written out as the points it makes
+    s.target_source = "FORMULA"
+    strokes = target_core.formula_strokes(s.formula, (s.rows, s.cols), column=s.formula_column * (s.cols - 1),
+                                          amplitude=s.formula_amplitude * s.cols, periods=s.formula_periods)
+    (tmp_path / "t.json").write_text(json.dumps({"points": np.asarray(strokes[0]).tolist()}))
+    s.decay_ratio = 0.3
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    in_blender = addon_module("operators.common").key_heights(ob)
+    assert cli.main(["synth", "--heights", str(tmp_path / "h.npz"), "--target", str(tmp_path / "t.json"),
+                     "--decay-ratio", "0.3", "--out", str(tmp_path / "o.npz")]) == 0
+    with np.load(tmp_path / "o.npz") as z:
+        on_the_command_line = z["heights"]
+    assert np.abs(on_the_command_line - source).max() > 0.05  # a real bend and decay, not two copies
+    np.testing.assert_array_equal(in_blender, on_the_command_line)

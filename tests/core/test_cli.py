@@ -1,4 +1,4 @@
-"""The command line: the contract of DESIGN.md §5 and one clear line for every bad input (README table)."""
+"""The command line: the contract in the README's "Command line", one clear line for every bad input (its table)."""
 
 import json
 
