@@ -6,7 +6,7 @@ run, so the ratio is what to compare across machines:
 - skeleton: ours (morphology at 1/4 resolution, edge refined at full) vs. the same scikit-image calls at full
   resolution;
 - hole fill: ours (a whole onion peel against the candidate matrix with BLAS) vs. a per-pixel loop
-  (:func:`swell_addon.holefill.naive_fill`) on the same frames and holes;
+  (``naive_fill`` in tests/reference_fill.py) on the same frames and holes;
 - decay, and inside Blender (with --blender): grid load, shape-key write per frame, the decay slider's round trip,
   and a 100-frame shot end to end with peak memory.
 
@@ -25,9 +25,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import numpy as np  # noqa: E402
+from reference_fill import naive_fill  # noqa: E402
 
 from swell_addon import decay, deform, holefill, pipeline, skeleton, target  # noqa: E402
 from swell_addon.samples import make_sample  # noqa: E402
@@ -93,7 +94,7 @@ def _fill_side_by_side(h, sk, tgt, params, n):
         holefill.fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
         fast += time.perf_counter() - t0
         t0 = time.perf_counter()
-        holefill.naive_fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
+        naive_fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
         naive += time.perf_counter() - t0
     return naive, fast
 

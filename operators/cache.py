@@ -28,7 +28,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 from numpy.lib import format as npy_format
 
-from ..swell_addon.errors import SwellInputError
+from ..swell_addon import SwellInputError
 
 CACHE_DIR = "swell_cache"
 KEEP_RESULTS = 8  # results of one grid kept for undo; older ones are deleted

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ..swell_addon.errors import SwellInputError
+from ..swell_addon import SwellInputError
 from . import cache, grid
 
 

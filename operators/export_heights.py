@@ -5,8 +5,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
-from ..swell_addon.errors import SwellInputError
-from ..swell_addon.heightfield import ensure_writable_dir, save_exr_sequence, save_npz
+from ..swell_addon import SwellInputError, ensure_writable_dir, save_exr_sequence, save_npz
 from . import grid
 from .common import NeedsGrid, active_grid, fail, key_heights
 

@@ -1,9 +1,7 @@
 import bpy
 import numpy as np
 
-from ..swell_addon import skeleton
-from ..swell_addon.errors import SwellInputError
-from ..swell_addon.video import load_video
+from ..swell_addon import SkeletonResult, SwellInputError, extract, load_video
 from . import cache, grid
 from .common import NeedsGrid, active_grid, fail, source_heights
 
@@ -46,7 +44,7 @@ def video_for(ob, shape):
 def run_extraction(ob, progress=None):
     heights = source_heights(ob)
     video = video_for(ob, heights.shape)
-    res = skeleton.extract(heights, video=video, progress=progress)
+    res = extract(heights, video=video, progress=progress)
     store_skeleton(ob, res)
     return res
 
@@ -68,7 +66,7 @@ def cached_skeleton(ob, shape=None):
     if str(data.get("skeleton_video", "")) != ob.swell.video_dir:  # another video folder: extract again
         return None
     skels = {int(i): data["skeleton_lines"][k] for k, i in enumerate(data["skeleton_ids"])}
-    return skeleton.SkeletonResult(labels=data["labels"], skeletons=skels,
+    return SkeletonResult(labels=data["labels"], skeletons=skels,
                                    primary=int(data["primary"]))
 
 

@@ -4,9 +4,7 @@ import bpy
 from bpy.props import FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..swell_addon.errors import SwellInputError
-from ..swell_addon.heightfield import load_heights
-from ..swell_addon.pipeline import IMPORT_BYTES_PER_CELL, check_memory
+from ..swell_addon import IMPORT_BYTES_PER_CELL, SwellInputError, check_memory, load_heights
 from .common import fail, make_grid
 
 

@@ -1,9 +1,7 @@
 import bpy
 from bpy.props import IntProperty
 
-from ..swell_addon.errors import SwellInputError
-from ..swell_addon.pipeline import LOAD_BYTES_PER_CELL, check_memory
-from ..swell_addon.samples import make_sample
+from ..swell_addon import LOAD_BYTES_PER_CELL, SwellInputError, check_memory, make_sample
 from .common import fail, make_grid
 
 

@@ -2,8 +2,7 @@
 
 import numpy as np
 
-from ..swell_addon import decay
-from ..swell_addon.errors import SwellInputError
+from ..swell_addon import SwellInputError, decay_frame, ratio_at
 from . import cache, grid
 from .settings import decay_params
 
@@ -35,8 +34,8 @@ def preview_decay(ob, scene) -> bool:
     if kb is None:
         return False
     params = decay_params(s)
-    ratio = decay.ratio_at(i, params)
-    frame = decay.decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()}, ratio, params)
+    ratio = ratio_at(i, params)
+    frame = decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()}, ratio, params)
     grid.write_key_heights(kb, np.asarray(frame), cell_size=s.cell_size, height_scale=s.height_scale)
     ob.data.update()
     return True

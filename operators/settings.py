@@ -1,8 +1,6 @@
 """``Object.swell`` → the core's SwellParams (the only place the panel's settings are translated)."""
 
-from ..swell_addon.decay import DecayParams
-from ..swell_addon.holefill import FillParams
-from ..swell_addon.pipeline import SwellParams
+from ..swell_addon import DecayParams, FillParams, SwellParams
 
 
 def typed(value: float) -> float:

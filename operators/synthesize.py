@@ -5,8 +5,7 @@ import traceback
 import bpy
 import numpy as np
 
-from ..swell_addon import pipeline
-from ..swell_addon.errors import SwellCancelled, SwellInputError
+from ..swell_addon import SwellCancelled, SwellInputError, check_memory, synthesize
 from . import cache, grid
 from .common import NeedsGrid, active_grid, fail, source_heights
 from .extract_skeleton import cached_skeleton, show_skeleton, store_skeleton, video_for
@@ -17,7 +16,7 @@ from .target_input import target_columns
 def gather(context, ob):
     """Everything the pipeline needs, read from Blender on the main thread."""
     heights = source_heights(ob)
-    pipeline.check_memory(heights.shape, what="synthesis")  # before the worker starts, not inside it
+    check_memory(heights.shape, what="synthesis")  # before the worker starts, not inside it
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
     sk = cached_skeleton(ob, heights.shape)
@@ -172,7 +171,7 @@ def failure(ob, err) -> str:
 
 def run(inputs, progress):
     heights, params, video, tgt, sk = inputs
-    return pipeline.synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
+    return synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
                                lazy_decay=True)
 
 

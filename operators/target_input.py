@@ -3,8 +3,7 @@
 import bpy
 import numpy as np
 
-from ..swell_addon import target as target_core
-from ..swell_addon.errors import SwellInputError
+from ..swell_addon import SwellInputError, columns_from_strokes, formula_strokes
 
 
 def world_to_cells(grid_ob, points_world: np.ndarray) -> np.ndarray:
@@ -86,9 +85,9 @@ def target_columns(grid_ob, context) -> np.ndarray:
     s = grid_ob.swell
     shape = (s.rows, s.cols)
     if s.target_source == "FORMULA":
-        strokes = target_core.formula_strokes(s.formula, shape, column=s.formula_column * (s.cols - 1),
+        strokes = formula_strokes(s.formula, shape, column=s.formula_column * (s.cols - 1),
                                               amplitude=s.formula_amplitude * s.cols, periods=s.formula_periods)
-        return target_core.columns_from_strokes(strokes, shape)
+        return columns_from_strokes(strokes, shape)
     ob = s.target
     if ob is None:
         raise SwellInputError(f"{grid_ob.name}: no target; draw one (Draw Target Curve) or pick a curve")
@@ -102,7 +101,7 @@ def target_columns(grid_ob, context) -> np.ndarray:
         raise SwellInputError(f"{ob.name}: the target has no stroke on frame {context.scene.frame_current}")
     cells = [world_to_cells(grid_ob, w) for w in world]
     try:
-        return target_core.columns_from_strokes(cells, shape)
+        return columns_from_strokes(cells, shape)
     except SwellInputError as e:
         raise SwellInputError(f"{ob.name}: {e}") from None
 

@@ -1,12 +1,42 @@
 """Coastal Swell core: skeleton-driven synthesis of coastal swell height fields.
 
-Pure numpy / scipy / scikit-image / OpenEXR. Never imports ``bpy``; the Blender side lives in the extension's
-``operators`` and ``ui`` packages.
+Pure numpy / scipy / scikit-image / OpenEXR. Never imports ``bpy``; the Blender side (the extension's
+``operators`` and ``ui`` packages) uses only the names exported here.
 """
 
 __version__ = "0.1.0"
 
-from .errors import SwellInputError  # noqa: E402
-from .heightfield import HeightSequence, load_heights  # noqa: E402
+from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
+from .deform import MODES  # noqa: E402
+from .errors import SwellCancelled, SwellInputError  # noqa: E402
+from .heightfield import (  # noqa: E402
+    HeightSequence,
+    ensure_writable_dir,
+    free_memory,
+    load_heights,
+    save_exr_sequence,
+    save_npz,
+)
+from .holefill import FillParams  # noqa: E402
+from .pipeline import (  # noqa: E402
+    BYTES_PER_CELL,
+    IMPORT_BYTES_PER_CELL,
+    LOAD_BYTES_PER_CELL,
+    SwellParams,
+    SynthResult,
+    check_memory,
+    synthesize,
+)
+from .samples import make_sample  # noqa: E402
+from .skeleton import SkeletonParams, SkeletonResult, extract  # noqa: E402
+from .target import columns_from_strokes, formula_strokes, load_target_json  # noqa: E402
+from .video import load_video  # noqa: E402
 
-__all__ = ["HeightSequence", "SwellInputError", "load_heights", "__version__"]
+__all__ = [
+    "BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
+    "DecayParams", "FillParams", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
+    "SwellInputError", "SwellParams", "SynthResult",
+    "check_memory", "columns_from_strokes", "decay_frame", "ensure_writable_dir", "extract", "formula_strokes",
+    "free_memory", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
+    "save_exr_sequence", "save_npz", "synthesize", "__version__",
+]

@@ -62,12 +62,6 @@ class FillParams:
         Candidates come from within this many cells of the hole (0 = anywhere).
     seam : float
         Gaussian sigma of the seam blend in cells (0 = none).
-    relative : bool or None
-        Match the shape of the water, not its level: a candidate is compared with its own weighted mean
-        removed, and the copied value is moved to the level of the cell's neighbours. A smooth sea full of
-        crests (an Ocean bake) then continues its slopes instead of turning grainy, but the continued slopes
-        can merge with the moved crest. False (default) is the paper's plain SSD, which copies calm water
-        more faithfully; None: relative only when calm water is too scarce.
     coherence : float
         A cell keeps copying from last frame's source while that is within ``(1 + coherence)`` of the best
         distance (≥ 0). Larger keeps the filled water evolving like real water for longer; 0 is eq. 13 alone.
@@ -85,7 +79,6 @@ class FillParams:
     band: int = 48
     seam: float = 1.0
     coherence: float = 3.0
-    relative: bool = False
     structure: float = 2.0
 
     def validate(self):
@@ -218,7 +211,6 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     centres = candidate_centres(whole, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
                                 preferred=preferred)
     scarce = centres.size < MIN_CANDIDATES or whole.sum() < hole.sum()
-    relative = scarce if params.relative is None else params.relative
     if scarce:
         # a sea with crests everywhere (an Ocean bake) has little calm water: sample the waves around instead
         whole = whole_windows(~unknown if fallback is None else fallback & ~unknown, w)
@@ -228,13 +220,8 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         out[hole] = float(out[~unknown].mean())
         return out, src_map
     cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
-    n_cand = cand.shape[0]
-    # (2 w², N or 2N): [c²; -2c], and with relative matching also [c; 0] for Σ W c
-    top, bottom = [(cand * cand).T], [-2.0 * cand.T]
-    if relative:
-        top.append(cand.T)
-        bottom.append(np.zeros_like(cand.T))
-    stacked = np.vstack([np.hstack(top), np.hstack(bottom)]).astype(np.float32)
+    # (2 w², N): [c²; -2c]
+    stacked = np.vstack([(cand * cand).T, -2.0 * cand.T]).astype(np.float32)
     centre_vals = cand[:, (w * w) // 2]
     gauss = gaussian_window(w)
     alpha = params.alpha if prev is not None else 1.0
@@ -274,20 +261,11 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         # normalisation by Σ W does not change which candidates pass, so it is left out.
         const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
         prod = np.hstack([weight, target]) @ stacked
-        dist = prod[:, :n_cand]
-        if relative:
-            # compare shapes, not levels: with level a = Σ W c / Σ W of the candidate and b of the query,
-            # Σ W ((c - a) - (z - b))² = Σ W (c - z)² - (Σ W c - Σ W z)² / Σ W
-            sw = np.maximum(weight.sum(axis=1), 1e-12)[:, None]
-            gap = prod[:, n_cand:] - target.sum(axis=1)[:, None]
-            dist = dist - gap * gap / sw
-        dist += const[:, None]
+        dist = prod + const[:, None]
         best = np.maximum(dist.min(axis=1), 0.0)
         slack = 1e-5 * const + 1e-12  # float32 rounding of the expanded sum
         choice = _pick_uniformly(dist <= (best * (1.0 + params.epsilon) + slack)[:, None], rng)
         vals = centre_vals[choice]
-        if relative:
-            vals = vals - gap[np.arange(choice.size), choice] / sw[:, 0]
         picked = centres[choice]
         if alpha == 0.0 and prev is not None:
             # pure temporal likeness: last frame's own water at p is the exact best match, a frozen fill
@@ -296,7 +274,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
             picked[was_water] = -1
         elif coherent:
             _prefer_own_source(vals, picked, sources[rr, cc], usable, source_windows, out, weight, target, const,
-                               best * (1.0 + params.coherence) + slack, relative)
+                               best * (1.0 + params.coherence) + slack)
         out[rr, cc] = vals
         layers4[rr + r, cc + r, 0] = vals
         layers4[rr + r, cc + r, 1] = 1.0
@@ -432,7 +410,7 @@ def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
     return flat[pick] - rows[pick] * ok.shape[1]
 
 
-def _prefer_own_source(vals, picked, own, usable, source_windows, out, weight, target, const, limit, relative):
+def _prefer_own_source(vals, picked, own, usable, source_windows, out, weight, target, const, limit):
     """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
     cols = out.shape[1]
     valid = own >= 0
@@ -443,15 +421,9 @@ def _prefer_own_source(vals, picked, own, usable, source_windows, out, weight, t
     win = source_windows[o // cols, o % cols].reshape(o.size, -1)
     wv, tv = weight[valid], target[valid]
     d_own = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]
-    shift = np.zeros(o.size, np.float32)
-    if relative:
-        sw = np.maximum(wv.sum(axis=1), 1e-12)
-        gap = (wv * win).sum(axis=1) - tv.sum(axis=1)
-        d_own = d_own - gap * gap / sw
-        shift = gap / sw
     ok = d_own <= limit[valid]
     take = np.flatnonzero(valid)[ok]
-    vals[take] = out.ravel()[own[take]] - shift[ok]
+    vals[take] = out.ravel()[own[take]]
     picked[take] = own[take]
 
 
@@ -467,50 +439,3 @@ def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarr
     out = field.copy()
     out[sub] = f + weight * (blurred - f)
     return out.astype(np.float32, copy=False)
-
-
-def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=None):
-    """The straightforward per-pixel Efros–Leung reference, for benchmarks and cross-checks.
-
-    Same distance and the same kind of candidate set as :func:`fill`, but one hole cell at a time: each cell's
-    window is compared with every candidate window by broadcasting, with no batching, expansion or reuse.
-    Never used by the pipeline.
-    """
-    params = (params or FillParams()).validate()
-    rng = rng if rng is not None else np.random.default_rng(0)
-    out = np.asarray(frame, np.float32).copy()
-    hole = hole.copy()
-    w, r = params.window, params.window // 2
-    rows, cols = out.shape
-    unknown = hole if ignore is None else hole | ignore
-    if params.structure > 0:  # the same split as fill(): the per-pixel search runs on the texture
-        texture_params = replace(params, structure=0.0)
-
-        def search(texture, prev_texture):
-            return naive_fill(texture, hole, calm, prev=prev_texture, params=texture_params, rng=rng,
-                              ignore=ignore), None
-
-        return with_structure(out, hole, unknown, prev, params.structure, search)[0]
-    centres = candidate_centres(whole_windows(calm & ~unknown, w), hole, window=w, band=params.band,
-                                limit=params.candidates, rng=rng)
-    cand = np.stack([out[c // cols - r : c // cols + r + 1, c % cols - r : c % cols + r + 1] for c in centres])
-    gauss = gaussian_window(w).reshape(w, w)
-    alpha = params.alpha if prev is not None else 1.0
-    pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
-    known = ~unknown
-    while hole.any():
-        rim = hole & ndi.binary_dilation(known | (ignore if ignore is not None else False), CROSS)
-        rim = rim if rim.any() else hole
-        pad_val = np.pad(out, r, mode="reflect")
-        pad_known = np.pad(known, r, constant_values=False)
-        for i, j in zip(*np.nonzero(rim)):
-            q = pad_val[i : i + w, j : j + w]
-            m = pad_known[i : i + w, j : j + w]
-            d = alpha * np.sum(gauss * m * (q - cand) ** 2, axis=(1, 2))
-            if pad_prev is not None:
-                d += (1 - alpha) * np.sum(gauss * (pad_prev[i : i + w, j : j + w] - cand) ** 2, axis=(1, 2))
-            ok = np.flatnonzero(d <= d.min() * (1 + params.epsilon) + 1e-12)
-            out[i, j] = cand[ok[rng.integers(ok.size)], r, r]
-        known |= rim
-        hole &= ~rim
-    return out

@@ -3,9 +3,7 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from ..swell_addon.decay import DecayParams
-from ..swell_addon.holefill import FillParams
-from ..swell_addon.pipeline import SwellParams
+from ..swell_addon import DecayParams, FillParams, SwellParams
 
 
 def _target_poll(self, ob):

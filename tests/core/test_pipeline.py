@@ -1,11 +1,17 @@
 """The stages end to end on the sample: the crest lands on the curve, the holes are filled, the wave decays."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
 from swell_addon import decay, deform, holefill, pipeline, skeleton, target
 from swell_addon.errors import SwellCancelled, SwellInputError
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference_fill import naive_fill  # noqa: E402
 
 N = 16
 
@@ -190,7 +196,7 @@ def test_batched_fill_matches_the_naive_reference_statistically(rng):
     hole[20:26, 20:26] = True
     params = holefill.FillParams(candidates=200, band=0)
     fast, _ = holefill.fill(field, hole, ~hole, params=params, rng=np.random.default_rng(0))
-    slow = holefill.naive_fill(field, hole, ~hole, params=params, rng=np.random.default_rng(0))
+    slow = naive_fill(field, hole, ~hole, params=params, rng=np.random.default_rng(0))
     assert np.isfinite(fast).all() and np.isfinite(slow).all()
     assert abs(fast[hole].std() - slow[hole].std()) < 0.5 * field.std()
 
