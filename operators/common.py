@@ -34,6 +34,12 @@ def source_heights(ob) -> np.ndarray:
     return key_heights(ob)
 
 
+def dry_land(ob):
+    """The grid's dry cells, ``(H, W)`` or ``(T, H, W)`` bool, as imported (an ``.npz``'s ``land``), or None."""
+    land = cache.load(ob).get("land")
+    return None if land is None else np.asarray(land, bool)
+
+
 def key_heights(ob) -> np.ndarray:
     """What the grid's ``swell_####`` shape keys show, ``(T, H, W)`` in height units (the result once baked)."""
     s = ob.swell
@@ -67,6 +73,8 @@ def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float,
         arrays = {"source": seq.heights}
         if video is not None:
             arrays["video"] = video
+        if seq.land is not None:
+            arrays["land"] = seq.land
         cache.store(ob, fresh=True, **arrays)
     except Exception:
         remove_object(ob)

@@ -3,7 +3,7 @@ import numpy as np
 
 from ..swell_addon import SkeletonResult, SwellInputError, extract, load_video
 from . import cache, grid
-from .common import NeedsGrid, active_grid, fail, source_heights
+from .common import NeedsGrid, active_grid, dry_land, fail, source_heights
 
 MASK_ATTRIBUTE = "swell_mask"
 
@@ -44,7 +44,7 @@ def video_for(ob, shape):
 def run_extraction(ob, progress=None):
     heights = source_heights(ob)
     video = video_for(ob, heights.shape)
-    res = extract(heights, video=video, progress=progress)
+    res = extract(heights, video=video, land=dry_land(ob), progress=progress)
     store_skeleton(ob, res)
     return res
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..swell_addon import SwellCancelled, SwellInputError, check_memory, synthesize
 from . import cache, grid
-from .common import NeedsGrid, active_grid, fail, source_heights
+from .common import NeedsGrid, active_grid, dry_land, fail, source_heights
 from .extract_skeleton import cached_skeleton, show_skeleton, store_skeleton, video_for
 from .settings import swell_params
 from .target_input import target_columns
@@ -25,7 +25,7 @@ def gather(context, ob):
         tgt = target_columns(ob, context)
     # the last result is replaced by this run; out of memory meanwhile, it stays on disk if the run fails
     cache.release(ob, *RESULT_ARRAYS)
-    return heights, params, video, tgt, sk
+    return heights, params, video, tgt, sk, dry_land(ob)
 
 
 RESULT_ARRAYS = cache.RESULT_ARRAYS
@@ -170,9 +170,9 @@ def failure(ob, err) -> str:
 
 
 def run(inputs, progress):
-    heights, params, video, tgt, sk = inputs
+    heights, params, video, tgt, sk, land = inputs
     return synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
-                               lazy_decay=True)
+                      lazy_decay=True, land=land)
 
 
 def summary(res, seconds):

@@ -76,3 +76,29 @@ def test_crest_reaches_the_curve_when_the_bend_completes(figures, case):
 def test_a_full_decay_keeps_the_seas_own_texture(figures, case, source):
     f = figures[case, source]
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
+
+
+def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
+    """Import Height Fields reads the .npz's `land`: no wave on cells flagged dry, and a curve drawn there is
+    refused. The flags here also cover wet water (a breakwater's footprint, say), which only the array can say."""
+    import bpy
+    from blender_helpers import addon_module
+    from corpus_checks import COASTAL
+
+    z = np.load(COASTAL)
+    land = z["land"].copy()
+    land[:, :, 100:120] = True  # wet water, flagged dry: no plateau to find it by
+    path = tmp_path / "coast.npz"
+    np.savez(path, heights=z["heights"], cell_size=z["cell_size"], land=land)
+    assert bpy.ops.swell.import_height_fields(filepath=str(path)) == {"FINISHED"}
+    ob = bpy.context.active_object
+    assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
+    labels = addon_module("operators.extract_skeleton").cached_skeleton(ob).labels
+    assert not labels[land].any() and labels[:, :, :100].any()
+    s = ob.swell
+    s.target_source, s.formula, s.formula_amplitude = "FORMULA", "LINE", 0.0
+    s.formula_column = 110.0 / (s.cols - 1)  # a straight line down the flagged band
+    before = addon_module("operators.grid").state_hash(ob)
+    with pytest.raises(RuntimeError, match="dry land"):
+        bpy.ops.swell.synthesize()
+    assert addon_module("operators.grid").state_hash(ob) == before
