@@ -661,13 +661,20 @@ def extract(
     labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source)
     del masks  # the labels say it all: masks == labels > 0
     primary = _primary_id(labels, source)
+    # the crest line is moved to the height ridge within ``search`` cells of the mask's middle. A video's mask
+    # can sit on the sun-lit slope rather than on the crest (renders without foam): there the ridge is looked
+    # for within a quarter of the crest spacing, which never reaches the next crest (Ocean renders: the crest
+    # landed 0.8-1.3 cells from the curve instead of 1.8-3.9; a short-crested JONSWAP sea 7.4 instead of 5.2)
+    search = max(3, 2 * params.downsample)
+    if video is not None:
+        search = max(search, int(round(0.25 * spacing)))
     skeletons = {}
     for i in range(t):
         ridge = _smooth_ridge(heights[i])
         ids = np.unique(labels[i])
         for w in ids[ids > 0]:
             sk = skeletons.setdefault(int(w), np.full(heights.shape[:2], np.nan))
-            sk[i] = skeleton_columns(labels[i] == w, ridge, search=max(3, 2 * params.downsample))
+            sk[i] = skeleton_columns(labels[i] == w, ridge, search=search)
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
     bridge_gaps(labels, skeletons, dry)
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)

@@ -102,3 +102,11 @@ def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
     with pytest.raises(RuntimeError, match="dry land"):
         bpy.ops.swell.synthesize()
     assert addon_module("operators.grid").state_hash(ob) == before
+
+
+@pytest.mark.parametrize("case", [c for c in OCEAN_CASES if not c.startswith("jonswap")])
+def test_video_mode_crest_lands_near_the_curve_on_renders_without_foam(figures, case):
+    # the mask sits on the sun-lit slope; the crest line is moved to the height ridge within a quarter of the
+    # crest spacing. (The short-crested JONSWAP render is the exception: bench/RESULTS.md.)
+    f = figures[case, "video"]
+    assert f["crest_median_cells"] <= 1.5 and f["crest_within_3"] >= 0.6, f
