@@ -26,7 +26,7 @@ extension: $(VENV311)/.installed
 	$(PY) tools/build_extension.py
 	touch $(ZIP_STAMP)
 
-$(ZIP_STAMP): $(VENV311)/.installed blender_manifest.toml requirements/runtime.txt $(shell find __init__.py swell_addon operators ui -name '*.py')
+$(ZIP_STAMP): $(VENV311)/.installed blender_manifest.toml requirements/runtime.txt $(shell find __init__.py swell_addon blender operators ui -name '*.py')
 	$(PY) tools/build_extension.py
 	touch $@
 

@@ -117,7 +117,7 @@ def bench_blender(frames_long: int = 100) -> dict:
     if not zips:
         raise SystemExit("error: no extension zip in dist/ (run make extension)")
     bpy.ops.extensions.package_install_files(filepath=zips[-1], repo="user_default", enable_on_install=True)
-    grid = sys.modules["bl_ext.user_default.coastal_swell.operators.grid"]
+    grid = sys.modules["bl_ext.user_default.coastal_swell.blender.grid"]
     bpy.ops.wm.read_homefile(use_empty=True)
     base_rss = _rss()
     t0 = time.perf_counter()

@@ -2,7 +2,6 @@
 
 import bpy
 
-from . import cache
 from .draw_target import SWELL_OT_draw_target
 from .export_heights import SWELL_OT_export_heights
 from .extract_skeleton import SWELL_OT_extract_skeleton
@@ -25,10 +24,8 @@ classes = (
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
-    cache.register()
 
 
 def unregister():
-    cache.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

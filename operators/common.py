@@ -1,9 +1,4 @@
-"""Helpers shared by the operators: the active grid, its source heights, error reporting."""
-
-import numpy as np
-
-from ..swell_addon import SwellInputError
-from . import cache, grid
+"""What the operators share: the active grid, the poll that needs one, error reporting."""
 
 
 def active_grid(context):
@@ -20,81 +15,6 @@ class NeedsGrid:
             cls.poll_message_set("Select a swell grid first (Load Sample Swell or Import Height Fields)")
             return False
         return True
-
-
-def source_heights(ob) -> np.ndarray:
-    """The grid's source sequence ``(T, H, W)``: from its cache, else from its shape keys."""
-    data = cache.load(ob)
-    if "source" in data:
-        return data["source"]
-    s = ob.swell
-    if s.baked:
-        raise SwellInputError(f"{ob.name}: its cache {s.cache_path!r} is missing and the shape keys hold a result, "
-                              "not the source; import the height field again")
-    return key_heights(ob)
-
-
-def dry_land(ob):
-    """The grid's dry cells, ``(H, W)`` or ``(T, H, W)`` bool, as imported (an ``.npz``'s ``land``), or None."""
-    land = cache.load(ob).get("land")
-    return None if land is None else np.asarray(land, bool)
-
-
-def key_heights(ob) -> np.ndarray:
-    """What the grid's ``swell_####`` shape keys show, ``(T, H, W)`` in height units (the result once baked)."""
-    s = ob.swell
-    key = ob.data.shape_keys
-    if key is None:
-        raise SwellInputError(f"{ob.name}: no shape keys and no cache; load the height field again")
-    out = np.empty((s.frames, s.rows, s.cols), np.float32)
-    for i in range(s.frames):
-        kb = key.key_blocks.get(grid.key_name(s.frame_start + i))
-        if kb is None:
-            raise SwellInputError(f"{ob.name}: shape key {grid.key_name(s.frame_start + i)} is missing")
-        out[i] = grid.read_key_heights(kb, s.rows, s.cols) / np.float32(s.height_scale or 1.0)
-    return out
-
-
-def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float, video=None):
-    """Build a swell grid object from a HeightSequence: mesh, keys, frame range, settings, cache."""
-    t, rows, cols = seq.heights.shape
-    ob = grid.create_grid_object(context, name, rows, cols, seq.cell_size)
-    try:
-        grid.write_frame_keys(ob, seq.heights, frame_start=frame_start, cell_size=seq.cell_size,
-                              height_scale=height_scale)
-        s = ob.swell
-        s.is_grid = True
-        s.rows, s.cols, s.frames = rows, cols, t
-        s.frame_start = frame_start
-        s.cell_size = seq.cell_size
-        s.height_scale = height_scale
-        s.decay_start = frame_start
-        s.decay_end = frame_start + t - 1
-        arrays = {"source": seq.heights}
-        if video is not None:
-            arrays["video"] = video
-        if seq.land is not None:
-            arrays["land"] = seq.land
-        cache.store(ob, fresh=True, **arrays)
-    except Exception:
-        remove_object(ob)
-        raise
-    grid.set_scene_range(context.scene, frame_start, t)
-    for other in context.view_layer.objects.selected:
-        other.select_set(False)
-    context.view_layer.objects.active = ob
-    ob.select_set(True)
-    return ob
-
-
-def remove_object(ob):
-    import bpy
-
-    data = ob.data
-    bpy.data.objects.remove(ob, do_unlink=True)
-    if data is not None and data.users == 0:
-        if isinstance(data, bpy.types.Mesh):
-            bpy.data.meshes.remove(data)
 
 
 def fail(op, err) -> set:

@@ -1,7 +1,7 @@
 import bpy
 
+from ..blender.target_input import new_grease_pencil
 from .common import NeedsGrid, active_grid
-from .target_input import new_grease_pencil
 
 
 class SWELL_OT_draw_target(NeedsGrid, bpy.types.Operator):

@@ -1,30 +1,12 @@
-import struct
 from pathlib import Path
 
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
-from ..swell_addon import SwellInputError, ensure_writable_dir, save_exr_sequence, save_npz
-from . import grid
-from .common import NeedsGrid, active_grid, fail, key_heights
-
-
-def result_heights(ob) -> np.ndarray:
-    """What the shape keys show: the synthesis with every slider preview, or the source before a synthesis."""
-    return key_heights(ob)
-
-
-def write_pc2(path: Path, ob, heights: np.ndarray, fps: float) -> None:
-    """A Blender/3ds Max ``.pc2`` point cache: header, then float32 xyz per vertex per frame."""
-    s = ob.swell
-    t, rows, cols = heights.shape
-    xy = grid.grid_coords(rows, cols, s.cell_size).reshape(-1, 3)
-    with open(path, "wb") as f:
-        f.write(struct.pack("<12siiffi", b"POINTCACHE2\0", 1, rows * cols, float(s.frame_start), 1.0, t))
-        for i in range(t):
-            xy[:, 2] = heights[i].reshape(-1) * np.float32(s.height_scale)
-            f.write(xy.astype("<f4").tobytes())
+from ..blender.export import result_heights, use_mesh_cache
+from ..swell_addon import SwellInputError, ensure_writable_dir, save_exr_sequence, save_npz, save_pc2
+from .common import NeedsGrid, active_grid, fail
 
 
 class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
@@ -61,21 +43,11 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
                 out = save_npz(folder / f"{name}.npz", heights, cell_size=np.float32(ob.swell.cell_size))
             else:
                 out = folder / f"{name}.pc2"
-                write_pc2(out, ob, heights, context.scene.render.fps)
+                s = ob.swell
+                save_pc2(out, heights, cell_size=s.cell_size, frame_start=s.frame_start, height_scale=s.height_scale)
                 if self.use_mesh_cache:
                     use_mesh_cache(ob, out)
         except (SwellInputError, OSError) as e:
             return fail(self, e)
         self.report({"INFO"}, f"Exported {heights.shape[0]} frames to {out}")
         return {"FINISHED"}
-
-
-def use_mesh_cache(ob, path: Path) -> None:
-    mod = ob.modifiers.get("Swell Cache") or ob.modifiers.new("Swell Cache", "MESH_CACHE")
-    mod.cache_format = "PC2"
-    mod.filepath = bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
-    mod.frame_start = float(ob.swell.frame_start)  # scene frame N plays sample N - frame_start
-    key = ob.data.shape_keys
-    for kb in key.key_blocks if key else ():
-        if grid.is_ours(kb.name):
-            kb.mute = True

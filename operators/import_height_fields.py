@@ -4,8 +4,9 @@ import bpy
 from bpy.props import FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
+from ..blender.grid_data import make_grid
 from ..swell_addon import IMPORT_BYTES_PER_CELL, SwellInputError, check_memory, load_heights
-from .common import fail, make_grid
+from .common import fail
 
 
 class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):

@@ -1,8 +1,9 @@
 import bpy
 from bpy.props import IntProperty
 
+from ..blender.grid_data import make_grid
 from ..swell_addon import LOAD_BYTES_PER_CELL, SwellInputError, check_memory, make_sample
-from .common import fail, make_grid
+from .common import fail
 
 
 class SWELL_OT_load_sample(bpy.types.Operator):

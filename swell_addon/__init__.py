@@ -13,9 +13,11 @@ from .heightfield import (  # noqa: E402
     HeightSequence,
     ensure_writable_dir,
     free_memory,
+    grid_coords,
     load_heights,
     save_exr_sequence,
     save_npz,
+    save_pc2,
 )
 from .holefill import FillParams  # noqa: E402
 from .pipeline import (  # noqa: E402
@@ -37,6 +39,6 @@ __all__ = [
     "DecayParams", "FillParams", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
     "check_memory", "columns_from_strokes", "decay_frame", "ensure_writable_dir", "extract", "formula_strokes",
-    "free_memory", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
-    "save_exr_sequence", "save_npz", "synthesize", "__version__",
+    "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
+    "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "__version__",
 ]

@@ -367,3 +367,42 @@ def ensure_writable_dir(folder: Path) -> None:
         raise SwellInputError(f"{folder}: cannot create output folder ({e.strerror or e})") from None
     if not os.access(folder, os.W_OK):
         raise SwellInputError(f"{folder}: output folder is not writable")
+
+
+def grid_coords(rows: int, cols: int, cell_size: float, heights=None) -> np.ndarray:
+    """Flat float32 xyz of a grid's vertices (row-major: vertex ``r*W + c`` is cell ``(r, c)``), ``(H·W·3,)``.
+
+    ``x`` runs along the columns and ``y`` along the rows, ``cell_size`` apart; ``z`` is ``heights`` (or 0).
+    """
+    y, x = np.mgrid[0:rows, 0:cols].astype(np.float32)
+    z = np.zeros((rows, cols), np.float32) if heights is None else np.asarray(heights, np.float32)
+    return np.stack([x * cell_size, y * cell_size, z], axis=-1).reshape(-1)
+
+
+def save_pc2(path, heights: np.ndarray, *, cell_size: float, frame_start: int = 1, height_scale: float = 1.0):
+    """Write a ``.pc2`` point cache (Blender's Mesh Cache, 3ds Max): a header, then float32 xyz per vertex per
+    frame, the vertices as :func:`grid_coords` numbers them.
+
+    Parameters
+    ----------
+    heights : (T, H, W) ndarray of float
+    cell_size : float
+        Vertex spacing.
+    frame_start : int
+        The scene frame of the first sample.
+    height_scale : float
+        Multiplies the heights.
+    """
+    import struct
+
+    t, rows, cols = heights.shape
+    xyz = grid_coords(rows, cols, cell_size).reshape(-1, 3)
+    try:
+        with open(path, "wb") as f:
+            f.write(struct.pack("<12siiffi", b"POINTCACHE2\0", 1, rows * cols, float(frame_start), 1.0, t))
+            for i in range(t):
+                xyz[:, 2] = np.asarray(heights[i], np.float32).reshape(-1) * np.float32(height_scale)
+                f.write(xyz.astype("<f4").tobytes())
+    except OSError as e:
+        raise SwellInputError(f"{path}: cannot write the point cache ({e.strerror or e})") from None
+    return path

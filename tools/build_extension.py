@@ -25,7 +25,7 @@ PLATFORMS = {
     "macos-x64": "macosx_10_15_x86_64",
     "windows-x64": "win_amd64",
 }
-PACKAGE_PATHS = ("__init__.py", "swell_addon", "operators", "ui")
+PACKAGE_PATHS = ("__init__.py", "swell_addon", "blender", "operators", "ui")
 
 
 def runtime_requirements() -> list[str]:

@@ -11,7 +11,7 @@ def _target_poll(self, ob):
 
 
 def _decay_update(self, context):
-    from ..operators import preview
+    from ..blender import preview
 
     preview.preview_decay(self.id_data, context.scene)
 

@@ -7,7 +7,7 @@ import numpy as np
 
 
 def addon_module(name: str):
-    """A module of the installed extension, e.g. ``addon_module("operators.grid")``."""
+    """A module of the installed extension, e.g. ``addon_module("blender.grid")``."""
     return sys.modules[f"bl_ext.user_default.coastal_swell.{name}"]
 
 

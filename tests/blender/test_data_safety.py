@@ -15,11 +15,11 @@ ROWS, COLS, FRAMES = 64, 80, 8
 
 
 def cache():
-    return addon_module("operators.cache")
+    return addon_module("blender.cache")
 
 
 def source(ob):
-    return addon_module("operators.common").source_heights(ob)
+    return addon_module("blender.grid_data").source_heights(ob)
 
 
 def new_grid(seed: int):
@@ -141,10 +141,10 @@ def test_another_grids_cache_is_a_clear_error_not_wrong_heights():
     with pytest.raises(Exception, match="belongs to another grid"):
         source(b)
     b.swell.target_source = "FORMULA"
-    before = addon_module("operators.grid").state_hash(b)
+    before = addon_module("blender.grid").state_hash(b)
     with pytest.raises(RuntimeError, match="belongs to another grid"):
         bpy.ops.swell.synthesize()
-    assert addon_module("operators.grid").state_hash(b) == before
+    assert addon_module("blender.grid").state_hash(b) == before
 
 
 def test_a_cache_for_another_shape_is_refused():
@@ -192,13 +192,13 @@ def test_undo_of_a_synthesis_brings_back_the_result_the_slider_decays():
     assert ob.swell.result_token != first_token
     assert np.abs(key_z(ob, 6) - first).max() > 0.01
     ob.swell.result_token = first_token  # "undo"
-    addon_module("operators.grid").write_key_heights(
+    addon_module("blender.grid").write_key_heights(
         ob.data.shape_keys.key_blocks["swell_0006"], first, cell_size=ob.swell.cell_size)
     bpy.context.scene.frame_set(6)
     ob.swell.decay_ratio = 0.0
     data = cache().load(ob)
     np.testing.assert_array_equal(data["deformed"][5], first_deformed)
-    params = addon_module("operators.settings").decay_params(ob.swell)
+    params = addon_module("blender.settings").decay_params(ob.swell)
     skels = {int(i): data["out_skeleton_lines"][k][5] for k, i in enumerate(data["out_skeleton_ids"])}
     expected = decay_core.decay_frame(first_deformed, data["out_labels"][5], skels, decay_core.ratio_at(5, params),
                                       params)
@@ -222,7 +222,7 @@ def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, mon
         assert bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES) == {"FINISHED"}
         ob = bpy.context.active_object
         ob.swell.target_source = "FORMULA"
-        before = addon_module("operators.grid").state_hash(ob)
+        before = addon_module("blender.grid").state_hash(ob)
     elif job == "import":
         np.savez(tmp_path / "h.npz", heights=sample_heights(0), cell_size=1.0)
     objects = set(bpy.data.objects)
@@ -236,7 +236,7 @@ def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, mon
             bpy.ops.swell.synthesize()
     assert set(bpy.data.objects) == objects
     if job == "synthesize":
-        assert addon_module("operators.grid").state_hash(ob) == before
+        assert addon_module("blender.grid").state_hash(ob) == before
 
 
 def test_free_memory_is_known_on_this_platform():
@@ -258,7 +258,7 @@ def test_an_unsaved_sessions_caches_go_when_blender_quits(tmp_path):
         "enable_on_install=True)\n"
         "bpy.ops.swell.load_sample(rows=32, cols=40, frames=3)\n"
         "import sys\n"
-        "cache = sys.modules['bl_ext.user_default.coastal_swell.operators.cache']\n"
+        "cache = sys.modules['bl_ext.user_default.coastal_swell.blender.cache']\n"
         "print('CACHE', cache.base_file(bpy.context.active_object))\n")
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
                        env={**os.environ, "BLENDER_USER_RESOURCES": str(user)})

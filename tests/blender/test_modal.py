@@ -78,7 +78,7 @@ def _drive(op, ctx, timeout=60.0):
 def test_invoke_runs_in_a_thread_lets_events_through_and_bakes(sample_grid):
     ob = sample_grid
     ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
-    grid = addon_module("operators.grid")
+    grid = addon_module("blender.grid")
     before = grid.state_hash(ob)
     cls, op = _operator()
     ctx = _Context()
@@ -97,9 +97,9 @@ def test_invoke_runs_in_a_thread_lets_events_through_and_bakes(sample_grid):
 def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(sample_grid, monkeypatch):
     ob = sample_grid
     ob.swell.target_source = "FORMULA"
-    grid = addon_module("operators.grid")
+    grid = addon_module("blender.grid")
     before = grid.state_hash(ob)
-    mod = addon_module("operators.synthesize")
+    mod = addon_module("blender.synthesis")
     real = mod.run
 
     def slow(inputs, progress):
@@ -122,9 +122,9 @@ def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(sample_grid, monke
 def test_any_failure_of_the_worker_is_a_clear_error_and_changes_nothing(sample_grid, monkeypatch, error):
     ob = sample_grid
     ob.swell.target_source = "FORMULA"
-    grid = addon_module("operators.grid")
+    grid = addon_module("blender.grid")
     before = grid.state_hash(ob)
-    mod = addon_module("operators.synthesize")
+    mod = addon_module("blender.synthesis")
 
     def broken(inputs, progress):
         progress(0.3, "fill")

@@ -31,15 +31,15 @@ def test_ocean_bake_crest_lands_on_the_target(empty_scene, tmp_path):
     s = ob.swell
     assert s.frames == len(files)
     assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
-    cached = addon_module("operators.extract_skeleton").cached_skeleton(ob)
+    cached = addon_module("blender.skeleton_view").cached_skeleton(ob)
     s0 = cached.primary_skeleton[0]
     assert np.mean(~np.isnan(s0)) > 0.6  # the crest runs across the grid (until it leaves by a side)
     s.target_source, s.formula, s.formula_amplitude, s.formula_periods = "FORMULA", "SINE", 0.03, 1.0
     s.formula_column = (float(np.nanmean(s0)) + 8) / (s.cols - 1)
     s.deform_frames = 6
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
-    result = addon_module("operators.export_heights").result_heights(ob)
-    target = addon_module("operators.target_input").target_columns(ob, bpy.context)
+    result = addon_module("blender.export").result_heights(ob)
+    target = addon_module("blender.target_input").target_columns(ob, bpy.context)
     again = skeleton.extract(result[-1:])
     rows = ~np.isnan(s0) & ~np.isnan(target)  # rows the wave crosses
     errors = [np.abs(line[0] - target)[rows] for line in again.skeletons.values()]
@@ -48,8 +48,8 @@ def test_ocean_bake_crest_lands_on_the_target(empty_scene, tmp_path):
     assert np.nanmedian(err) <= 1.5 and np.mean(err <= 3.0) >= 0.6, (np.nanmedian(err), np.mean(err <= 3.0))
     assert np.isfinite(result).all()
     # the water the wave left is no grainier than the sea around it (the plain fill was 19x here)
-    source = addon_module("operators.common").source_heights(ob)
-    params = addon_module("operators.settings").swell_params(s)
+    source = addon_module("blender.grid_data").source_heights(ob)
+    params = addon_module("blender.settings").swell_params(s)
     holes = pipeline.synthesize(source, params, target=target, skeleton_result=cached).holes
     ratios = []
     for t in range(len(result) // 2, len(result)):

@@ -18,7 +18,7 @@ def synthesized(ob):
     ob.swell.target_source = "FORMULA"
     ob.swell.deform_frames = 6
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
-    return addon_module("operators.export_heights").result_heights(ob)
+    return addon_module("blender.export").result_heights(ob)
 
 
 def test_skeleton_object_follows_the_crest(sample_grid):
@@ -93,12 +93,12 @@ def test_headless_synthesize_on_a_saved_blend(sample_grid, tmp_path):
 def test_lost_cache_after_a_bake_is_a_clear_error_not_a_silent_rebake(sample_grid, tmp_path):
     ob = sample_grid
     synthesized(ob)
-    cache = addon_module("operators.cache")
+    cache = addon_module("blender.cache")
     cache.base_file(ob).unlink()  # as if the .blend moved without its swell_cache folder
-    before = addon_module("operators.grid").state_hash(ob)
+    before = addon_module("blender.grid").state_hash(ob)
     with pytest.raises(RuntimeError, match="shape keys hold a result"):
         bpy.ops.swell.synthesize()
-    assert addon_module("operators.grid").state_hash(ob) == before
+    assert addon_module("blender.grid").state_hash(ob) == before
 
 
 def _render_saved(args, tmp_path):

@@ -10,7 +10,7 @@ from swell_addon import target as target_core
 
 
 def synth_module():
-    return addon_module("operators.synthesize")
+    return addon_module("blender.synthesis")
 
 
 def gp_target(grid_ob, cells):
@@ -69,7 +69,7 @@ def test_full_artist_path(sample_grid, tmp_path):
 def test_gp_curve_and_formula_give_the_same_target_rows(sample_grid):
     ob = sample_grid
     gp_target(ob, CELLS)
-    mod = addon_module("operators.target_input")
+    mod = addon_module("blender.target_input")
     from_gp = mod.target_columns(ob, bpy.context)
     curve = bpy.data.curves.new("c", "CURVE")
     spline = curve.splines.new("POLY")
@@ -89,7 +89,7 @@ def test_gp_curve_and_formula_give_the_same_target_rows(sample_grid):
 def test_cancel_leaves_the_grid_byte_identical(sample_grid, monkeypatch):
     ob = sample_grid
     gp_target(ob, CELLS)
-    grid = addon_module("operators.grid")
+    grid = addon_module("blender.grid")
     before = grid.state_hash(ob)
     mod = synth_module()
     real = mod.run
@@ -101,7 +101,7 @@ def test_cancel_leaves_the_grid_byte_identical(sample_grid, monkeypatch):
 def test_target_off_the_grid_is_reported_and_nothing_changes(sample_grid):
     ob = sample_grid
     gp_target(ob, [(900.0, 5.0), (920.0, 50.0)])
-    grid = addon_module("operators.grid")
+    grid = addon_module("blender.grid")
     before = grid.state_hash(ob)
     with pytest.raises(RuntimeError, match="misses the 144x176 grid"):
         bpy.ops.swell.synthesize()
@@ -147,7 +147,7 @@ def test_formula_and_a_straight_stroke_give_the_same_rows(sample_grid):
     ob = sample_grid
     s = ob.swell
     s.target_source, s.formula, s.formula_column = "FORMULA", "LINE", 0.5
-    mod = addon_module("operators.target_input")
+    mod = addon_module("blender.target_input")
     from_formula = mod.target_columns(ob, bpy.context)
     col = 0.5 * (s.cols - 1)
     gp_target(ob, [(col, 0.0), (col, s.rows - 1.0)])
@@ -163,7 +163,7 @@ def test_a_new_grid_never_inherits_a_deleted_grids_cache(empty_scene):
     bpy.ops.swell.load_sample(rows=144, cols=176, frames=6, seed=5)
     ob = bpy.context.active_object
     assert ob.name == "Swell Grid"
-    assert addon_module("operators.extract_skeleton").cached_skeleton(ob) is None
+    assert addon_module("blender.skeleton_view").cached_skeleton(ob) is None
 
 
 def test_command_line_and_blender_defaults_give_bit_identical_heights(empty_scene, tmp_path):
@@ -177,7 +177,7 @@ def test_command_line_and_blender_defaults_give_bit_identical_heights(empty_scen
     assert bpy.ops.swell.load_sample(rows=64, cols=80, frames=10, seed=3) == {"FINISHED"}
     ob = bpy.context.active_object
     s = ob.swell
-    source = addon_module("operators.common").source_heights(ob)
+    source = addon_module("blender.grid_data").source_heights(ob)
     np.savez(tmp_path / "h.npz", heights=source, cell_size=np.float32(s.cell_size))
     # the same curve both ways: the panel's formula, written out as the points it makes
     s.target_source = "FORMULA"
@@ -186,7 +186,7 @@ def test_command_line_and_blender_defaults_give_bit_identical_heights(empty_scen
     (tmp_path / "t.json").write_text(json.dumps({"points": np.asarray(strokes[0]).tolist()}))
     s.decay_ratio = 0.3
     assert bpy.ops.swell.synthesize() == {"FINISHED"}
-    in_blender = addon_module("operators.common").key_heights(ob)
+    in_blender = addon_module("blender.grid_data").key_heights(ob)
     assert cli.main(["synth", "--heights", str(tmp_path / "h.npz"), "--target", str(tmp_path / "t.json"),
                      "--decay-ratio", "0.3", "--out", str(tmp_path / "o.npz")]) == 0
     with np.load(tmp_path / "o.npz") as z:

@@ -93,15 +93,15 @@ def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
     assert bpy.ops.swell.import_height_fields(filepath=str(path)) == {"FINISHED"}
     ob = bpy.context.active_object
     assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
-    labels = addon_module("operators.extract_skeleton").cached_skeleton(ob).labels
+    labels = addon_module("blender.skeleton_view").cached_skeleton(ob).labels
     assert not labels[land].any() and labels[:, :, :100].any()
     s = ob.swell
     s.target_source, s.formula, s.formula_amplitude = "FORMULA", "LINE", 0.0
     s.formula_column = 110.0 / (s.cols - 1)  # a straight line down the flagged band
-    before = addon_module("operators.grid").state_hash(ob)
+    before = addon_module("blender.grid").state_hash(ob)
     with pytest.raises(RuntimeError, match="dry land"):
         bpy.ops.swell.synthesize()
-    assert addon_module("operators.grid").state_hash(ob) == before
+    assert addon_module("blender.grid").state_hash(ob) == before
 
 
 @pytest.mark.parametrize("case", [c for c in OCEAN_CASES if not c.startswith("jonswap")])

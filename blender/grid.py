@@ -5,6 +5,8 @@ import re
 import bpy
 import numpy as np
 
+from ..swell_addon import grid_coords
+
 KEY_PREFIX = "swell_"
 KEY_RE = re.compile(r"^swell_\d{4,}$")
 
@@ -16,13 +18,6 @@ def key_name(scene_frame: int) -> str:
 def is_ours(name: str) -> bool:
     """Shape keys this add-on writes are ``swell_####``; every other key belongs to the user."""
     return bool(KEY_RE.match(name))
-
-
-def grid_coords(rows: int, cols: int, cell_size: float, heights=None) -> np.ndarray:
-    """Flat float32 xyz of the grid's vertices (row-major: vertex ``r*W + c`` is cell ``(r, c)``)."""
-    y, x = np.mgrid[0:rows, 0:cols].astype(np.float32)
-    z = np.zeros((rows, cols), np.float32) if heights is None else np.asarray(heights, np.float32)
-    return np.stack([x * cell_size, y * cell_size, z], axis=-1).reshape(-1)
 
 
 def build_mesh(name: str, rows: int, cols: int, cell_size: float) -> bpy.types.Mesh:

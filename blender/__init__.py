@@ -1,0 +1,15 @@
+"""The Blender layer: grids, shape keys, the cache, strokes, the slider's preview, the shot, exports (bpy side).
+
+The operators (``operators/``) gather what the artist asked for and call these; these call the core
+(``swell_addon``) through its front door.
+"""
+
+from . import cache
+
+
+def register():
+    cache.register()
+
+
+def unregister():
+    cache.unregister()

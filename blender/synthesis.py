@@ -1,0 +1,79 @@
+"""Synthesize's Blender side: gather the inputs on the main thread, run the core, write the result."""
+
+import numpy as np
+
+from ..swell_addon import check_memory, synthesize
+from . import cache, grid
+from .grid_data import dry_land, source_heights
+from .settings import swell_params
+from .skeleton_view import cached_skeleton, show_skeleton, store_skeleton, video_for
+from .target_input import target_columns
+
+
+def gather(context, ob):
+    """Everything the pipeline needs, read from Blender on the main thread."""
+    heights = source_heights(ob)
+    check_memory(heights.shape, what="synthesis")  # before the worker starts, not inside it
+    params = swell_params(ob.swell)
+    video = video_for(ob, heights.shape)
+    sk = cached_skeleton(ob, heights.shape)
+    tgt = None
+    if ob.swell.target is not None or ob.swell.target_source == "FORMULA":
+        tgt = target_columns(ob, context)
+    # the last result is replaced by this run; out of memory meanwhile, it stays on disk if the run fails
+    cache.release(ob, *RESULT_ARRAYS)
+    return heights, params, video, tgt, sk, dry_land(ob)
+
+
+RESULT_ARRAYS = cache.RESULT_ARRAYS
+
+
+def apply_result(context, ob, res, sk_was_cached):
+    """Write the result: cache, then shape keys. Runs only after the pipeline fully succeeded.
+
+    The cache goes first: if it cannot be written (disk full), the scene is still untouched. If the keys then
+    cannot be written, the grid goes back to showing its previous result.
+    """
+    s = ob.swell
+    ids = np.array(sorted(res.out_skeletons), np.int32)
+    lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
+    before = s.result_token, s.cache_id
+    # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
+    cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
+                out_skeleton_lines=lines)
+    if not sk_was_cached:
+        store_skeleton(ob, res.input)
+    try:
+        grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
+                              height_scale=s.height_scale)
+    except Exception:
+        if s.cache_id == before[1]:
+            s.result_token = before[0]
+        raise
+    s.baked = True
+    if res.moved:
+        show_skeleton(context, ob, res.out_skeletons[res.moved])
+    grid.set_scene_range(context.scene, s.frame_start, s.frames)
+
+
+def failure(ob, err) -> str:
+    """An error the pipeline did not expect, as the artist reads it (the traceback is on the console)."""
+    name = getattr(ob, "name", ob)
+    if isinstance(err, MemoryError):
+        return f"{name}: out of memory during synthesis; use fewer frames or a smaller grid. Nothing was changed"
+    return (f"{name}: synthesis failed ({type(err).__name__}: {err}); nothing was changed. The details are on "
+            "the system console; please report them")
+
+
+def run(inputs, progress):
+    heights, params, video, tgt, sk, land = inputs
+    return synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
+                      lazy_decay=True, land=land)
+
+
+def summary(res, seconds):
+    sec = res.seconds
+    t = len(res.frames)
+    bent = f"; bent wave {res.moved} in {res.moved_frames} frames" if res.moved else ""
+    return (f"Synthesized {t} frames in {seconds:.1f} s "
+            f"(deform {1000 * sec['deform'] / t:.0f} ms, fill {1000 * sec['holefill'] / t:.0f} ms per frame){bent}")
