@@ -315,3 +315,35 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     hole = region & ~full & active[:, None]
     ignore = region & full
     return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win)
+
+
+CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
+ROUGH_BETWEEN = 0.5  # or when the water between the waves varies by more than this share of the waves' own spread
+
+
+def cross_fade_width(height: np.ndarray, waves: np.ndarray, margin: int, spacing: float) -> float:
+    """How many cells the moved strip's edge fades over (``move_wave``'s ``soft``), from the first frame.
+
+    A sea crowded with crests needs a wider cross-fade where the moved strip meets water that moved
+    differently, never narrower than a tenth of the crest spacing: a fade much narrower than the sea's own
+    slopes creases it (TMA 144²: a 3-cell fade in a 72-cell swell gave a 6.6x |Laplacian| spike, a 7-cell one
+    1.6x). A swell over calm water does with a narrow one, which keeps the filled water steady.
+    """
+    if sea_is_crowded(height, waves, margin):
+        return max(margin / 2.0, spacing / 10.0)
+    return max(margin / 5.0, 2.0)
+
+
+def sea_is_crowded(height: np.ndarray, waves: np.ndarray, margin: int) -> bool:
+    """Whether the water between the waves of one frame is a sea of its own rather than calm water.
+
+    Crowded: less than ``CROWDED`` of the frame lies ``margin`` cells clear of every wave, or the water there
+    varies by more than ``ROUGH_BETWEEN`` of the waves' own spread (an Ocean bake's troughs are as high-relief
+    as its crests; the water around our sample's swell has a tenth of its spread).
+    """
+    if not waves.any():
+        return False
+    clear = ~grow(waves, margin)
+    if clear.mean() < CROWDED:
+        return True
+    return float(height[clear].std()) > ROUGH_BETWEEN * float(height[waves].std())

@@ -8,40 +8,25 @@ frame's window at ``p``. Both terms share the candidate, so they fold into one w
 whole candidate set is two matrix products. One candidate is drawn uniformly among those within
 ``(1+ε)·s_best`` (eq. 13) by a seeded generator.
 
-By default (``FillParams.structure > 0``) this runs on the water's texture only: the heights are split into
-a smooth surface and the rest, the surface is continued across the hole as a membrane from its rim
-(:func:`membrane`), and the synthesised texture is added to it. Copying heights directly from windows at
-other levels turns a sea of smooth slopes grainy.
+:func:`fill` validates and orchestrates; :func:`efros_leung` is the paper's search. By default
+(``FillParams.structure > 0``) the search runs on the water's texture only and the smooth surface is continued
+across the hole as a membrane (``structure.py``, beyond the paper).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import linalg, sparse
 from scipy import ndimage as ndi
-from scipy.sparse import linalg as sparse_linalg
-from threadpoolctl import ThreadpoolController
 
 from .errors import SwellInputError
 from .morph import bbox, grow
+from .structure import with_structure
 
 CROSS = ndi.generate_binary_structure(2, 1)
 MIN_CANDIDATES = 64
-_BLAS = []  # the ThreadpoolController, made on first use (after scipy has loaded its BLAS)
-
-
-def one_blas_thread():
-    """Context manager: BLAS and LAPACK on one thread while it is open.
-
-    LAPACK's banded Cholesky of a hole's narrow band (45 wide) ran 3x slower when OpenBLAS split it across
-    the threads of a 2-core machine; the fill's matrix products, larger, still gain from the threads.
-    """
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 @dataclass
@@ -181,27 +166,39 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     params = (params or FillParams()).validate()
     rng = rng if rng is not None else np.random.default_rng(0)
     out = np.asarray(frame, np.float32).copy()
-    hole = hole.copy()
-    src_map = np.full(out.shape, -1, np.int64)
     unknown = hole if ignore is None else hole | ignore
     if not hole.any():
-        return out, src_map
+        return out, np.full(out.shape, -1, np.int64)
     if unknown.all():
         raise SwellInputError("the hole covers the whole frame: there is no water to synthesise from")
+
+    def search(field, prev_field):
+        return efros_leung(field, hole, calm, prev=prev_field, params=params, rng=rng, sources=sources,
+                           prev_water=prev_water, fallback=fallback, ignore=ignore)
+
     if params.structure > 0:
-        texture_params = replace(params, structure=0.0)
-
-        def search(texture, prev_texture):
-            return fill(texture, hole, calm, prev=prev_texture, params=texture_params, rng=rng, sources=sources,
-                        prev_water=prev_water, fallback=fallback, ignore=ignore)
-
         held = None if cover is None or ignore is None else (ignore, cover)
         out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, held)
-        if params.alpha == 0.0 and prev is not None:
-            # pure temporal likeness: last frame's own water, a frozen fill (as the plain fill below does)
-            still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
-            out[still] = np.asarray(prev, np.float32)[still]
-        return out, src_map
+    else:
+        out, src_map = search(out, prev)
+    if params.alpha == 0.0 and prev is not None:
+        # pure temporal likeness: last frame's own water is the exact best match everywhere, a frozen fill
+        still = hole & (np.ones(hole.shape, bool) if prev_water is None else prev_water)
+        out[still] = np.asarray(prev, np.float32)[still]
+        src_map[still] = -1
+    return out, src_map
+
+
+def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, params: FillParams, rng,
+                sources=None, prev_water=None, fallback=None, ignore=None):
+    """The paper's fill of ``hole`` in ``frame`` (eq. 11–13), onion peel by onion peel: ``(filled, sources)``.
+
+    The arguments are :func:`fill`'s (``frame`` is the texture when the structure is split off); each peel
+    is matched against the whole candidate set in one matrix product (see the module's docstring).
+    """
+    out = np.asarray(frame, np.float32).copy()
+    src_map = np.full(out.shape, -1, np.int64)
+    unknown = hole if ignore is None else hole | ignore
     w, r = params.window, params.window // 2
     rows, cols = out.shape
     preferred = None
@@ -267,12 +264,7 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         choice = _pick_uniformly(dist <= (best * (1.0 + params.epsilon) + slack)[:, None], rng)
         vals = centre_vals[choice]
         picked = centres[choice]
-        if alpha == 0.0 and prev is not None:
-            # pure temporal likeness: last frame's own water at p is the exact best match, a frozen fill
-            was_water = water[rr, cc]
-            vals[was_water] = pad_prev[rr[was_water] + r, cc[was_water] + r]
-            picked[was_water] = -1
-        elif coherent:
+        if coherent:
             _prefer_own_source(vals, picked, sources[rr, cc], usable, source_windows, out, weight, target, const,
                                best * (1.0 + params.coherence) + slack)
         out[rr, cc] = vals
@@ -280,124 +272,6 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         layers4[rr + r, cc + r, 1] = 1.0
         src_map[rr, cc] = picked
     return out, src_map
-
-
-def with_structure(out, hole, unknown, prev, sigma, search, held=None):
-    """The smooth surface continued as a membrane from the rim, plus the texture ``search`` synthesises.
-
-    ``search(texture, prev_texture)`` fills the hole of the texture and returns ``(filled, extra)``; the
-    result is ``(out, extra)`` with ``out``'s hole cells replaced. ``held = (cells, heights)``: more cells,
-    outside the hole, where the membrane holds the given heights.
-    """
-    known = ~unknown
-    smooth, texture, prev_texture = split_texture(out, known, prev, sigma)
-    filled, extra = search(texture, prev_texture)
-    if held is None:
-        surface = membrane(out, hole, known, guess=smooth)
-    else:
-        cells, heights = held
-        surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth)
-    out[hole] = surface[hole] + filled[hole]
-    return out, extra
-
-
-def split_texture(frame, known, prev, sigma):
-    """The smooth surface of the known cells, their texture (the rest; 0 elsewhere), and the texture of ``prev``."""
-    smooth = low_pass(frame, known, sigma)
-    texture = np.where(known, frame - smooth, np.float32(0))
-    if prev is None:
-        return smooth, texture, None
-    prev = np.asarray(prev, np.float32)
-    return smooth, texture, prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
-
-
-def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian blur of ``field`` over the ``known`` cells only (normalised convolution), ``(H, W)`` float32."""
-    k = known.astype(np.float32)
-    num = ndi.gaussian_filter(np.where(known, field, 0).astype(np.float32), sigma, mode="nearest")
-    den = ndi.gaussian_filter(k, sigma, mode="nearest")
-    return np.where(den > 1e-6, num / np.maximum(den, 1e-6), field).astype(np.float32)
-
-
-def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: np.ndarray | None = None,
-             rtol: float = 1e-6) -> np.ndarray:
-    """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
-
-    Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
-    neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
-    free. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
-    is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
-    the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
-    too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
-    with a direct sparse solve if they do not converge.
-    """
-    rows, cols = field.shape
-    r_idx, c_idx = np.nonzero(solve)
-    n = r_idx.size
-    out = np.array(field, np.float32, copy=True)
-    if n == 0:
-        return out
-    index = np.full(field.shape, -1, np.int64)
-    index[r_idx, c_idx] = np.arange(n)
-    pull = 1e-4
-    diag = np.full(n, pull)
-    rhs = np.full(n, pull * float(field[known].mean()))
-    i_list, j_list = [], []
-    for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-        nr, nc = r_idx + dy, c_idx + dx
-        inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
-        me, rr, cc = np.flatnonzero(inside), nr[inside], nc[inside]
-        other = index[rr, cc]
-        free, fixed = other >= 0, known[rr, cc]
-        diag[me[free | fixed]] += 1.0
-        i_list.append(me[free])
-        j_list.append(other[free])
-        np.add.at(rhs, me[fixed], field[rr[fixed], cc[fixed]])
-    i_all, j_all = np.concatenate(i_list), np.concatenate(j_list)
-    banded = _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs)
-    if banded is not None:
-        out[r_idx, c_idx] = banded
-        return out
-    a = sparse.csr_matrix((np.concatenate([diag, -np.ones(i_all.size)]),
-                           (np.concatenate([np.arange(n), i_all]), np.concatenate([np.arange(n), j_all]))),
-                          shape=(n, n))
-    x0 = None if guess is None else np.asarray(guess, np.float64)[r_idx, c_idx]
-    x, info = sparse_linalg.cg(a, rhs, x0=x0, rtol=rtol, maxiter=4 * n + 100)
-    out[r_idx, c_idx] = x if info == 0 else sparse_linalg.spsolve(a.tocsc(), rhs)
-    return out
-
-
-BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to conjugate gradients
-
-
-def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
-    """Solve ``(diag - adjacency) x = rhs`` by banded Cholesky, or None when no numbering keeps the band narrow.
-
-    Cells are numbered component by component, across the hole's narrower direction (row by row or column by
-    column), which keeps every neighbour pair within the band of the widest row or column of one component.
-    """
-    n = r_idx.size
-    labels = ndi.label(solve, structure=CROSS)[0][r_idx, c_idx]
-    best = None
-    for minor, major in ((c_idx, r_idx), (r_idx, c_idx)):
-        pos = np.empty(n, np.int64)
-        pos[np.lexsort((minor, major, labels))] = np.arange(n)
-        width = int(np.abs(pos[i_all] - pos[j_all]).max()) if i_all.size else 0
-        if best is None or width < best[0]:
-            best = (width, pos)
-    width, pos = best
-    if (width + 1) * n > BANDED_MAX_ENTRIES:
-        return None
-    # float32 in LAPACK's layout, so the solve works in place: the band is the fill's largest array, and
-    # single precision stays within 2e-6 of the float64 solve on the sample's holes
-    band = np.zeros((width + 1, n), np.float32, order="F")
-    band[width, pos] = diag
-    upper = pos[i_all] < pos[j_all]
-    band[width + pos[i_all[upper]] - pos[j_all[upper]], pos[j_all[upper]]] = -1.0
-    b = np.empty(n, np.float32)
-    b[pos] = rhs
-    with one_blas_thread():
-        return linalg.solveh_banded(band, b, overwrite_ab=True, overwrite_b=True, check_finite=False)[pos]
 
 
 def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
@@ -439,3 +313,31 @@ def blend_seam(field: np.ndarray, band: np.ndarray, *, sigma: float) -> np.ndarr
     out = field.copy()
     out[sub] = f + weight * (blurred - f)
     return out.astype(np.float32, copy=False)
+
+
+def calm_water(waves, moving, hole, margin, band):
+    """Water away from every wave's whole body (a skirt is smooth and would be copied as flat water).
+
+    Candidates are only taken within ``band`` cells of the hole, so only that box is worked out.
+    """
+    calm = np.zeros(waves.shape, bool)
+    box = bbox(hole, band + 2) if band > 0 else bbox(np.ones_like(hole), 0)
+    if box is None:
+        return ~grow(waves | moving, margin)
+    r0, r1, c0, c1 = box
+    sub = (slice(r0, r1), slice(c0, c1))
+    calm[sub] = ~grow((waves & ~moving)[sub], margin) & ~ndi.binary_dilation(moving[sub], iterations=2)
+    return calm
+
+
+def seam_band(hole, offsets, width: int = 1):
+    """Cells on the outline of the filled hole, on rows that moved."""
+    edges = np.zeros(hole.shape, bool)
+    box = bbox(hole, width + 2)
+    if box is None:
+        return edges
+    r0, r1, c0, c1 = box
+    h = hole[r0:r1, c0:c1]
+    edges[r0:r1, c0:c1] = ndi.binary_dilation(h ^ ndi.binary_erosion(h), iterations=width)
+    edges[np.abs(offsets) <= 1e-3] = False
+    return edges

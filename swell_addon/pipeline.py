@@ -6,10 +6,9 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage as ndi
 
 from . import decay as decay_mod
-from . import deform, holefill, morph, skeleton
+from . import deform, holefill, skeleton
 from .errors import SwellCancelled, SwellInputError
 from .heightfield import HeightSequence, free_memory, validate_heights
 from .target import check_overlap
@@ -22,8 +21,6 @@ from .target import check_overlap
 BYTES_PER_CELL = 12
 LOAD_BYTES_PER_CELL = 36
 IMPORT_BYTES_PER_CELL = 34
-CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
-ROUGH_BETWEEN = 0.5  # or when the water between the waves varies by more than this share of the waves' own spread
 
 
 @dataclass
@@ -293,8 +290,17 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
             raise SwellInputError("no wave crosses the target's rows; nothing to deform")
         check_overlap(target, deform.first_valid(sk.skeletons[moved]))
         check_followed(sk, moved, params.deform_frames)
-        moved_frames = _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel,
-                                        seconds, lambda f, m: report(0.3 + 0.6 * f, m))
+        plan = _plan_bend(heights, sk, moved, target, params)
+        for i, f in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.6 * f, m)):
+            if f is None:
+                continue
+            deformed[i], holes[i] = f.heights, f.hole
+            out_labels[i][sk.labels[i] == moved] = 0
+            out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
+            out_skel[moved][i] = f.crest
+            moved_frames += f.bent
+            for k, v in f.seconds.items():
+                seconds[k] += v
         if moved_frames == 0:
             raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
 
@@ -351,99 +357,101 @@ def default_margin(params: SwellParams, shape) -> int:
     return params.margin if params.margin is not None else 5 * radius
 
 
-def _deform_and_fill(heights, sk, moved, target, params, deformed, holes, out_labels, out_skel, seconds, report):
-    n = heights.shape[0]
+@dataclass
+class BentFrame:
+    """One frame after the bend and the fill (see :func:`bend_frame`).
+
+    Attributes
+    ----------
+    heights : (H, W) ndarray of float32
+        The frame with the wave moved and the water it left filled.
+    hole : (H, W) ndarray of bool
+        The cells the fill synthesised.
+    wave_mask : (H, W) ndarray of bool
+        Where the moved wave's mask is now.
+    crest : (H,) ndarray of float
+        Its crest line now (NaN where the wave has none).
+    background : (H, W) ndarray of float32
+        The unblended fill, for the next frame's temporal term (blending what the next frame copies would
+        blur it a little more every frame).
+    sources, water : (H, W) ndarray
+        The fill's source map and where this frame is water, for the next frame.
+    bent : bool
+        Whether any row moved.
+    seconds : dict of str to float
+        ``deform`` and ``holefill`` wall time.
+    """
+
+    heights: np.ndarray
+    hole: np.ndarray
+    wave_mask: np.ndarray
+    crest: np.ndarray
+    background: np.ndarray
+    sources: np.ndarray
+    water: np.ndarray
+    bent: bool
+    seconds: dict
+
+
+@dataclass
+class _Bend:
+    """What every frame of one bend shares: the wave, its crest and target shapes, the skirt and the fade."""
+
+    wave: int
+    own: np.ndarray
+    shapes: np.ndarray
+    margin: int
+    soft: float
+    params: SwellParams
+
+
+def _plan_bend(heights, sk, moved, target, params) -> _Bend:
     own = sk.skeletons[moved]
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
-    # a sea crowded with crests needs a wider cross-fade where the moved strip meets water that moved
-    # differently, never narrower than a tenth of the crest spacing: a fade much narrower than the sea's own
-    # slopes creases it (TMA 144²: a 3-cell fade in a 72-cell swell gave a 6.6x |Laplacian| spike, a 7-cell one
-    # 1.6x). A swell over calm water does with a narrow one, which keeps the filled water steady.
-    if sea_is_crowded(heights[0], sk.labels[0] > 0, margin):
-        spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
-        soft = max(margin / 2.0, spacing / 10.0)
-    else:
-        soft = max(margin / 5.0, 2.0)
-    prev_out, sources, prev_water = None, None, None
-    bent = 0
+    spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
+    soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing)
+    return _Bend(moved, own, shapes, margin, soft, params)
+
+
+def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
+    """Frame ``i`` of the bend: the wave moved by its row offsets (eq. 9–10), the water it left filled
+    (eq. 11–13), the two composited. ``labels`` are the frame's wave ids; ``prev_*`` the previous frame's fill."""
+    t0 = time.perf_counter()
+    params, wave = plan.params, plan.wave
+    mine = labels == wave
+    region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine)
+    offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
+    mv = deform.move_wave(height, region, offsets, soft=plan.soft)
+    calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
+    t1 = time.perf_counter()
+    # the fill synthesises the water behind the wave; the moved wave is then laid over it
+    background, sources = holefill.fill(height, mv.hole, calm, prev=prev_out, params=params.fill,
+                                        rng=np.random.default_rng([params.seed, i]), sources=sources,
+                                        prev_water=prev_water, fallback=~region, ignore=mv.ignore, cover=mv.shifted)
+    t2 = time.perf_counter()
+    seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, offsets), sigma=params.fill.seam)
+    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam))
+    crest = np.where(np.isnan(plan.own[i]), np.nan, plan.own[i] - offsets)
+    seconds = {"deform": (t1 - t0) + (time.perf_counter() - t2), "holefill": t2 - t1}
+    return BentFrame(out, mv.hole, mv.shift_mask(mine), crest, background, sources, calm | mv.hole,
+                     bool(mv.active.any()), seconds)
+
+
+def _bend_all(heights, sk, plan: _Bend, report):
+    """Every frame of the bend, in order (the fill's temporal term reads the frame before): yields
+    ``(i, BentFrame or None)``, None where the wave is not in the frame."""
+    n = heights.shape[0]
+    prev_out = sources = prev_water = None
     for i in range(n):
-        t0 = time.perf_counter()
-        mine = sk.labels[i] == moved
-        if not mine.any():
-            prev_out, prev_water = deformed[i], sk.labels[i] == 0
+        if not np.any(sk.labels[i] == plan.wave):
+            prev_out, prev_water = heights[i], sk.labels[i] == 0
             report((i + 1) / n, f"deform {i + 1}/{n}")
+            yield i, None
             continue
-        region = deform.wave_region(mine, margin=margin, others=(sk.labels[i] > 0) & ~mine)
-        offsets = deform.row_offsets(own[i], shapes[i])
-        mv = deform.move_wave(heights[i], region, offsets, soft=soft)
-        bent += bool(mv.active.any())
-        hole, new_region = mv.hole, mv.new_region
-        new_mask = mv.shift_mask(mine)
-        calm = _calm_water(sk.labels[i] > 0, region | new_region, hole, margin, params.fill.band)
-        t1 = time.perf_counter()
-        frame_rng = np.random.default_rng([params.seed, i])
-        # the fill synthesises the water behind the wave; the moved wave is then laid over it
-        background, sources = holefill.fill(heights[i], hole, calm, prev=prev_out, params=params.fill,
-                                            rng=frame_rng, sources=sources, prev_water=prev_water,
-                                            fallback=~region, ignore=mv.ignore, cover=mv.shifted)
-        prev_water = calm | hole
-        t2 = time.perf_counter()
-        # the temporal term reads the unblended fill: blending what the next frame copies would blur it a
-        # little more every frame
-        seam = holefill.blend_seam(background, _seam_band(hole, offsets), sigma=params.fill.seam)
-        deformed[i] = mv.composite(heights[i], np.where(mv.ignore, mv.shifted, seam))
-        t3 = time.perf_counter()
-        holes[i] = hole
-        lab = out_labels[i]
-        lab[mine] = 0
-        lab[new_mask & (lab == 0)] = moved
-        out_skel[moved][i] = np.where(np.isnan(own[i]), np.nan, own[i] - offsets)
-        prev_out = background
-        seconds["deform"] += (t1 - t0) + (t3 - t2)
-        seconds["holefill"] += (t2 - t1)
+        f = bend_frame(heights[i], sk.labels[i], i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water)
+        prev_out, sources, prev_water = f.background, f.sources, f.water
         report((i + 1) / n, f"deform + fill {i + 1}/{n}")
-    return bent
+        yield i, f
 
 
-def sea_is_crowded(height: np.ndarray, waves: np.ndarray, margin: int) -> bool:
-    """Whether the water between the waves of one frame is a sea of its own rather than calm water.
-
-    Crowded: less than ``CROWDED`` of the frame lies ``margin`` cells clear of every wave, or the water there
-    varies by more than ``ROUGH_BETWEEN`` of the waves' own spread (an Ocean bake's troughs are as high-relief
-    as its crests; the water around our sample's swell has a tenth of its spread).
-    """
-    if not waves.any():
-        return False
-    clear = ~morph.grow(waves, margin)
-    if clear.mean() < CROWDED:
-        return True
-    return float(height[clear].std()) > ROUGH_BETWEEN * float(height[waves].std())
-
-
-def _calm_water(waves, moving, hole, margin, band):
-    """Water away from every wave's whole body (a skirt is smooth and would be copied as flat water).
-
-    Candidates are only taken within ``band`` cells of the hole, so only that box is worked out.
-    """
-    calm = np.zeros(waves.shape, bool)
-    box = morph.bbox(hole, band + 2) if band > 0 else morph.bbox(np.ones_like(hole), 0)
-    if box is None:
-        return ~morph.grow(waves | moving, margin)
-    r0, r1, c0, c1 = box
-    sub = (slice(r0, r1), slice(c0, c1))
-    calm[sub] = ~morph.grow((waves & ~moving)[sub], margin) & ~ndi.binary_dilation(moving[sub], iterations=2)
-    return calm
-
-
-def _seam_band(hole, offsets, width: int = 1):
-    """Cells on the outline of the filled hole, on rows that moved."""
-    edges = np.zeros(hole.shape, bool)
-    box = morph.bbox(hole, width + 2)
-    if box is None:
-        return edges
-    r0, r1, c0, c1 = box
-    h = hole[r0:r1, c0:c1]
-    edges[r0:r1, c0:c1] = ndi.binary_dilation(h ^ ndi.binary_erosion(h), iterations=width)
-    edges[np.abs(offsets) <= 1e-3] = False
-    return edges

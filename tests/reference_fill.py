@@ -6,7 +6,8 @@ from dataclasses import replace
 import numpy as np
 from scipy import ndimage as ndi
 
-from swell_addon.holefill import CROSS, FillParams, candidate_centres, gaussian_window, whole_windows, with_structure
+from swell_addon.holefill import CROSS, FillParams, candidate_centres, gaussian_window, whole_windows
+from swell_addon.structure import with_structure
 
 
 def naive_fill(frame, hole, calm, *, prev=None, params=None, rng=None, ignore=None):

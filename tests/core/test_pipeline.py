@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from swell_addon import decay, deform, holefill, pipeline, skeleton, target
+from swell_addon import decay, deform, holefill, pipeline, skeleton, structure, target
 from swell_addon.errors import SwellCancelled, SwellInputError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -206,23 +206,23 @@ def test_membrane_continues_a_plane_exactly_and_both_solvers_agree(banded, monke
     # a plane is harmonic, so the smoothest surface through its rim is the plane itself; the banded
     # Cholesky (strip-shaped holes) and conjugate gradients (holes too wide for a band) must both find it
     if not banded:
-        monkeypatch.setattr(holefill, "BANDED_MAX_ENTRIES", 0)
+        monkeypatch.setattr(structure, "BANDED_MAX_ENTRIES", 0)
     y, x = np.mgrid[0:64, 0:80].astype(np.float32)
     plane = (0.03 * x - 0.02 * y + 1.0).astype(np.float32)
     hole = np.zeros(plane.shape, bool)
     hole[5:60, 30:41] = True  # a strip, as a moved wave leaves
     hole[10:20, 50:75] = True  # a second, wider part
     hole[40:45, 45:70] = True
-    out = holefill.membrane(np.where(hole, 0, plane), hole, ~hole)
+    out = structure.membrane(np.where(hole, 0, plane), hole, ~hole)
     assert np.abs(out - plane)[hole].max() < 1e-3 * np.ptp(plane)  # the faint pull to the mean, no more
     assert np.array_equal(out[~hole], plane[~hole])
     # with cells that leave the surface free (the moved wave), both solvers give the same surface
     free = np.zeros(plane.shape, bool)
     free[5:60, 41:44] = True
     wavy = (plane + 0.1 * np.sin(x / 5.0) * np.cos(y / 7.0)).astype(np.float32)
-    got = holefill.membrane(wavy, hole, ~(hole | free))
-    monkeypatch.setattr(holefill, "BANDED_MAX_ENTRIES", 0 if banded else 1 << 21)
-    other = holefill.membrane(wavy, hole, ~(hole | free))
+    got = structure.membrane(wavy, hole, ~(hole | free))
+    monkeypatch.setattr(structure, "BANDED_MAX_ENTRIES", 0 if banded else 1 << 21)
+    other = structure.membrane(wavy, hole, ~(hole | free))
     assert np.abs(got - other)[hole].max() < 1e-4
 
 

@@ -15,7 +15,7 @@ from scipy import ndimage as ndi
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import corpus_checks as cc  # noqa: E402
 
-from swell_addon import pipeline, skeleton  # noqa: E402
+from swell_addon import deform, pipeline, skeleton  # noqa: E402
 from swell_addon.errors import SwellInputError  # noqa: E402
 
 
@@ -212,9 +212,9 @@ def test_a_sea_between_the_waves_counts_as_crowded_but_calm_water_does_not():
     crest = np.repeat(np.exp(-(((c - 23) / 4.0) ** 2)), 60, axis=0)
     waves = crest > 0.2
     calm = crest + 0.01 * rng.normal(size=crest.shape)
-    assert not pipeline.sea_is_crowded(calm, waves, 10)  # a swell over calm water
+    assert not deform.sea_is_crowded(calm, waves, 10)  # a swell over calm water
     swell = np.repeat(0.5 * np.sin(2 * np.pi * c / 40.0), 60, axis=0)
-    assert pipeline.sea_is_crowded(crest + swell, waves, 10)  # the water between has as much relief
+    assert deform.sea_is_crowded(crest + swell, waves, 10)  # the water between has as much relief
 
 
 def test_a_cross_fade_ends_smoothly_at_a_notch_in_the_skirt():

@@ -1,0 +1,148 @@
+"""The fill's split into a smooth surface and a texture: beyond the paper.
+
+The paper synthesises the heights themselves (eq. 11–13). On a sea of long smooth slopes (a Blender Ocean
+bake) that copies windows at other levels and turns the fill grainy (19x the sea's |Laplacian|), so by default
+(``FillParams.structure > 0``) the heights are split into a smooth surface and the rest; the surface is
+continued across the hole as a membrane from its rim (Laplace's equation, :func:`membrane`), the texture is
+synthesised by the paper's search, and the two are added.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import linalg, sparse
+from scipy import ndimage as ndi
+from scipy.sparse import linalg as sparse_linalg
+from threadpoolctl import ThreadpoolController
+
+CROSS = ndi.generate_binary_structure(2, 1)
+_BLAS = []  # the ThreadpoolController, made on first use (after scipy has loaded its BLAS)
+
+
+def one_blas_thread():
+    """Context manager: BLAS and LAPACK on one thread while it is open.
+
+    LAPACK's banded Cholesky of a hole's narrow band (45 wide) ran 3x slower when OpenBLAS split it across
+    the threads of a 2-core machine; the fill's matrix products, larger, still gain from the threads.
+    """
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
+def with_structure(out, hole, unknown, prev, sigma, search, held=None):
+    """The smooth surface continued as a membrane from the rim, plus the texture ``search`` synthesises.
+
+    ``search(texture, prev_texture)`` fills the hole of the texture and returns ``(filled, extra)``; the
+    result is ``(out, extra)`` with ``out``'s hole cells replaced. ``held = (cells, heights)``: more cells,
+    outside the hole, where the membrane holds the given heights.
+    """
+    known = ~unknown
+    smooth, texture, prev_texture = split_texture(out, known, prev, sigma)
+    filled, extra = search(texture, prev_texture)
+    if held is None:
+        surface = membrane(out, hole, known, guess=smooth)
+    else:
+        cells, heights = held
+        surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth)
+    out[hole] = surface[hole] + filled[hole]
+    return out, extra
+
+
+def split_texture(frame, known, prev, sigma):
+    """The smooth surface of the known cells, their texture (the rest; 0 elsewhere), and the texture of ``prev``."""
+    smooth = low_pass(frame, known, sigma)
+    texture = np.where(known, frame - smooth, np.float32(0))
+    if prev is None:
+        return smooth, texture, None
+    prev = np.asarray(prev, np.float32)
+    return smooth, texture, prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
+
+
+def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian blur of ``field`` over the ``known`` cells only (normalised convolution), ``(H, W)`` float32."""
+    k = known.astype(np.float32)
+    num = ndi.gaussian_filter(np.where(known, field, 0).astype(np.float32), sigma, mode="nearest")
+    den = ndi.gaussian_filter(k, sigma, mode="nearest")
+    return np.where(den > 1e-6, num / np.maximum(den, 1e-6), field).astype(np.float32)
+
+
+def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: np.ndarray | None = None,
+             rtol: float = 1e-6) -> np.ndarray:
+    """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
+
+    Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
+    neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
+    free. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
+    is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
+    the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
+    too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
+    with a direct sparse solve if they do not converge.
+    """
+    rows, cols = field.shape
+    r_idx, c_idx = np.nonzero(solve)
+    n = r_idx.size
+    out = np.array(field, np.float32, copy=True)
+    if n == 0:
+        return out
+    index = np.full(field.shape, -1, np.int64)
+    index[r_idx, c_idx] = np.arange(n)
+    pull = 1e-4
+    diag = np.full(n, pull)
+    rhs = np.full(n, pull * float(field[known].mean()))
+    i_list, j_list = [], []
+    for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+        nr, nc = r_idx + dy, c_idx + dx
+        inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        me, rr, cc = np.flatnonzero(inside), nr[inside], nc[inside]
+        other = index[rr, cc]
+        free, fixed = other >= 0, known[rr, cc]
+        diag[me[free | fixed]] += 1.0
+        i_list.append(me[free])
+        j_list.append(other[free])
+        np.add.at(rhs, me[fixed], field[rr[fixed], cc[fixed]])
+    i_all, j_all = np.concatenate(i_list), np.concatenate(j_list)
+    banded = _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs)
+    if banded is not None:
+        out[r_idx, c_idx] = banded
+        return out
+    a = sparse.csr_matrix((np.concatenate([diag, -np.ones(i_all.size)]),
+                           (np.concatenate([np.arange(n), i_all]), np.concatenate([np.arange(n), j_all]))),
+                          shape=(n, n))
+    x0 = None if guess is None else np.asarray(guess, np.float64)[r_idx, c_idx]
+    x, info = sparse_linalg.cg(a, rhs, x0=x0, rtol=rtol, maxiter=4 * n + 100)
+    out[r_idx, c_idx] = x if info == 0 else sparse_linalg.spsolve(a.tocsc(), rhs)
+    return out
+
+
+BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to conjugate gradients
+
+
+def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
+    """Solve ``(diag - adjacency) x = rhs`` by banded Cholesky, or None when no numbering keeps the band narrow.
+
+    Cells are numbered component by component, across the hole's narrower direction (row by row or column by
+    column), which keeps every neighbour pair within the band of the widest row or column of one component.
+    """
+    n = r_idx.size
+    labels = ndi.label(solve, structure=CROSS)[0][r_idx, c_idx]
+    best = None
+    for minor, major in ((c_idx, r_idx), (r_idx, c_idx)):
+        pos = np.empty(n, np.int64)
+        pos[np.lexsort((minor, major, labels))] = np.arange(n)
+        width = int(np.abs(pos[i_all] - pos[j_all]).max()) if i_all.size else 0
+        if best is None or width < best[0]:
+            best = (width, pos)
+    width, pos = best
+    if (width + 1) * n > BANDED_MAX_ENTRIES:
+        return None
+    # float32 in LAPACK's layout, so the solve works in place: the band is the fill's largest array, and
+    # single precision stays within 2e-6 of the float64 solve on the sample's holes
+    band = np.zeros((width + 1, n), np.float32, order="F")
+    band[width, pos] = diag
+    upper = pos[i_all] < pos[j_all]
+    band[width + pos[i_all[upper]] - pos[j_all[upper]], pos[j_all[upper]]] = -1.0
+    b = np.empty(n, np.float32)
+    b[pos] = rhs
+    with one_blas_thread():
+        return linalg.solveh_banded(band, b, overwrite_ab=True, overwrite_b=True, check_finite=False)[pos]
