@@ -17,6 +17,10 @@ class NeedsGrid:
         return True
 
 
-def fail(op, err) -> set:
+def fail(op, err, *, subject: str = "the job") -> set:
+    """Report ``err`` as the operator's error and cancel (nothing was changed); an out-of-memory error is said
+    as such, naming ``subject``."""
+    if isinstance(err, MemoryError):
+        err = f"{subject}: out of memory; use fewer frames or a smaller grid. Nothing was changed"
     op.report({"ERROR"}, str(err))
     return {"CANCELLED"}

@@ -33,10 +33,7 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
             check_memory(seq.heights.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
             make_grid(context, seq, name=path.stem or "Swell Grid", frame_start=self.frame_start,
                       height_scale=self.height_scale)
-        except SwellInputError as e:
-            return fail(self, e)
-        except MemoryError:
-            return fail(self, f"{path}: out of memory while importing; use fewer frames or a smaller grid. "
-                              "Nothing was changed")
+        except (SwellInputError, MemoryError) as e:
+            return fail(self, e, subject=str(path))
         self.report({"INFO"}, f"Imported {seq.frames} frames of {seq.grid_shape[0]}x{seq.grid_shape[1]}")
         return {"FINISHED"}

@@ -24,10 +24,7 @@ class SWELL_OT_load_sample(bpy.types.Operator):
             sample = make_sample(rows=self.rows, cols=self.cols, frames=self.frames, seed=self.seed)
             make_grid(context, sample.seq, name="Swell Grid", frame_start=context.scene.frame_start,
                       height_scale=1.0)
-        except SwellInputError as e:
-            return fail(self, e)
-        except MemoryError:
-            return fail(self, f"a {self.frames}x{self.rows}x{self.cols} sample does not fit in memory; use fewer "
-                              "frames or a smaller grid. Nothing was changed")
+        except (SwellInputError, MemoryError) as e:
+            return fail(self, e, subject=f"a {self.frames}x{self.rows}x{self.cols} sample")
         self.report({"INFO"}, f"Sample swell: {self.rows}x{self.cols}, {self.frames} frames")
         return {"FINISHED"}

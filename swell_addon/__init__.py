@@ -20,15 +20,8 @@ from .heightfield import (  # noqa: E402
     save_pc2,
 )
 from .holefill import FillParams  # noqa: E402
-from .pipeline import (  # noqa: E402
-    BYTES_PER_CELL,
-    IMPORT_BYTES_PER_CELL,
-    LOAD_BYTES_PER_CELL,
-    SwellParams,
-    SynthResult,
-    check_memory,
-    synthesize,
-)
+from .memory import BYTES_PER_CELL, IMPORT_BYTES_PER_CELL, LOAD_BYTES_PER_CELL, check_memory  # noqa: E402
+from .pipeline import SwellParams, SynthResult, synthesize  # noqa: E402
 from .samples import make_sample  # noqa: E402
 from .skeleton import SkeletonParams, SkeletonResult, extract  # noqa: E402
 from .target import columns_from_strokes, formula_strokes, load_target_json  # noqa: E402

@@ -9,8 +9,17 @@ from PIL import Image, ImageDraw
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from swell_addon import decay, pipeline, skeleton, target  # noqa: E402
-from swell_addon.samples import make_sample  # noqa: E402
+from swell_addon import (  # noqa: E402
+    DecayParams,
+    SwellParams,
+    columns_from_strokes,
+    decay_frame,
+    extract,
+    formula_strokes,
+    make_sample,
+    ratio_at,
+    synthesize,
+)
 
 DOCS = ROOT / "docs"
 
@@ -39,7 +48,7 @@ def main():
     s = make_sample(frames=48)
     h = s.seq.heights
     lo, hi = float(h.min()), float(h.max())
-    sk = skeleton.extract(h)
+    sk = extract(h)
     t = 20
     a = rgb((s.video[t] * 0.7).astype(np.uint8))
     wave = sk.labels[t] > 0
@@ -48,11 +57,11 @@ def main():
     Image.fromarray(a).save(DOCS / "skeleton.png", optimize=True)
 
     s0 = sk.primary_skeleton[0]
-    strokes = target.formula_strokes("ARC", h.shape[1:], column=float(np.nanmean(s0)) + 20, amplitude=12,
+    strokes = formula_strokes("ARC", h.shape[1:], column=float(np.nanmean(s0)) + 20, amplitude=12,
                                      row_start=25, row_end=262)
-    tgt = target.columns_from_strokes(strokes, h.shape[1:])
-    params = pipeline.SwellParams(deform_frames=16)
-    res = pipeline.synthesize(s.seq, params, target=tgt, skeleton_result=sk)
+    tgt = columns_from_strokes(strokes, h.shape[1:])
+    params = SwellParams(deform_frames=16)
+    res = synthesize(s.seq, params, target=tgt, skeleton_result=sk)
     t = 30
     before = rgb(gray(h[t], lo, hi))
     draw_line(before, tgt, (255, 200, 0))
@@ -65,11 +74,11 @@ def main():
     filled = rgb(gray(res.heights[t], lo, hi))
     Image.fromarray(np.hstack([hole, filled])).save(DOCS / "holefill.png", optimize=True)
 
-    dp = decay.DecayParams(ratio=0.0, start=16, end=47, schedule="SMOOTH")
+    dp = DecayParams(ratio=0.0, start=16, end=47, schedule="SMOOTH")
     frames = []
     for f in (16, 32, 47):
-        r = decay.ratio_at(f, dp)
-        out = decay.decay_frame(res.heights[f], res.out_labels[f], {w: v[f] for w, v in res.out_skeletons.items()},
+        r = ratio_at(f, dp)
+        out = decay_frame(res.heights[f], res.out_labels[f], {w: v[f] for w, v in res.out_skeletons.items()},
                                 r, dp)
         frames.append(np.asarray(label(Image.fromarray(rgb(gray(out, lo, hi))), f"frame {f}, ratio {r:.2f}")))
     Image.fromarray(np.hstack(frames)).save(DOCS / "decay.png", optimize=True)

@@ -226,7 +226,7 @@ def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, mon
     elif job == "import":
         np.savez(tmp_path / "h.npz", heights=sample_heights(0), cell_size=1.0)
     objects = set(bpy.data.objects)
-    monkeypatch.setattr(addon_module("swell_addon.pipeline"), "available_memory", lambda: 1024)
+    monkeypatch.setattr(addon_module("swell_addon.memory"), "available_memory", lambda: 1024)
     with pytest.raises(RuntimeError, match=r"needs about .* GiB, but only 0\.0 GiB of memory is free"):
         if job == "load":
             bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES)

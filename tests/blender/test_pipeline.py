@@ -193,3 +193,26 @@ def test_command_line_and_blender_defaults_give_bit_identical_heights(empty_scen
         on_the_command_line = z["heights"]
     assert np.abs(on_the_command_line - source).max() > 0.05  # a real bend and decay, not two copies
     np.testing.assert_array_equal(in_blender, on_the_command_line)
+
+
+@pytest.mark.parametrize("prop", ["deform_frames", "alpha", "window", "decay_ratio"])
+def test_the_panels_limits_are_the_cores(prop):
+    """Every value the N-panel lets an artist set passes the core's validation; just past its limits fails it."""
+    from swell_addon import DecayParams, FillParams, SwellInputError, SwellParams
+
+    build = {
+        "deform_frames": lambda v: SwellParams(deform_frames=v),
+        "alpha": lambda v: SwellParams(fill=FillParams(alpha=v)),
+        "window": lambda v: SwellParams(fill=FillParams(window=v)),
+        "decay_ratio": lambda v: SwellParams(decay=DecayParams(ratio=v)),
+    }[prop]
+    rna = bpy.types.Object.bl_rna.properties["swell"].fixed_type.bl_rna.properties[prop]
+    lo, hi = rna.hard_min, rna.hard_max
+    build(lo).validate()
+    step = 1 if isinstance(lo, int) else 1e-3
+    with pytest.raises(SwellInputError):
+        build(lo - step).validate()
+    if prop in ("alpha", "decay_ratio"):  # the core's range ends where the panel's does
+        build(hi).validate()
+        with pytest.raises(SwellInputError):
+            build(hi + step).validate()

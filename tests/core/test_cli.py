@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from swell_addon import cli, pipeline
+from swell_addon import cli, memory
 from swell_addon.heightfield import save_exr_sequence
 
 
@@ -172,7 +172,7 @@ def test_unwritable_output(sample_dir, tmp_path, capsys):
 
 
 def test_job_larger_than_free_memory_is_refused_up_front(sample_dir, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(pipeline, "available_memory", lambda: 1024)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1024)
     code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--out", tmp_path / "o.npz"], capsys)
     assert code == 2 and "job needs about" in err and "GiB of memory is free" in err
 

@@ -1,0 +1,33 @@
+"""How much memory a job needs, and refusing one that would not fit, before any work starts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import SwellInputError
+from .heightfield import free_memory
+
+# Memory a job needs beyond what is already held, per cell of the (T, H, W) sequence, from the process's peak
+# resident memory measured in Blender 4.5 and 5.3 (100 frames of 288x352; bench/RESULTS.md), with a margin:
+# Synthesize 9.3 B (the deformed copy, labels, moved labels, skeleton, fill scratch, the new keys),
+# Load Sample Swell 29.8 B and Import 28.0 B (the sequence, its cache, the shape keys and Blender's evaluated
+# copy of them). The command line's synth needs about the same as Synthesize without the keys.
+BYTES_PER_CELL = 12
+LOAD_BYTES_PER_CELL = 36
+IMPORT_BYTES_PER_CELL = 34
+
+
+def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL, what: str = "job") -> None:
+    """Refuse a job whose arrays would not fit in the memory this machine has free (before any work starts)."""
+    need = int(np.prod(shape, dtype=np.int64)) * bytes_per_cell
+    avail = available_memory()
+    if avail is not None and need > avail:
+        raise SwellInputError(
+            f"a {shape[0]}x{shape[1]}x{shape[2]} {what} needs about {need / 2**30:.1f} GiB, but only "
+            f"{avail / 2**30:.1f} GiB of memory is free; use fewer frames or a smaller grid"
+        )
+
+
+def available_memory():
+    """Bytes of memory free for a new job (None where the system does not say)."""
+    return free_memory()
