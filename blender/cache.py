@@ -8,17 +8,20 @@ Every grid has its own id (``Object.swell.cache_id``), so its files belong to ex
   the result the scene shows. The newest ``KEEP_RESULTS`` results of a grid are kept.
 
 Both sit in ``//swell_cache/`` beside a saved .blend (relative, so the shot moves between machines with its
-folder; Save As into another folder takes them along) or, for an unsaved file, in the extension's user cache
-with Blender's process id in their names (removed when Blender quits, or at the next start if it crashed).
+folder; Save As into another folder takes them along, Save As into the same folder gives the new file ids of
+its own) or, for an unsaved file, in the extension's user cache under the session's process id and a token
+(kept after Blender quits or crashes, for Recover Last Session and Auto Save; removed at a later start once
+their Blender is gone and they are ``ORPHAN_DAYS`` old).
 Each file records its grid's id and sequence shape, checked on every load: a mismatch is an error, never
 wrong heights. Arrays are kept in memory too (the slider's preview does not touch the disk), keyed by file and
 dropped when the file on disk changes or another .blend is opened.
 """
 
-import atexit
 import os
+import re
 import shutil
 import tempfile
+import time
 import uuid
 import zipfile
 from pathlib import Path
@@ -35,8 +38,14 @@ KEEP_RESULTS = 8  # results of one grid kept for undo; older ones are deleted
 RESULT_ARRAYS = ("deformed", "out_labels", "out_skeleton_ids", "out_skeleton_lines")
 _META = ("_owner", "_shape")
 
+ORPHAN_DAYS = 3  # an unsaved session's files outlive it this long: Recover Last Session / Auto Save need them
+# this Blender's unsaved caches: its process id (to tell a live session) and a random token (two Blenders in
+# separate process namespaces, a sandbox or another machine sharing the folder, may have the same pid)
+SESSION = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
+_SESSION_RE = re.compile(r"^(\d+)-[0-9a-f]{8}_")
+
 _MEMORY: dict = {}  # path -> (stamp of the file when read, {name: array})
-_SAVING: dict = {}  # the .blend path before a save, for save_post
+_SAVING: dict = {}  # the .blend path before a save and the ids given anew, for save_post
 
 
 def new_id() -> str:
@@ -58,11 +67,24 @@ def cache_dir(blend: str | None = None) -> tuple[Path, str]:
     blend = bpy.data.filepath if blend is None else blend
     if blend:
         return Path(blend).parent / CACHE_DIR, ""
-    return _user_cache_dir(), f"{os.getpid()}_"
+    return _user_cache_dir(), f"{SESSION}_"
+
+
+def _grid_dir(ob, blend: str | None = None) -> tuple[Path, str]:
+    """Where ``ob``'s files are: beside the .blend, or for an unsaved file in the user cache under the prefix
+    of the session that wrote them (a file recovered after a crash or a quit finds its caches there)."""
+    folder, prefix = cache_dir(blend)
+    blend = bpy.data.filepath if blend is None else blend
+    if not blend and ob.swell.cache_path and os.path.isabs(ob.swell.cache_path):
+        recorded = Path(ob.swell.cache_path)
+        m = _SESSION_RE.match(recorded.name)
+        if m and recorded.parent == folder and recorded.is_file():
+            prefix = recorded.name[: m.end()]
+    return folder, prefix
 
 
 def base_file(ob, blend: str | None = None) -> Path:
-    folder, prefix = cache_dir(blend)
+    folder, prefix = _grid_dir(ob, blend)
     return folder / f"{prefix}{ob.swell.cache_id}.npz"
 
 
@@ -70,7 +92,7 @@ def result_file(ob, token: str | None = None, blend: str | None = None) -> Path 
     token = ob.swell.result_token if token is None else token
     if not token:
         return None
-    folder, prefix = cache_dir(blend)
+    folder, prefix = _grid_dir(ob, blend)
     return folder / f"{prefix}{ob.swell.cache_id}_{token}.npz"
 
 
@@ -154,7 +176,8 @@ def store(ob, fresh: bool = False, **arrays) -> None:
         s.cache_id = new_id()
         s.result_token = ""
         if old:
-            base_part = {k: v for k, v in old.items() if k not in RESULT_ARRAYS and k not in _META}
+            # (the decayed "result" of grids made before grids had ids: the keys hold it)
+            base_part = {k: v for k, v in old.items() if k not in RESULT_ARRAYS and k not in _META + ("result",)}
             result_part = {k: v for k, v in old.items() if k in RESULT_ARRAYS}
             _write(ob, base_file(ob), base_part)
             if result_part:
@@ -187,7 +210,7 @@ def _write_result(ob, arrays: dict) -> None:
 
 def _prune_results(ob) -> None:
     """Delete this grid's results beyond the newest ``KEEP_RESULTS`` (never the one it shows)."""
-    folder, prefix = cache_dir()
+    folder, prefix = _grid_dir(ob)
     mine = sorted(folder.glob(f"{prefix}{ob.swell.cache_id}_*.npz"), key=lambda p: p.stat().st_mtime_ns)
     current = result_file(ob)
     for old in mine[:-KEEP_RESULTS]:
@@ -213,9 +236,26 @@ def _write(ob, path: Path, arrays: dict) -> None:
     data["_shape"] = np.array([s.frames, s.rows, s.cols], np.int64)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    write_npz(tmp, data)
-    os.replace(tmp, path)
+    try:
+        write_npz(tmp, data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # a disk that filled up keeps no half-written file
+        raise
     _MEMORY[str(path)] = (_stamp(path), data)
+    _evict()
+
+
+def _evict() -> None:
+    """Keep in memory only the files the grids of the open .blend show now (their base and current result)."""
+    wanted = set()
+    for ob in grids():
+        wanted.add(str(base_file(ob)))
+        res = result_file(ob)
+        if res is not None:
+            wanted.add(str(res))
+    for key in [k for k in _MEMORY if k not in wanted]:
+        del _MEMORY[key]
 
 
 def write_npz(path: Path, arrays: dict) -> None:
@@ -235,40 +275,70 @@ def grids():
 
 @persistent
 def _before_save(target, *_):
-    _SAVING["from"] = bpy.data.filepath
+    """Save As or Save Copy to another .blend in the same folder: its grids get ids of their own first, so the
+    two files never share (or prune, or overwrite) each other's caches."""
+    before = bpy.data.filepath
+    _SAVING.update(before=before, renamed={})
+    if not before or not target or os.path.abspath(target) == os.path.abspath(before):
+        return
+    if cache_dir(target)[0] != cache_dir(before)[0]:
+        return  # another folder: the files are copied after the save, under the same ids
+    for ob in grids():
+        try:
+            _copy_to_new_id(ob)
+        except OSError as e:
+            print(f"Coastal Swell: {ob.name}: could not give the saved copy caches of its own ({e})")
+
+
+def _copy_to_new_id(ob) -> None:
+    old_id, old_base, old_result = ob.swell.cache_id, base_file(ob), result_file(ob)
+    ob.swell.cache_id = new_id()
+    for src, dst in ((old_base, base_file(ob)), (old_result, result_file(ob))):
+        if src is not None and src.is_file():
+            shutil.copy2(src, dst)
+    _SAVING["renamed"][ob.name_full] = old_id
 
 
 @persistent
 def _after_save(target, *_):
     """Take the caches along to the folder the .blend was saved in (Save As, Save Copy, a first save)."""
-    before = _SAVING.pop("from", bpy.data.filepath)
-    moved = not before and bpy.data.filepath == target  # an unsaved session became this file
+    before = _SAVING.pop("before", bpy.data.filepath)
+    renamed = _SAVING.pop("renamed", {})
+    copy_saved = bpy.data.filepath != target  # Save Copy: the open file is still the old one
+    moved = not before and not copy_saved  # an unsaved session became this file
     for ob in grids():
-        pairs = [(base_file(ob, before), base_file(ob, target))]
-        if ob.swell.result_token:
-            pairs.append((result_file(ob, blend=before), result_file(ob, blend=target)))
-        for src, dst in pairs:
-            if src == dst or not src.is_file():
-                continue
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            if not dst.is_file() or _stamp(dst) != _stamp(src):
-                shutil.copy2(src, dst)
-            if moved:
+        try:
+            _take_along(ob, before, target, moved)
+        except OSError as e:  # the save itself succeeded: say so, and keep the files where they are
+            print(f"Coastal Swell: {ob.name}: its cache could not be copied beside {target} ({e}); it stays in "
+                  f"{base_file(ob, before).parent}")
+        if copy_saved and ob.name_full in renamed:
+            ob.swell.cache_id = renamed[ob.name_full]  # the copy keeps the new ids, the open file its own
+        if not copy_saved:
+            ob.swell.cache_path = _shown_path(base_file(ob))
+
+
+def _take_along(ob, before, target, moved) -> None:
+    pairs = [(base_file(ob, before), base_file(ob, target))]
+    if ob.swell.result_token:
+        pairs.append((result_file(ob, blend=before), result_file(ob, blend=target)))
+    for src, dst in pairs:
+        if src == dst or not src.is_file():
+            continue
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if not dst.is_file() or _stamp(dst) != _stamp(src):
+            shutil.copy2(src, dst)
+    if moved:  # only once every file is beside the .blend: a failed copy keeps the originals
+        for src, _ in pairs:
+            if src.is_file():
                 src.unlink(missing_ok=True)
                 _MEMORY.pop(str(src), None)
-        if bpy.data.filepath == target:
-            ob.swell.cache_path = _shown_path(base_file(ob))
 
 
 @persistent
 def _after_load(*_):
     """Another .blend is open: the caches of the one before leave memory."""
     _MEMORY.clear()
-
-
-def _remove_session_files(pid: int) -> None:
-    for p in _user_cache_dir().glob(f"{pid}_*.npz"):
-        p.unlink(missing_ok=True)
 
 
 def _pid_alive(pid: int) -> bool:
@@ -293,12 +363,20 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def remove_orphans() -> int:
-    """Delete the caches of unsaved sessions whose Blender is no longer running (it crashed); their count."""
+def remove_orphans(*, days: float = ORPHAN_DAYS) -> int:
+    """Delete the caches of unsaved sessions whose Blender is no longer running and that are older than
+    ``days`` (kept that long for Recover Last Session and Auto Save); their count."""
     gone = 0
-    for p in _user_cache_dir().glob("*_*.npz"):
-        head = p.name.split("_", 1)[0]
-        if head.isdigit() and not _pid_alive(int(head)):
+    oldest = time.time() - days * 86400
+    for p in _user_cache_dir().glob("*.npz"):
+        m = _SESSION_RE.match(p.name)
+        if m is None or p.name.startswith(f"{SESSION}_"):
+            continue
+        try:
+            stale = p.stat().st_mtime < oldest and not _pid_alive(int(m.group(1)))
+        except (OSError, OverflowError, ValueError):
+            continue
+        if stale:
             p.unlink(missing_ok=True)
             gone += 1
     return gone
@@ -312,7 +390,6 @@ def register():
     for handlers, fn in _HANDLERS:
         if fn not in handlers:
             handlers.append(fn)
-    atexit.register(_remove_session_files, os.getpid())
     try:
         remove_orphans()
     except OSError:
@@ -323,4 +400,4 @@ def unregister():
     for handlers, fn in _HANDLERS:
         if fn in handlers:
             handlers.remove(fn)
-    atexit.unregister(_remove_session_files)
+    _MEMORY.clear()

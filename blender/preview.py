@@ -5,6 +5,7 @@ import numpy as np
 from ..swell_addon import SwellInputError, decay_frame, ratio_at
 from . import cache, grid
 from .settings import decay_params
+from .synthesis import RUNNING
 
 
 def cached_result(ob):
@@ -19,6 +20,8 @@ def preview_decay(ob, scene) -> bool:
     """Update the shape key of the scene's current frame to the slider's decay; False if nothing to preview."""
     s = ob.swell
     if not s.is_grid:
+        return False
+    if s.cache_id in RUNNING:  # a synthesis is replacing the result: nothing to preview until it is done
         return False
     try:
         res = cached_result(ob)

@@ -32,7 +32,8 @@ def store_skeleton(ob, res):
     ids = np.array(sorted(res.skeletons), np.int32)
     stack = np.stack([res.skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
     cache.store(ob, masks=None, labels=res.labels, skeleton_ids=ids, skeleton_lines=stack,
-                primary=np.int32(res.primary), skeleton_video=np.str_(ob.swell.video_dir))
+                primary=np.int32(res.primary), skeleton_video=np.str_(ob.swell.video_dir),
+                spacing=np.float64(res.spacing if res.spacing is not None else np.nan))
 
 
 def cached_skeleton(ob, shape=None):
@@ -45,8 +46,11 @@ def cached_skeleton(ob, shape=None):
     if str(data.get("skeleton_video", "")) != ob.swell.video_dir:  # another video folder: extract again
         return None
     skels = {int(i): data["skeleton_lines"][k] for k, i in enumerate(data["skeleton_ids"])}
-    return SkeletonResult(labels=data["labels"], skeletons=skels,
-                                   primary=int(data["primary"]))
+    if "spacing" not in data:  # cached before the spacing was: extract again, as the command line would
+        return None
+    spacing = float(data["spacing"])
+    return SkeletonResult(labels=data["labels"], skeletons=skels, primary=int(data["primary"]),
+                          spacing=None if np.isnan(spacing) else spacing)
 
 
 def show_skeleton(context, grid_ob, lines):

@@ -28,27 +28,30 @@ def gather(context, ob):
 RESULT_ARRAYS = cache.RESULT_ARRAYS
 
 
+RUNNING: set = set()  # cache ids of the grids a modal synthesis is working on
+
+
 def apply_result(context, ob, res, sk_was_cached):
     """Write the result: cache, then shape keys. Runs only after the pipeline fully succeeded.
 
-    The cache goes first: if it cannot be written (disk full), the scene is still untouched. If the keys then
-    cannot be written, the grid goes back to showing its previous result.
+    The cache goes first: if it cannot be written (disk full), the scene is still untouched. If anything fails
+    later, the grid goes back to its previous cache files (a key write that stops half way leaves the keys it
+    wrote: the error says so).
     """
     s = ob.swell
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
-    before = s.result_token, s.cache_id
-    # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
-    cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
-                out_skeleton_lines=lines)
-    if not sk_was_cached:
-        store_skeleton(ob, res.input)
+    before = s.cache_id, s.result_token
     try:
+        # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
+        cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
+                    out_skeleton_lines=lines)
+        if not sk_was_cached:
+            store_skeleton(ob, res.input)
         grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
                               height_scale=s.height_scale)
     except Exception:
-        if s.cache_id == before[1]:
-            s.result_token = before[0]
+        s.cache_id, s.result_token = before  # the grid shows its previous result's files again
         raise
     s.baked = True
     if res.moved:

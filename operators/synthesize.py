@@ -51,6 +51,15 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             return self.execute(context)
         return self.start(context)
 
+    @classmethod
+    def poll(cls, context):
+        if not super().poll(context):
+            return False
+        if active_grid(context).swell.cache_id in synthesis.RUNNING:
+            cls.poll_message_set("This grid is being synthesized (Esc cancels)")
+            return False
+        return True
+
     def start(self, context):
         """Gather the inputs, start the worker thread, the timer and the modal handler."""
         ob = active_grid(context)
@@ -58,7 +67,12 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             self._inputs = synthesis.gather(context, ob)
         except SwellInputError as e:
             return fail(self, e)
-        self._ob_name = ob.name
+        except Exception as e:
+            traceback.print_exc()
+            return fail(self, synthesis.failure(ob, e))
+        self._ob_name, self._cache_id = ob.name, ob.swell.cache_id
+        synthesis.RUNNING.add(self._cache_id)
+        self._workspace = context.workspace
         self._t0 = time.perf_counter()
         self._fraction, self._message, self._cancel = 0.0, "starting", False
         self._result, self._error = None, None
@@ -89,14 +103,11 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             return {"RUNNING_MODAL"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        wm = context.window_manager
-        wm.progress_update(int(100 * self._fraction))
-        context.workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
+        context.window_manager.progress_update(int(100 * self._fraction))
+        self._workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
         if self._thread.is_alive():
             return {"PASS_THROUGH"}
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
+        self._end_ui(context)
         if isinstance(self._error, SwellCancelled):
             self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
             return {"CANCELLED"}
@@ -105,6 +116,21 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             return fail(self, self._error)
         if self._error is not None:
             return fail(self, synthesis.failure(ob or self._ob_name, self._error))
-        if ob is None:
-            return fail(self, f"{self._ob_name}: the grid was deleted during synthesis")
+        if ob is None or ob.swell.cache_id != self._cache_id:
+            return fail(self, f"{self._ob_name}: the grid was deleted or replaced during synthesis; nothing was "
+                              "changed")
         return self.finish(context, ob, self._result, self._inputs, self._t0)
+
+    def cancel(self, context):
+        """Blender ends the operator from outside (a file is opened, the window closes): stop the worker and give
+        the UI back; nothing is written."""
+        self._cancel = True
+        self._end_ui(context)
+
+    def _end_ui(self, context):
+        if getattr(self, "_timer", None) is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            context.window_manager.progress_end()
+            self._timer = None
+        self._workspace.status_text_set(None)
+        synthesis.RUNNING.discard(self._cache_id)

@@ -187,7 +187,8 @@ def feather(region: np.ndarray, width: float) -> np.ndarray:
     # the wave, a tear along the notch. The distance to the edge takes it to 0 there; along a straight edge the
     # two ramps are the same. (The Euclidean distance: a taxicab or chessboard one, 5x cheaper, is off by up to
     # 1.4x along a slanted edge, and let the tears back in or steepened the fade: spikes 3.4-7x on the Ocean seas.)
-    ramp = np.minimum(ramp, ndi.distance_transform_edt(region) / (0.5 * size))
+    if not region.all():  # (with no edge in the window there is nothing to cap: the EDT would be nonsense)
+        ramp = np.minimum(ramp, ndi.distance_transform_edt(region) / (0.5 * size))
     return (ramp * ramp * (3.0 - 2.0 * ramp)).astype(np.float32)
 
 

@@ -437,7 +437,7 @@ def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min
         markers = np.zeros(sub.shape, np.int32)
         for k, (r, c) in enumerate(through, start=1):
             markers[r - r0, c - c0] = k
-        parts = watershed(-np.asarray(image[r0:r1, c0:c1], np.float64), markers, mask=sub)
+        parts = watershed(-np.asarray(image[r0:r1, c0:c1], np.float64), markers, mask=sub, connectivity=2)
         view = out[r0:r1, c0:c1]
         for k in range(2, len(through) + 1):
             next_label += 1

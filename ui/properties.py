@@ -13,7 +13,15 @@ def _target_poll(self, ob):
 def _decay_update(self, context):
     from ..blender import preview
 
-    preview.preview_decay(self.id_data, context.scene)
+    try:
+        preview.preview_decay(self.id_data, context.scene)
+    except Exception as e:  # a property callback must not raise: the slider keeps its value, the keys theirs
+        print(f"Coastal Swell: no decay preview for {self.id_data.name}: {type(e).__name__}: {e}")
+
+
+def _odd_window(self, context):
+    if self.window % 2 == 0:  # the hole fill's window is odd (the core refuses even ones): step to the next
+        self.window += 1
 
 
 class SWELL_PG_settings(bpy.types.PropertyGroup):
@@ -64,7 +72,7 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
     alpha: FloatProperty(name="Alpha", default=FillParams.alpha, min=0.0, max=1.0,
                          description="Hole fill: spatial likeness vs. temporal smoothness. Low values freeze the "
                                      "filled water, high values make it flicker; 0.85 balances them")
-    window: IntProperty(name="Window", default=FillParams.window, min=3, max=31, step=2,
+    window: IntProperty(name="Window", default=FillParams.window, min=3, max=31, step=2, update=_odd_window,
                         description="Hole fill: width of the matched neighbourhood in cells (odd). Larger copies "
                                     "bigger structures, slower")
     seed: IntProperty(name="Seed", default=SwellParams.seed, min=0,

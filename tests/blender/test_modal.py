@@ -55,7 +55,7 @@ def _operator():
     cls = addon_module("operators.synthesize").SWELL_OT_synthesize
     op = types.SimpleNamespace(reports=[])
     op.report = lambda kind, msg: op.reports.append((set(kind), msg))
-    for name in ("start", "_work", "modal", "finish"):
+    for name in ("start", "_work", "modal", "finish", "cancel", "_end_ui"):
         setattr(op, name, types.MethodType(getattr(cls, name), op))
     return cls, op
 
@@ -142,4 +142,31 @@ def test_any_failure_of_the_worker_is_a_clear_error_and_changes_nothing(sample_g
     # the same failure in the non-modal path (blender -b) is reported the same way
     with pytest.raises(RuntimeError, match="(?i)nothing was changed"):
         bpy.ops.swell.synthesize()
+    assert grid.state_hash(ob) == before
+
+
+def test_blender_ending_the_operator_stops_the_worker_and_gives_the_ui_back(sample_grid, monkeypatch):
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    grid = addon_module("blender.grid")
+    synthesis = addon_module("blender.synthesis")
+    before = grid.state_hash(ob)
+    real = synthesis.run
+
+    def slow(inputs, progress):
+        def later(f, m):
+            time.sleep(0.01)
+            return progress(f, m)
+        return real(inputs, later)
+
+    monkeypatch.setattr(synthesis, "run", slow)
+    cls, op = _operator()
+    ctx = _Context()
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert ob.swell.cache_id in synthesis.RUNNING
+    assert not cls.poll(bpy.context)  # no second run on the same grid meanwhile
+    op.cancel(ctx)  # e.g. another file is opened
+    op._thread.join(60)
+    assert not op._thread.is_alive()
+    assert ctx.window_manager.timers == 0 and ctx.status[-1] is None and not synthesis.RUNNING
     assert grid.state_hash(ob) == before
