@@ -291,11 +291,13 @@ def _before_save(target, *_):
 
 
 def _copy_to_new_id(ob) -> None:
+    """Give ``ob`` a new id, and copies of its base file and current result under it (owned by the new id)."""
     old_id, old_base, old_result = ob.swell.cache_id, base_file(ob), result_file(ob)
+    pairs = [(src, {k: v for k, v in _read(ob, src).items() if k not in _META}) for src in (old_base, old_result)
+             if src is not None and src.is_file()]
     ob.swell.cache_id = new_id()
-    for src, dst in ((old_base, base_file(ob)), (old_result, result_file(ob))):
-        if src is not None and src.is_file():
-            shutil.copy2(src, dst)
+    for src, data in pairs:
+        _write(ob, base_file(ob) if src == old_base else result_file(ob), data)
     _SAVING["renamed"][ob.name_full] = old_id
 
 

@@ -105,7 +105,7 @@ def test_save_as_into_another_folder_takes_the_cache_along(tmp_path):
 def test_a_first_save_moves_the_unsaved_cache_next_to_the_blend(tmp_path):
     ob = new_grid(seed=0)
     unsaved = cache().base_file(ob)
-    assert unsaved.name.startswith(f"{os.getpid()}_") and unsaved.is_file()
+    assert unsaved.name.startswith(f"{cache().SESSION}_") and unsaved.is_file()
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
     assert not unsaved.exists()
     assert cache().base_file(ob) == tmp_path / "swell_cache" / f"{ob.swell.cache_id}.npz"
@@ -170,15 +170,58 @@ def test_caches_leave_memory_when_another_file_opens_and_a_changed_file_wins(tmp
     assert cache()._MEMORY == {}
 
 
-def test_caches_of_a_crashed_unsaved_session_are_removed_at_the_next_start():
+def test_caches_of_a_gone_unsaved_session_are_removed_at_a_later_start_once_old():
+    import time
+
     folder, _ = cache().cache_dir("")
-    dead = folder / "999999999_deadbeef.npz"  # no process has this id
-    dead.write_bytes(b"x")
-    live = folder / f"{os.getpid()}_cafe.npz"
-    live.write_bytes(b"x")
+    old = time.time() - (cache().ORPHAN_DAYS + 1) * 86400
+    gone_old = folder / "999999999-0badf00d_deadbeef.npz"  # no process has this id, written days ago
+    gone_new = folder / "999999999-0badf00d_cafebabe.npz"  # the same session, written just now: recoverable
+    mine = folder / f"{cache().SESSION}_feedface.npz"
+    for f in (gone_old, gone_new, mine):
+        f.write_bytes(b"x")
+    os.utime(gone_old, (old, old))
+    os.utime(mine, (old, old))
     assert cache().remove_orphans() >= 1
-    assert not dead.exists() and live.exists()
-    live.unlink()
+    assert not gone_old.exists() and gone_new.exists() and mine.exists()
+    gone_new.unlink()
+    mine.unlink()
+
+
+def test_a_recovered_unsaved_file_finds_its_caches():
+    # Recover Last Session / Auto Save reopen the grid in another Blender process: another session
+    ob = new_grid(seed=0)
+    path = cache().base_file(ob)
+    real = cache().SESSION
+    try:
+        cache().SESSION = "1-00000000"
+        assert cache().base_file(ob) == path
+        np.testing.assert_array_equal(source(ob), sample_heights(0))
+    finally:
+        cache().SESSION = real
+
+
+def test_save_as_beside_the_original_gives_the_new_file_caches_of_its_own(tmp_path):
+    ob = new_grid(seed=0)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot_v001.blend"))
+    synthesize(ob)
+    bpy.ops.wm.save_mainfile()
+    first_id, first_result = ob.swell.cache_id, cache().result_file(ob)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot_v002.blend"))  # the usual "+" version bump
+    assert ob.swell.cache_id != first_id
+    for k in range(cache().KEEP_RESULTS + 1):  # v002's own results never prune v001's
+        synthesize(ob, formula_amplitude=0.02 + 0.01 * k)
+    assert first_result.is_file()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot_copy.blend"), copy=True)
+    live = ob.swell.cache_id
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "shot_copy.blend"))
+    copy_ob = bpy.data.objects["Swell Grid"]
+    assert copy_ob.swell.cache_id != live  # the copy has its own, the file that stayed open kept its ids
+    np.testing.assert_array_equal(source(copy_ob), sample_heights(0))
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "shot_v001.blend"))
+    v1 = bpy.data.objects["Swell Grid"]
+    assert v1.swell.cache_id == first_id and cache().result_file(v1) == first_result
+    np.testing.assert_array_equal(source(v1), sample_heights(0))
 
 
 def test_undo_of_a_synthesis_brings_back_the_result_the_slider_decays():
@@ -244,7 +287,7 @@ def test_free_memory_is_known_on_this_platform():
     assert free is not None and 2**20 < free < 2**50
 
 
-def test_an_unsaved_sessions_caches_go_when_blender_quits(tmp_path):
+def test_an_unsaved_sessions_caches_outlive_its_quit_for_recovery(tmp_path):
     import subprocess
     import sys
     from pathlib import Path
@@ -265,4 +308,4 @@ def test_an_unsaved_sessions_caches_go_when_blender_quits(tmp_path):
     line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CACHE ")), None)
     assert r.returncode == 0 and line is not None, r.stderr[-2000:]
     path = Path(line.split(" ", 1)[1])
-    assert path.parent.is_dir() and not path.exists()  # written while it ran, gone once it quit
+    assert path.is_file()  # Recover Last Session (quit.blend) can still find it
