@@ -30,8 +30,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 import numpy as np  # noqa: E402
 from reference_fill import naive_fill  # noqa: E402
 
-from swell_addon import decay, deform, holefill, pipeline, skeleton, target  # noqa: E402
-from swell_addon.samples import make_sample  # noqa: E402
+import swell_addon as core  # noqa: E402
 
 
 def ms(seconds, frames):
@@ -39,22 +38,22 @@ def ms(seconds, frames):
 
 
 def bench_core(frames: int, naive_frames: int) -> dict:
-    sample = make_sample(frames=frames, seed=0)
+    sample = core.make_sample(frames=frames, seed=0)
     h = sample.seq.heights
     t0 = time.perf_counter()
-    sk = skeleton.extract(h)
+    sk = core.extract(h)
     t_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
-    skeleton.extract(h[: max(frames // 4, 4)], params=skeleton.SkeletonParams(downsample=1))
+    core.extract(h[: max(frames // 4, 4)], params=core.SkeletonParams(downsample=1))
     t_ref = (time.perf_counter() - t0) / max(frames // 4, 4) * frames
 
     s0 = sk.primary_skeleton[0]
     column = float(np.nanmean(s0)) + 20  # a 15-25 cell shift into a bend, as in the hole-fill issue
-    strokes = target.formula_strokes("ARC", h.shape[1:], column=column, amplitude=12, row_start=25, row_end=262)
-    tgt = target.columns_from_strokes(strokes, h.shape[1:])
-    params = pipeline.SwellParams(deform_frames=min(16, frames - 1))
-    params.decay = decay.DecayParams(ratio=0.2, start=0, end=frames - 1)
-    res = pipeline.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
+    strokes = core.formula_strokes("ARC", h.shape[1:], column=column, amplitude=12, row_start=25, row_end=262)
+    tgt = core.columns_from_strokes(strokes, h.shape[1:])
+    params = core.SwellParams(deform_frames=min(16, frames - 1))
+    params.decay = core.DecayParams(ratio=0.2, start=0, end=frames - 1)
+    res = core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
     sec = res.seconds
 
     naive_s, fast_s = _fill_side_by_side(h, sk, tgt, params, naive_frames)
@@ -81,17 +80,17 @@ def bench_core(frames: int, naive_frames: int) -> dict:
 
 def _fill_side_by_side(h, sk, tgt, params, n):
     """Fill the holes of ``n`` late frames with both implementations (spatial term only, same candidates)."""
-    own = sk.skeletons[pipeline.nearest_wave(sk.skeletons, tgt)]
-    shapes = deform.shape_sequence(own, tgt, params.deform_frames)
-    margin = pipeline.default_margin(params, h.shape[1:])
+    own = sk.skeletons[core.nearest_wave(sk.skeletons, tgt)]
+    shapes = core.shape_sequence(own, tgt, params.deform_frames)
+    margin = core.default_margin(params, h.shape[1:])
     fast = naive = 0.0
     for i in range(h.shape[0] - n, h.shape[0]):
-        mine = sk.labels[i] == pipeline.nearest_wave(sk.skeletons, tgt)
-        region = deform.wave_region(mine, margin=margin)
-        mv = deform.move_wave(h[i], region, deform.row_offsets(own[i], shapes[i]))
-        calm = ~deform.wave_region((sk.labels[i] > 0) | region | mv.new_region, margin=2)
+        mine = sk.labels[i] == core.nearest_wave(sk.skeletons, tgt)
+        region = core.wave_region(mine, margin=margin)
+        mv = core.move_wave(h[i], region, core.row_offsets(own[i], shapes[i]))
+        calm = ~core.wave_region((sk.labels[i] > 0) | region | mv.new_region, margin=2)
         t0 = time.perf_counter()
-        holefill.fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
+        core.fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
         fast += time.perf_counter() - t0
         t0 = time.perf_counter()
         naive_fill(h[i], mv.hole, calm, params=params.fill, rng=np.random.default_rng(i), ignore=mv.ignore)
@@ -124,7 +123,7 @@ def bench_blender(frames_long: int = 100) -> dict:
     bpy.ops.swell.load_sample(rows=288, cols=352, frames=frames_long)
     t_load = time.perf_counter() - t0
     ob = bpy.context.active_object
-    heights = make_sample(frames=frames_long).seq.heights
+    heights = core.make_sample(frames=frames_long).seq.heights
     t0 = time.perf_counter()
     grid.write_frame_keys(ob, heights, frame_start=1, cell_size=ob.swell.cell_size)
     t_keys = time.perf_counter() - t0

@@ -1,13 +1,14 @@
 """Coastal Swell core: skeleton-driven synthesis of coastal swell height fields.
 
 Pure numpy / scipy / scikit-image / OpenEXR. Never imports ``bpy``; the Blender side (the extension's
-``operators`` and ``ui`` packages) uses only the names exported here.
+``blender``, ``operators`` and ``ui`` packages), the benchmarks and the tools use only the names exported
+here: the whole synthesis and its parameters, and each of the paper's stages on its own.
 """
 
 __version__ = "0.1.0"
 
 from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
-from .deform import MODES  # noqa: E402
+from .deform import MODES, move_wave, row_offsets, shape_sequence, wave_region  # noqa: E402
 from .errors import SwellCancelled, SwellInputError  # noqa: E402
 from .heightfield import (  # noqa: E402
     HeightSequence,
@@ -19,9 +20,10 @@ from .heightfield import (  # noqa: E402
     save_npz,
     save_pc2,
 )
-from .holefill import FillParams  # noqa: E402
+from .holefill import FillParams, fill  # noqa: E402
 from .memory import BYTES_PER_CELL, IMPORT_BYTES_PER_CELL, LOAD_BYTES_PER_CELL, check_memory  # noqa: E402
-from .pipeline import SwellParams, SynthResult, synthesize  # noqa: E402
+from .params import default, help_text  # noqa: E402
+from .pipeline import SwellParams, SynthResult, default_margin, nearest_wave, synthesize  # noqa: E402
 from .samples import make_sample  # noqa: E402
 from .skeleton import SkeletonParams, SkeletonResult, extract  # noqa: E402
 from .target import columns_from_strokes, formula_strokes, load_target_json  # noqa: E402
@@ -31,7 +33,9 @@ __all__ = [
     "BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
     "DecayParams", "FillParams", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
-    "check_memory", "columns_from_strokes", "decay_frame", "ensure_writable_dir", "extract", "formula_strokes",
+    "check_memory", "columns_from_strokes", "decay_frame", "default", "default_margin", "ensure_writable_dir",
+    "extract", "help_text",
+    "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
     "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "__version__",
 ]

@@ -17,6 +17,7 @@ from .decay import SCHEDULES, DecayParams
 from .deform import MODES
 from .errors import SwellInputError
 from .holefill import FillParams
+from .params import default, help_text
 from .pipeline import SwellParams
 
 
@@ -32,6 +33,11 @@ def _size(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"size must look like 288x352, got {text!r}") from None
     return rows, cols
+
+
+def _help(cls, name: str) -> str:
+    """The N-panel's tooltip for the same setting, with its default (argparse needs its % doubled)."""
+    return f"{help_text(cls, name)} (default {default(cls, name)})".replace("%", "%%")
 
 
 def build_parser():
@@ -56,18 +62,16 @@ def build_parser():
     y.add_argument("--target", type=Path, help='JSON {"points": [[col, row], ...]} in grid cells')
     # every default is the core's (SwellParams, FillParams, DecayParams), as in Blender's N-panel
     y.add_argument("--deform-frames", type=int, default=SwellParams.deform_frames,
-                   help=f"frames the crest takes to reach the target (default {SwellParams.deform_frames})")
-    y.add_argument("--mode", choices=MODES, default=SwellParams.mode, help=f"(default {SwellParams.mode})")
-    y.add_argument("--decay-ratio", type=float, help=f"final height ratio (default {DecayParams.ratio})")
+                   help=_help(SwellParams, "deform_frames"))
+    y.add_argument("--mode", choices=MODES, default=SwellParams.mode, help=_help(SwellParams, "mode"))
+    y.add_argument("--decay-ratio", type=float, help=_help(DecayParams, "ratio"))
     y.add_argument("--decay-start", type=int, help="first frame of the decay (default 0)")
     y.add_argument("--decay-end", type=int, help="frame where the decay is complete (default: the last)")
     y.add_argument("--decay-schedule", choices=tuple(k.lower() for k in SCHEDULES),
-                   default=DecayParams.schedule.lower(), help=f"(default {DecayParams.schedule.lower()})")
-    y.add_argument("--alpha", type=float, default=FillParams.alpha,
-                   help=f"hole fill: spatial vs temporal likeness (default {FillParams.alpha})")
-    y.add_argument("--window", type=int, default=FillParams.window,
-                   help=f"hole fill: odd window width in cells (default {FillParams.window})")
-    y.add_argument("--seed", type=int, default=SwellParams.seed, help=f"hole fill seed (default {SwellParams.seed})")
+                   default=DecayParams.schedule.lower(), help=_help(DecayParams, "schedule"))
+    y.add_argument("--alpha", type=float, default=FillParams.alpha, help=_help(FillParams, "alpha"))
+    y.add_argument("--window", type=int, default=FillParams.window, help=_help(FillParams, "window"))
+    y.add_argument("--seed", type=int, default=SwellParams.seed, help=_help(SwellParams, "seed"))
     y.add_argument("--out", required=True, type=Path)
     y.add_argument("--json", action="store_true")
     return p

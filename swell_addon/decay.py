@@ -11,7 +11,7 @@ detail, goes with the wave.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -48,10 +48,14 @@ class DecayParams:
         only the top of the crest) and the ring lies on calm water.
     """
 
-    ratio: float = 1.0
+    ratio: float = field(default=1.0, metadata={
+        "help": "Final wave height as a fraction of the original: 1 keeps the wave, 0 lets it die down to the "
+                "surrounding water"})
     start: int = 0
     end: int = 0
-    schedule: str = "SMOOTH"
+    schedule: str = field(default="SMOOTH", metadata={
+        "help": "How the height goes down between the decay's start and end: linear, smooth (ease in and out) or "
+                "exponential (fast, then settling)"})
     sigma_base: float = 2.5
     sigma: float | None = None
     ring: int = 4

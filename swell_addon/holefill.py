@@ -15,7 +15,7 @@ across the hole as a membrane (``structure.py``, beyond the paper).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -57,8 +57,12 @@ class FillParams:
         which on a smooth sea full of slopes (an Ocean bake) copies mismatched levels and turns grainy.
     """
 
-    window: int = 9
-    alpha: float = 0.85
+    window: int = field(default=9, metadata={
+        "help": "Hole fill: width of the matched neighbourhood in cells (odd). Larger copies bigger structures, "
+                "slower"})
+    alpha: float = field(default=0.85, metadata={
+        "help": "Hole fill: spatial likeness vs. temporal smoothness. Low values freeze the filled water, high "
+                "values make it flicker; 0.85 balances them"})
     epsilon: float = 0.1
     candidates: int = 400
     band: int = 48

@@ -34,10 +34,13 @@ class SwellParams:
     decay : DecayParams
     """
 
-    deform_frames: int = 24
-    mode: str = "absolute"
+    deform_frames: int = field(default=24, metadata={"help": "Frames the crest takes to reach the target"})
+    mode: str = field(default="absolute", metadata={
+        "help": "Absolute: the crest settles on the curve and stays. Follow: it takes the curve's shape and keeps "
+                "travelling"})
     margin: int | None = None
-    seed: int = 0
+    seed: int = field(default=0, metadata={"help": "Seed of the hole fill's random choices; the same seed gives "
+                                                   "bit-identical output"})
     skeleton: skeleton.SkeletonParams = field(default_factory=skeleton.SkeletonParams)
     fill: holefill.FillParams = field(default_factory=holefill.FillParams)
     decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)

@@ -1,9 +1,10 @@
-"""The grid object's settings, ``Object.swell``; every setting the core also has takes the core's default."""
+"""The grid object's settings, ``Object.swell``; every setting the core also has takes the core's default and
+help text (its dataclass field's ``metadata["help"]``)."""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from ..swell_addon import DecayParams, FillParams, SwellParams
+from ..swell_addon import DecayParams, FillParams, SwellParams, help_text
 
 
 def _target_poll(self, ob):
@@ -62,32 +63,27 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
     formula_periods: FloatProperty(name="Periods", default=1.0, min=0.1, max=10.0,
                                    description="Number of sine periods along the crest")
     deform_frames: IntProperty(name="Deform Frames", default=SwellParams.deform_frames, min=1,
-                               description="Frames the crest takes to reach the target")
+                               description=help_text(SwellParams, "deform_frames"))
     mode: EnumProperty(
         name="Mode",
         items=(("ABSOLUTE", "Absolute", "The crest settles on the drawn curve and stays there"),
                ("FOLLOW", "Follow", "The crest takes the curve's shape and keeps travelling")),
-        default=SwellParams.mode.upper(),
+        default=SwellParams.mode.upper(), description=help_text(SwellParams, "mode"),
     )
     alpha: FloatProperty(name="Alpha", default=FillParams.alpha, min=0.0, max=1.0,
-                         description="Hole fill: spatial likeness vs. temporal smoothness. Low values freeze the "
-                                     "filled water, high values make it flicker; 0.85 balances them")
+                         description=help_text(FillParams, "alpha"))
     window: IntProperty(name="Window", default=FillParams.window, min=3, max=31, step=2, update=_odd_window,
-                        description="Hole fill: width of the matched neighbourhood in cells (odd). Larger copies "
-                                    "bigger structures, slower")
-    seed: IntProperty(name="Seed", default=SwellParams.seed, min=0,
-                      description="Seed of the hole fill's random choices")
+                        description=help_text(FillParams, "window"))
+    seed: IntProperty(name="Seed", default=SwellParams.seed, min=0, description=help_text(SwellParams, "seed"))
     decay_ratio: FloatProperty(name="Height Decay", default=DecayParams.ratio, min=0.0, max=1.0, subtype="FACTOR",
-                               update=_decay_update,
-                               description="Final wave height as a fraction of the original: 1 keeps the wave, "
-                                           "0 lets it die down to the surrounding water")
+                               update=_decay_update, description=help_text(DecayParams, "ratio"))
     decay_start: IntProperty(name="Decay Start", default=1, description="Scene frame where the decay begins")
     decay_end: IntProperty(name="Decay End", default=64, description="Scene frame where the decay is complete")
     decay_schedule: EnumProperty(
         name="Schedule",
         items=(("LINEAR", "Linear", "Constant rate"), ("SMOOTH", "Smooth", "Ease in and out"),
                ("EXPONENTIAL", "Exponential", "Fast at first, then settling")),
-        default=DecayParams.schedule, update=_decay_update,
+        default=DecayParams.schedule, update=_decay_update, description=help_text(DecayParams, "schedule"),
     )
 
 

@@ -64,6 +64,20 @@ def _event(kind):
     return types.SimpleNamespace(type=kind)
 
 
+def _slow_worker(monkeypatch):
+    """The real synthesis, 10 ms slower at every progress step, so there is time to press Esc."""
+    mod = addon_module("blender.synthesis")
+    real = mod.run
+
+    def slow(inputs, progress):
+        def later(f, m):
+            time.sleep(0.01)
+            return progress(f, m)
+        return real(inputs, later)
+
+    monkeypatch.setattr(mod, "run", slow)
+
+
 def _drive(op, ctx, timeout=60.0):
     """Timer steps until the operator finishes, as Blender would send them."""
     t0 = time.perf_counter()
@@ -99,16 +113,7 @@ def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(sample_grid, monke
     ob.swell.target_source = "FORMULA"
     grid = addon_module("blender.grid")
     before = grid.state_hash(ob)
-    mod = addon_module("blender.synthesis")
-    real = mod.run
-
-    def slow(inputs, progress):
-        def later(f, m):
-            time.sleep(0.01)
-            return progress(f, m)
-        return real(inputs, later)
-
-    monkeypatch.setattr(mod, "run", slow)
+    _slow_worker(monkeypatch)
     cls, op = _operator()
     ctx = _Context()
     assert op.start(ctx) == {"RUNNING_MODAL"}
@@ -151,15 +156,7 @@ def test_blender_ending_the_operator_stops_the_worker_and_gives_the_ui_back(samp
     grid = addon_module("blender.grid")
     synthesis = addon_module("blender.synthesis")
     before = grid.state_hash(ob)
-    real = synthesis.run
-
-    def slow(inputs, progress):
-        def later(f, m):
-            time.sleep(0.01)
-            return progress(f, m)
-        return real(inputs, later)
-
-    monkeypatch.setattr(synthesis, "run", slow)
+    _slow_worker(monkeypatch)
     cls, op = _operator()
     ctx = _Context()
     assert op.start(ctx) == {"RUNNING_MODAL"}

@@ -216,3 +216,14 @@ def test_the_panels_limits_are_the_cores(prop):
         build(hi).validate()
         with pytest.raises(SwellInputError):
             build(hi + step).validate()
+
+
+def test_the_panels_tooltips_are_the_cores_help_text():
+    from swell_addon import DecayParams, FillParams, SwellParams, help_text
+
+    rna = bpy.types.Object.bl_rna.properties["swell"].fixed_type.bl_rna.properties
+    for prop, cls, name in (("deform_frames", SwellParams, "deform_frames"), ("mode", SwellParams, "mode"),
+                            ("alpha", FillParams, "alpha"), ("window", FillParams, "window"),
+                            ("seed", SwellParams, "seed"), ("decay_ratio", DecayParams, "ratio"),
+                            ("decay_schedule", DecayParams, "schedule")):
+        assert rna[prop].description == help_text(cls, name) != "", prop

@@ -63,22 +63,24 @@ def _load_or_clear_error(path):
     assert np.isfinite(seq.heights).all() and seq.heights.ndim == 3
 
 
+def _mutated_file(tmp_path_factory, suffix: str, good: bytes, edits):
+    p = tmp_path_factory.mktemp(suffix.strip(".")) / f"h{suffix}"
+    p.write_bytes(mutate(good, edits))
+    _load_or_clear_error(p)
+
+
 @seed(1)
 @FUZZ
 @given(edits=EDITS)
 def test_mutated_npz(tmp_path_factory, edits):
-    p = tmp_path_factory.mktemp("npz") / "h.npz"
-    p.write_bytes(mutate(_valid_npz(), edits))
-    _load_or_clear_error(p)
+    _mutated_file(tmp_path_factory, ".npz", _valid_npz(), edits)
 
 
 @seed(2)
 @FUZZ
 @given(edits=EDITS)
 def test_mutated_npy(tmp_path_factory, edits):
-    p = tmp_path_factory.mktemp("npy") / "h.npy"
-    p.write_bytes(mutate(_valid_npy(), edits))
-    _load_or_clear_error(p)
+    _mutated_file(tmp_path_factory, ".npy", _valid_npy(), edits)
 
 
 @seed(3)
