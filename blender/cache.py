@@ -156,8 +156,8 @@ def _check_owner(ob, path: Path, data: dict) -> None:
                               f"sequence, but the grid is {s.frames}x{s.rows}x{s.cols}; import again")
 
 
-def release(ob, *names: str) -> None:
-    """Drop arrays of the grid's current result from memory (not from the file) while a new one is built."""
+def release_result(ob) -> None:
+    """Drop the grid's current result from memory (not from the file) while a new one is built."""
     res = result_file(ob) if ob.swell.cache_id else None
     if res is not None:
         _MEMORY.pop(str(res), None)

@@ -21,11 +21,8 @@ def gather(context, ob):
     if ob.swell.target is not None or ob.swell.target_source == "FORMULA":
         tgt = target_columns(ob, context)
     # the last result is replaced by this run; out of memory meanwhile, it stays on disk if the run fails
-    cache.release(ob, *RESULT_ARRAYS)
+    cache.release_result(ob)
     return heights, params, video, tgt, sk, dry_land(ob)
-
-
-RESULT_ARRAYS = cache.RESULT_ARRAYS
 
 
 RUNNING: set = set()  # cache ids of the grids a modal synthesis is working on

@@ -108,15 +108,21 @@ def test_invoke_runs_in_a_thread_lets_events_through_and_bakes(sample_grid):
     assert any("Synthesized" in msg for _, msg in op.reports)
 
 
-def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(sample_grid, monkeypatch):
-    ob = sample_grid
-    ob.swell.target_source = "FORMULA"
-    grid = addon_module("blender.grid")
-    before = grid.state_hash(ob)
+@pytest.fixture
+def slow_run(sample_grid, monkeypatch):
+    """A formula-target grid, its state before, and a started slow modal run: ``(ob, before, cls, op, ctx)``."""
+    sample_grid.swell.target_source = "FORMULA"
+    before = addon_module("blender.grid").state_hash(sample_grid)
     _slow_worker(monkeypatch)
     cls, op = _operator()
     ctx = _Context()
     assert op.start(ctx) == {"RUNNING_MODAL"}
+    return sample_grid, before, cls, op, ctx
+
+
+def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(slow_run):
+    ob, before, cls, op, ctx = slow_run
+    grid = addon_module("blender.grid")
     assert op.modal(ctx, _event("ESC")) == {"RUNNING_MODAL"}  # Esc is the operator's, not the viewport's
     assert _drive(op, ctx) == {"CANCELLED"}
     assert grid.state_hash(ob) == before
@@ -150,16 +156,10 @@ def test_any_failure_of_the_worker_is_a_clear_error_and_changes_nothing(sample_g
     assert grid.state_hash(ob) == before
 
 
-def test_blender_ending_the_operator_stops_the_worker_and_gives_the_ui_back(sample_grid, monkeypatch):
-    ob = sample_grid
-    ob.swell.target_source = "FORMULA"
+def test_blender_ending_the_operator_stops_the_worker_and_gives_the_ui_back(slow_run):
+    ob, before, cls, op, ctx = slow_run
     grid = addon_module("blender.grid")
     synthesis = addon_module("blender.synthesis")
-    before = grid.state_hash(ob)
-    _slow_worker(monkeypatch)
-    cls, op = _operator()
-    ctx = _Context()
-    assert op.start(ctx) == {"RUNNING_MODAL"}
     assert ob.swell.cache_id in synthesis.RUNNING
     assert not cls.poll(bpy.context)  # no second run on the same grid meanwhile
     op.cancel(ctx)  # e.g. another file is opened
