@@ -13,11 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage as ndi
+from scipy import sparse
 
 from .errors import SwellInputError
 from .morph import bbox, grow
+from .structure import spd_solve
 
 MODES = ("absolute", "follow")
+CROSS = ndi.generate_binary_structure(2, 1)
 
 
 def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mode: str = "absolute") -> np.ndarray:
@@ -105,7 +108,8 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     Parameters
     ----------
     field : (H, W) ndarray
-    offsets : (H,) ndarray of float
+    offsets : (H,) or (H, W) ndarray of float
+        Per row, or per cell (a cell at column ``c`` of row ``j`` takes the value at ``c + offsets[j, c]``).
     fill : float
         Value for samples that fall off the grid.
 
@@ -114,7 +118,8 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     (H, W) ndarray of float32
     """
     rows, cols = field.shape
-    src = np.arange(cols, dtype=np.float32)[None, :] + offsets.astype(np.float32)[:, None]
+    off = np.asarray(offsets, np.float32)
+    src = np.arange(cols, dtype=np.float32)[None, :] + (off if off.ndim == 2 else off[:, None])
     left = np.floor(src)
     u = src - left
     left = left.astype(np.int32)
@@ -129,6 +134,43 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     for k, wk in zip(taps, weights):
         out += wk * flat.take(row_start + np.clip(left + k, 0, cols - 1))
     return np.where(inside, out, np.float32(fill))
+
+
+def offset_field(offsets: np.ndarray, crest: np.ndarray, cols: np.ndarray, *, flank: float,
+                 reach: float) -> np.ndarray:
+    """Per-cell offsets: the row's own at its crest, along the rows ``flank``-smoothed ones ``reach`` cells away.
+
+    A crest line that wiggles from row to row (a short-crested sea) needs row offsets that wiggle as much to
+    lay it on a smooth curve, and moving each row of the whole region by them shears the wave's faces into
+    streaks (a step ``dD`` between rows adds ``dD·∂h/∂x`` to the faces' curvature). At the crest ``∂h/∂x`` is
+    0, so the wiggle is taken out there and the faces move by the smoothed offsets.
+
+    Parameters
+    ----------
+    offsets : (R,) ndarray of float
+        Row offsets ``D``.
+    crest : (R,) ndarray of float
+        The crest's column after the move, NaN on rows without one (interpolated across).
+    cols : (C,) ndarray of int
+        The columns to work out.
+
+    Returns
+    -------
+    (R, C) ndarray of float32
+    """
+    d = np.asarray(offsets, np.float64)
+    ok = np.isfinite(crest)
+    if flank <= 0 or not ok.any():
+        return np.broadcast_to(d[:, None], (d.size, cols.size)).astype(np.float32)
+    rows = np.flatnonzero(ok)
+    at = np.interp(np.arange(d.size), rows, np.asarray(crest, np.float64)[rows])
+    smooth = ndi.gaussian_filter1d(d, flank, mode="nearest")
+    wiggle = d - smooth
+    # wide enough that the fade never compresses a face by more than half: no fold-over
+    width = np.maximum(reach, 3.0 * np.abs(wiggle))[:, None]
+    u = np.clip(np.abs(cols[None, :] - at[:, None]) / np.maximum(width, 1e-9), 0.0, 1.0)
+    near = 1.0 - u * u * (3.0 - 2.0 * u)
+    return (smooth[:, None] + wiggle[:, None] * near).astype(np.float32)
 
 
 def _keys_weights(u):
@@ -163,6 +205,17 @@ def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | Non
     theirs = ndi.distance_transform_edt(~near)
     region[r0:r1, c0:c1] &= mine <= theirs
     return region
+
+
+def near_line(line: np.ndarray, shape, width: int) -> np.ndarray:
+    """``(H, W)`` bool: the cells within ``width`` columns of ``line`` (a column per row, NaN for none)."""
+    rows = np.flatnonzero(np.isfinite(line))
+    out = np.zeros(shape, bool)
+    if rows.size:
+        cols = np.rint(line[rows]).astype(np.int64)[:, None] + np.arange(-width, width + 1)[None, :]
+        ok = (cols >= 0) & (cols < shape[1])
+        out[np.repeat(rows, ok.shape[1]).reshape(ok.shape)[ok], cols[ok]] = True
+    return out
 
 
 def feather(region: np.ndarray, width: float) -> np.ndarray:
@@ -224,17 +277,20 @@ class Move:
     active: np.ndarray
     offsets: np.ndarray
     window: tuple = (slice(None), slice(None))
+    field: np.ndarray | None = None
 
     def shift_mask(self, mask: np.ndarray) -> np.ndarray:
         """Where the cells of ``mask`` (inside the moving region) are after the move."""
         out = mask.copy()
         rows, cols = self.window
-        moved = shift_rows(mask[self.window].astype(np.float32), self.offsets[rows], cubic=False) >= 0.5
+        off = self.offsets[rows] if self.field is None else self.field
+        moved = shift_rows(mask[self.window].astype(np.float32), off, cubic=False) >= 0.5
         act = self.active[rows]
         out[self.window] = np.where(act[:, None], moved, mask[self.window])
         return out
 
-    def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0) -> np.ndarray:
+    def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0,
+                  keep: np.ndarray | None = None) -> np.ndarray:
         """The moved wave over the background, on rows that move; ``height`` elsewhere.
 
         Smooth parts blend linearly, ``alpha·shifted + (1 - alpha)·background``. Fine detail blends with
@@ -254,7 +310,81 @@ class Move:
             linear = w * ds + (1 - w) * db
             norm = np.sqrt(w * w + (1 - w) * (1 - w))
             out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
+        if POISSON and box is not None and sigma > 0:
+            out[sub] = _keep_curvature(out[sub], self.shifted[sub], background[sub], a[sub],
+                                       None if keep is None else keep[sub])
         return np.where(self.active[:, None], out, height).astype(np.float32)
+
+
+POISSON = True
+CREASE, CREASE_REACH = 0.3, 4
+
+
+def _keep_curvature(blend, top, bottom, a, keep=None):
+    """``blend`` on the cross-fade ``0 < a < 1``, corrected so its Laplacian is the two surfaces' own, mixed.
+
+    A linear cross-fade of two surfaces at different heights adds ``2∇a·∇(top - bottom) + (top - bottom)Δa`` to the
+    curvature: a ridge or a groove along the fade wherever the moved wave meets water at another level (the
+    Ocean seas' fades were 2.5-3x as rough as either surface). The correction, on the fade's cells, makes the
+    Laplacian there and on the ring around it the mix ``a·Δtop + (1 - a)·Δbottom`` in the least-squares sense:
+    fitting the ring too keeps the correction's slope continuous where the fade ends (Poisson's equation
+    alone, exact on the fade, leaves a kink all along its edges).
+    """
+    fade = (a > 0) & (a < 1)
+    if keep is not None:
+        fade &= ~keep
+    if not fade.any():
+        return blend
+    r, c = np.nonzero(fade)
+    aa = a[r, c]
+    wanted = aa * laplace_at(top, r, c) + (1 - aa) * laplace_at(bottom, r, c)
+    residual = wanted - laplace_at(blend, r, c)
+    # only where the fade creases the water (most of a fade over calm water does not), and a few cells around
+    creased = np.abs(residual) > CREASE * np.percentile(np.abs(wanted), 99)
+    if not creased.any():
+        return blend
+    near = np.zeros(fade.shape, bool)
+    near[r[creased], c[creased]] = True
+    fade &= ndi.binary_dilation(near, iterations=CREASE_REACH)
+    fitted = ndi.binary_dilation(fade, structure=CROSS)
+    fr, fc = np.nonzero(fitted)
+    fa = a[fr, fc]
+    target = fa * laplace_at(top, fr, fc) + (1 - fa) * laplace_at(bottom, fr, fc) - laplace_at(blend, fr, fc)
+    lap = _laplacian_matrix(fitted, fade)
+    fix = spd_solve((lap.T @ lap).tocsr(), fade, lap.T @ target)
+    out = blend.copy()
+    out[fade] += fix.astype(np.float32)
+    return out
+
+
+def laplace_at(field: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``ndi.laplace(field)`` (5-point, reflecting at the border) at the cells ``(r, c)`` only, float64."""
+    rows, cols = field.shape
+    f = field.astype(np.float64, copy=False)
+    up, down = f[np.maximum(r - 1, 0), c], f[np.minimum(r + 1, rows - 1), c]
+    left, right = f[r, np.maximum(c - 1, 0)], f[r, np.minimum(c + 1, cols - 1)]
+    return up + down + left + right - 4.0 * f[r, c]
+
+
+def _laplacian_matrix(rows_mask, cols_mask):
+    """The 5-point Laplacian (``ndi.laplace``'s, reflecting at the border) from the ``cols_mask`` cells to the
+    ``rows_mask`` cells, as a sparse matrix in the masks' C order."""
+    shape = rows_mask.shape
+    col_index = np.full(shape, -1, np.int64)
+    col_index[cols_mask] = np.arange(int(cols_mask.sum()))
+    r, c = np.nonzero(rows_mask)
+    i_list, j_list, v_list = [], [], []
+    me = np.arange(r.size)
+    for dy, dx, w in ((0, 0, -4.0), (0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0)):
+        nr = np.clip(r + dy, 0, shape[0] - 1)  # a reflected neighbour past the border is the cell itself
+        nc = np.clip(c + dx, 0, shape[1] - 1)
+        j = col_index[nr, nc]
+        ok = j >= 0
+        i_list.append(me[ok])
+        j_list.append(j[ok])
+        v_list.append(np.full(int(ok.sum()), w))
+    return sparse.csr_matrix((np.concatenate(v_list), (np.concatenate(i_list), np.concatenate(j_list))),
+                             shape=(r.size, int(cols_mask.sum())))
 
 
 def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
@@ -266,7 +396,8 @@ def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
     high as the wave, a few cells wide), and never wider than the shift (a small shift shows almost nothing
     from past the edge); a smoothstep, so the fade has no kink where it starts or stops.
     """
-    d = np.asarray(offsets, np.float64)[:, None]
+    d = np.asarray(offsets, np.float64)
+    d = d if d.ndim == 2 else d[:, None]
     src = np.arange(c0, c1, dtype=np.float64)[None, :] + d
     room = np.where(d < 0, src, cols - 1 - src)
     width = np.maximum(np.minimum(np.maximum(soft, 0.5 * np.abs(d)), np.abs(d)), 1e-6)
@@ -275,7 +406,7 @@ def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
 
 
 def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, soft: float = 8.0,
-              eps: float = 1e-3) -> Move:
+              eps: float = 1e-3, crest: np.ndarray | None = None, flank: float = 0.0, reach: float = 0.0) -> Move:
     """Move the wave region of one frame by its row offsets (eq. 10), with a feathered edge.
 
     The region's edge fades over ``soft`` cells, so where the moved wave meets the water around it the two
@@ -288,6 +419,9 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
         Cells that belong to the moving wave.
     offsets : (H,) ndarray of float
         ``D_t`` per row.
+    crest, flank, reach
+        With ``crest`` (the crest's column after the move, per row), the faces further than ``reach`` from it
+        move by offsets smoothed along the rows over ``flank`` rows (see :func:`offset_field`).
 
     Returns
     -------
@@ -298,24 +432,28 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     if not active.any() or not region.any():
         return Move(height, np.zeros(region.shape, np.float32), none, none.copy(), region.copy(), active, offsets)
     # only the region's box, widened by the largest offset, can change: shift that window, not the frame
-    reach = int(np.ceil(np.abs(offsets).max())) + 3
+    pad = int(np.ceil(np.abs(offsets).max())) + 3
     r0, r1, c0, c1 = bbox(region, 0)
-    c0, c1 = max(c0 - reach, 0), min(c1 + reach, region.shape[1])
+    c0, c1 = max(c0 - pad, 0), min(c1 + pad, region.shape[1])
     # a row of water above and below the region, unless the frame ends there: the feather takes a window's
     # border for the frame's (not an edge), so a region cut at its own first and last rows kept its full
     # opacity there and ended in a tear across the sea as high as the wave
     r0, r1 = max(r0 - 1, 0), min(r1 + 1, region.shape[0])
     win = (slice(r0, r1), slice(c0, c1))
+    field = None
+    if crest is not None and flank > 0:
+        field = offset_field(offsets[r0:r1], crest[r0:r1], np.arange(c0, c1), flank=flank, reach=reach)
+    off = offsets[r0:r1] if field is None else field
     shifted = height.copy()
-    shifted[win] = shift_rows(height[win], offsets[r0:r1])
+    shifted[win] = shift_rows(height[win], off)
     alpha = np.zeros(region.shape, np.float32)
-    alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False), 0.0, 1.0)
-    alpha[win] *= _fade_before_the_grid_ends(offsets[r0:r1], c0, c1, region.shape[1], soft)
+    alpha[win] = np.clip(shift_rows(feather(region[win], soft), off, cubic=False), 0.0, 1.0)
+    alpha[win] *= _fade_before_the_grid_ends(off, c0, c1, region.shape[1], soft)
     alpha[~active] = 0.0
     full = alpha >= 1.0 - 1e-4
     hole = region & ~full & active[:, None]
     ignore = region & full
-    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win)
+    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win, field)
 
 
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests

@@ -372,6 +372,9 @@ class BentFrame:
     seconds: dict
 
 
+FLANK, REACH = 0.1, 0.15
+
+
 @dataclass
 class _Bend:
     """What every frame of one bend shares: the wave, its crest and target shapes, the skirt and the fade."""
@@ -382,6 +385,8 @@ class _Bend:
     margin: int
     soft: float
     params: SwellParams
+    flank: float = 0.0
+    reach: float = 0.0
 
 
 def _plan_bend(heights, sk, moved, target, params) -> _Bend:
@@ -390,7 +395,8 @@ def _plan_bend(heights, sk, moved, target, params) -> _Bend:
     margin = default_margin(params, heights.shape[1:])
     spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing)
-    return _Bend(moved, own, shapes, margin, soft, params)
+    flank, reach = FLANK * spacing, REACH * spacing
+    return _Bend(moved, own, shapes, margin, soft, params, flank, reach)
 
 
 def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
@@ -401,7 +407,8 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     mine = labels == wave
     region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine)
     offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
-    mv = deform.move_wave(height, region, offsets, soft=plan.soft)
+    crest = plan.own[i] - offsets
+    mv = deform.move_wave(height, region, offsets, soft=plan.soft, crest=crest, flank=plan.flank, reach=plan.reach)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
     # the fill synthesises the water behind the wave; the moved wave is then laid over it
@@ -410,8 +417,7 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
                                         prev_water=prev_water, fallback=~region, ignore=mv.ignore, cover=mv.shifted)
     t2 = time.perf_counter()
     seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, offsets), sigma=params.fill.seam)
-    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam))
-    crest = np.where(np.isnan(plan.own[i]), np.nan, plan.own[i] - offsets)
+    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=deform.near_line(crest, height.shape, 2))
     seconds = {"deform": (t1 - t0) + (time.perf_counter() - t2), "holefill": t2 - t1}
     return BentFrame(out, mv.hole, mv.shift_mask(mine), crest, background, sources, calm | mv.hole,
                      bool(mv.active.any()), seconds)

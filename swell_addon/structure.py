@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg, sparse
 from scipy import ndimage as ndi
+from scipy.sparse import csgraph
 from scipy.sparse import linalg as sparse_linalg
 from threadpoolctl import ThreadpoolController
 
@@ -68,7 +69,7 @@ def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: np.ndarray | None = None,
-             rtol: float = 1e-6) -> np.ndarray:
+             rtol: float = 1e-6, source: np.ndarray | None = None) -> np.ndarray:
     """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
 
     Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
@@ -77,7 +78,8 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
     the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
     too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
-    with a direct sparse solve if they do not converge.
+    with a direct sparse solve if they do not converge. With ``source`` (``(H, W)``), the surface's
+    5-point Laplacian on the ``solve`` cells is ``source`` there instead of 0 (Poisson's equation).
     """
     rows, cols = field.shape
     r_idx, c_idx = np.nonzero(solve)
@@ -90,6 +92,8 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     pull = 1e-4
     diag = np.full(n, pull)
     rhs = np.full(n, pull * float(field[known].mean()))
+    if source is not None:
+        rhs -= np.asarray(source, np.float64)[r_idx, c_idx]
     i_list, j_list = [], []
     for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
         nr, nc = r_idx + dy, c_idx + dx
@@ -119,29 +123,55 @@ BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to
 
 
 def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
-    """Solve ``(diag - adjacency) x = rhs`` by banded Cholesky, or None when no numbering keeps the band narrow.
-
-    Cells are numbered component by component, across the hole's narrower direction (row by row or column by
-    column), which keeps every neighbour pair within the band of the widest row or column of one component.
-    """
+    """Solve ``(diag - adjacency) x = rhs`` by banded Cholesky, or None when no numbering keeps the band narrow."""
     n = r_idx.size
-    labels = ndi.label(solve, structure=CROSS)[0][r_idx, c_idx]
-    best = None
-    for minor, major in ((c_idx, r_idx), (r_idx, c_idx)):
-        pos = np.empty(n, np.int64)
-        pos[np.lexsort((minor, major, labels))] = np.arange(n)
-        width = int(np.abs(pos[i_all] - pos[j_all]).max()) if i_all.size else 0
-        if best is None or width < best[0]:
-            best = (width, pos)
-    width, pos = best
+    upper = i_all < j_all
+    values = np.concatenate([diag, np.full(int(upper.sum()), -1.0)])
+    rows = np.concatenate([np.arange(n), i_all[upper]])
+    cols = np.concatenate([np.arange(n), j_all[upper]])
+    return banded_spd_solve(r_idx, c_idx, (values, rows, cols), rhs)
+
+
+def spd_solve(matrix, solve: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve a sparse symmetric positive definite system with one unknown per ``solve`` cell (C order):
+    banded Cholesky when a numbering keeps the band narrow, else a direct sparse solve."""
+    r_idx, c_idx = np.nonzero(solve)
+    coo = sparse.triu(matrix, format="coo")
+    x = banded_spd_solve(r_idx, c_idx, (coo.data, coo.row, coo.col), rhs)
+    return x if x is not None else sparse_linalg.spsolve(sparse.csc_matrix(matrix), rhs)
+
+
+def banded_spd_solve(r_idx, c_idx, upper, rhs):
+    """Solve the SPD system given by its upper triangle ``(values, rows, cols)`` (diagonal included) by banded
+    Cholesky, or None when no numbering keeps the band narrow.
+
+    Cells are numbered component by component (of the matrix's graph), each across its narrower direction (row
+    by row or column by column), which keeps every coupled pair within the band of the widest row or column of
+    one component.
+    """
+    values, i_all, j_all = upper
+    n = r_idx.size
+    graph = sparse.coo_matrix((np.ones(i_all.size, np.int8), (i_all, j_all)), shape=(n, n))
+    count, labels = csgraph.connected_components(graph, directed=False)
+    # each component across its own narrower side: a ring's or a thin piece's band is then the piece's width
+    spans = []
+    for v in (r_idx, c_idx):
+        lo, hi = np.full(count, n + v.max()), np.full(count, -1)
+        np.minimum.at(lo, labels, v)
+        np.maximum.at(hi, labels, v)
+        spans.append(hi - lo)
+    by_row = (spans[1] <= spans[0])[labels]
+    major, minor = np.where(by_row, r_idx, c_idx), np.where(by_row, c_idx, r_idx)
+    pos = np.empty(n, np.int64)
+    pos[np.lexsort((minor, major, labels))] = np.arange(n)
+    width = int(np.abs(pos[i_all] - pos[j_all]).max()) if i_all.size else 0
     if (width + 1) * n > BANDED_MAX_ENTRIES:
         return None
     # float32 in LAPACK's layout, so the solve works in place: the band is the fill's largest array, and
     # single precision stays within 2e-6 of the float64 solve on the sample's holes
     band = np.zeros((width + 1, n), np.float32, order="F")
-    band[width, pos] = diag
-    upper = pos[i_all] < pos[j_all]
-    band[width + pos[i_all[upper]] - pos[j_all[upper]], pos[j_all[upper]]] = -1.0
+    lo, hi = np.minimum(pos[i_all], pos[j_all]), np.maximum(pos[i_all], pos[j_all])
+    band[width + lo - hi, hi] = values
     b = np.empty(n, np.float32)
     b[pos] = rhs
     with one_blas_thread():
