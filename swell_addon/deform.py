@@ -108,8 +108,7 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     Parameters
     ----------
     field : (H, W) ndarray
-    offsets : (H,) or (H, W) ndarray of float
-        Per row, or per cell (a cell at column ``c`` of row ``j`` takes the value at ``c + offsets[j, c]``).
+    offsets : (H,) ndarray of float
     fill : float
         Value for samples that fall off the grid.
 
@@ -118,8 +117,7 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     (H, W) ndarray of float32
     """
     rows, cols = field.shape
-    off = np.asarray(offsets, np.float32)
-    src = np.arange(cols, dtype=np.float32)[None, :] + (off if off.ndim == 2 else off[:, None])
+    src = np.arange(cols, dtype=np.float32)[None, :] + offsets.astype(np.float32)[:, None]
     left = np.floor(src)
     u = src - left
     left = left.astype(np.int32)
@@ -134,43 +132,6 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     for k, wk in zip(taps, weights):
         out += wk * flat.take(row_start + np.clip(left + k, 0, cols - 1))
     return np.where(inside, out, np.float32(fill))
-
-
-def offset_field(offsets: np.ndarray, crest: np.ndarray, cols: np.ndarray, *, flank: float,
-                 reach: float) -> np.ndarray:
-    """Per-cell offsets: the row's own at its crest, along the rows ``flank``-smoothed ones ``reach`` cells away.
-
-    A crest line that wiggles from row to row (a short-crested sea) needs row offsets that wiggle as much to
-    lay it on a smooth curve, and moving each row of the whole region by them shears the wave's faces into
-    streaks (a step ``dD`` between rows adds ``dD·∂h/∂x`` to the faces' curvature). At the crest ``∂h/∂x`` is
-    0, so the wiggle is taken out there and the faces move by the smoothed offsets.
-
-    Parameters
-    ----------
-    offsets : (R,) ndarray of float
-        Row offsets ``D``.
-    crest : (R,) ndarray of float
-        The crest's column after the move, NaN on rows without one (interpolated across).
-    cols : (C,) ndarray of int
-        The columns to work out.
-
-    Returns
-    -------
-    (R, C) ndarray of float32
-    """
-    d = np.asarray(offsets, np.float64)
-    ok = np.isfinite(crest)
-    if flank <= 0 or not ok.any():
-        return np.broadcast_to(d[:, None], (d.size, cols.size)).astype(np.float32)
-    rows = np.flatnonzero(ok)
-    at = np.interp(np.arange(d.size), rows, np.asarray(crest, np.float64)[rows])
-    smooth = ndi.gaussian_filter1d(d, flank, mode="nearest")
-    wiggle = d - smooth
-    # wide enough that the fade never compresses a face by more than half: no fold-over
-    width = np.maximum(reach, 3.0 * np.abs(wiggle))[:, None]
-    u = np.clip(np.abs(cols[None, :] - at[:, None]) / np.maximum(width, 1e-9), 0.0, 1.0)
-    near = 1.0 - u * u * (3.0 - 2.0 * u)
-    return (smooth[:, None] + wiggle[:, None] * near).astype(np.float32)
 
 
 def _keys_weights(u):
@@ -277,14 +238,12 @@ class Move:
     active: np.ndarray
     offsets: np.ndarray
     window: tuple = (slice(None), slice(None))
-    field: np.ndarray | None = None
 
     def shift_mask(self, mask: np.ndarray) -> np.ndarray:
         """Where the cells of ``mask`` (inside the moving region) are after the move."""
         out = mask.copy()
         rows, cols = self.window
-        off = self.offsets[rows] if self.field is None else self.field
-        moved = shift_rows(mask[self.window].astype(np.float32), off, cubic=False) >= 0.5
+        moved = shift_rows(mask[self.window].astype(np.float32), self.offsets[rows], cubic=False) >= 0.5
         act = self.active[rows]
         out[self.window] = np.where(act[:, None], moved, mask[self.window])
         return out
@@ -310,13 +269,13 @@ class Move:
             linear = w * ds + (1 - w) * db
             norm = np.sqrt(w * w + (1 - w) * (1 - w))
             out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
-        if POISSON and box is not None and sigma > 0:
+        if FIT_FADE_CURVATURE and box is not None and sigma > 0:
             out[sub] = _keep_curvature(out[sub], self.shifted[sub], background[sub], a[sub],
                                        None if keep is None else keep[sub])
         return np.where(self.active[:, None], out, height).astype(np.float32)
 
 
-POISSON = True
+FIT_FADE_CURVATURE = True
 CREASE, CREASE_REACH = 0.3, 4
 
 
@@ -396,8 +355,7 @@ def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
     high as the wave, a few cells wide), and never wider than the shift (a small shift shows almost nothing
     from past the edge); a smoothstep, so the fade has no kink where it starts or stops.
     """
-    d = np.asarray(offsets, np.float64)
-    d = d if d.ndim == 2 else d[:, None]
+    d = np.asarray(offsets, np.float64)[:, None]
     src = np.arange(c0, c1, dtype=np.float64)[None, :] + d
     room = np.where(d < 0, src, cols - 1 - src)
     width = np.maximum(np.minimum(np.maximum(soft, 0.5 * np.abs(d)), np.abs(d)), 1e-6)
@@ -406,7 +364,7 @@ def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
 
 
 def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, soft: float = 8.0,
-              eps: float = 1e-3, crest: np.ndarray | None = None, flank: float = 0.0, reach: float = 0.0) -> Move:
+              eps: float = 1e-3) -> Move:
     """Move the wave region of one frame by its row offsets (eq. 10), with a feathered edge.
 
     The region's edge fades over ``soft`` cells, so where the moved wave meets the water around it the two
@@ -419,9 +377,6 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
         Cells that belong to the moving wave.
     offsets : (H,) ndarray of float
         ``D_t`` per row.
-    crest, flank, reach
-        With ``crest`` (the crest's column after the move, per row), the faces further than ``reach`` from it
-        move by offsets smoothed along the rows over ``flank`` rows (see :func:`offset_field`).
 
     Returns
     -------
@@ -440,20 +395,16 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     # opacity there and ended in a tear across the sea as high as the wave
     r0, r1 = max(r0 - 1, 0), min(r1 + 1, region.shape[0])
     win = (slice(r0, r1), slice(c0, c1))
-    field = None
-    if crest is not None and flank > 0:
-        field = offset_field(offsets[r0:r1], crest[r0:r1], np.arange(c0, c1), flank=flank, reach=reach)
-    off = offsets[r0:r1] if field is None else field
     shifted = height.copy()
-    shifted[win] = shift_rows(height[win], off)
+    shifted[win] = shift_rows(height[win], offsets[r0:r1])
     alpha = np.zeros(region.shape, np.float32)
-    alpha[win] = np.clip(shift_rows(feather(region[win], soft), off, cubic=False), 0.0, 1.0)
-    alpha[win] *= _fade_before_the_grid_ends(off, c0, c1, region.shape[1], soft)
+    alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False), 0.0, 1.0)
+    alpha[win] *= _fade_before_the_grid_ends(offsets[r0:r1], c0, c1, region.shape[1], soft)
     alpha[~active] = 0.0
     full = alpha >= 1.0 - 1e-4
     hole = region & ~full & active[:, None]
     ignore = region & full
-    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win, field)
+    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win)
 
 
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests

@@ -372,7 +372,10 @@ class BentFrame:
     seconds: dict
 
 
-FLANK, REACH = 0.1, 0.15
+# the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
+# are: on a crowded sea the crest can lie in the fade, and fitting it moved its height maximum (JONSWAP: 71% of
+# the curve's rows within 3 cells when the bend completes, 66% with 2 columns held, 69% with 4)
+KEEP_CREST = 4
 
 
 @dataclass
@@ -385,8 +388,6 @@ class _Bend:
     margin: int
     soft: float
     params: SwellParams
-    flank: float = 0.0
-    reach: float = 0.0
 
 
 def _plan_bend(heights, sk, moved, target, params) -> _Bend:
@@ -395,8 +396,7 @@ def _plan_bend(heights, sk, moved, target, params) -> _Bend:
     margin = default_margin(params, heights.shape[1:])
     spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing)
-    flank, reach = FLANK * spacing, REACH * spacing
-    return _Bend(moved, own, shapes, margin, soft, params, flank, reach)
+    return _Bend(moved, own, shapes, margin, soft, params)
 
 
 def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
@@ -408,7 +408,7 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine)
     offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
     crest = plan.own[i] - offsets
-    mv = deform.move_wave(height, region, offsets, soft=plan.soft, crest=crest, flank=plan.flank, reach=plan.reach)
+    mv = deform.move_wave(height, region, offsets, soft=plan.soft)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
     # the fill synthesises the water behind the wave; the moved wave is then laid over it
@@ -417,7 +417,8 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
                                         prev_water=prev_water, fallback=~region, ignore=mv.ignore, cover=mv.shifted)
     t2 = time.perf_counter()
     seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, offsets), sigma=params.fill.seam)
-    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=deform.near_line(crest, height.shape, 2))
+    held = deform.near_line(crest, height.shape, KEEP_CREST)
+    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held)
     seconds = {"deform": (t1 - t0) + (time.perf_counter() - t2), "holefill": t2 - t1}
     return BentFrame(out, mv.hole, mv.shift_mask(mine), crest, background, sources, calm | mv.hole,
                      bool(mv.active.any()), seconds)

@@ -1,0 +1,75 @@
+"""The bend on a crowded sea: no crease where the moved wave cross-fades into water at another level."""
+
+import numpy as np
+from scipy import ndimage as ndi
+from scipy import sparse
+from scipy.sparse import linalg as sparse_linalg
+
+from swell_addon import deform, structure
+
+
+def _fade_scene(rows=60, cols=100):
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(5)
+    texture = ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5) * 0.02
+    top = (0.3 + 0.3 * np.cos(2 * np.pi * (c - 50) / 40.0) + texture).astype(np.float32)  # the moved crest, raised
+    bottom = (0.2 * np.cos(2 * np.pi * (c - 7) / 26.0) + texture[::-1]).astype(np.float32)  # other water
+    region = np.zeros((rows, cols), bool)
+    region[:, 30:70] = True
+    return top, bottom, region
+
+
+def _move(top, region, soft):
+    alpha = deform.feather(region, soft)
+    rows = top.shape[0]
+    return deform.Move(top, alpha, np.zeros_like(region), region & (alpha >= 1), region, np.ones(rows, bool),
+                       np.full(rows, 1.0))
+
+
+def _curvature(a):
+    return np.abs(ndi.laplace(a.astype(np.float64)))
+
+
+def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
+    top, bottom, region = _fade_scene()
+    mv = _move(top, region, soft=8.0)
+    out = mv.composite(top, bottom)
+    fade = ndi.binary_dilation((mv.alpha > 0) & (mv.alpha < 1))
+    a = mv.alpha[fade]
+    own = (a * _curvature(top)[fade] + (1 - a) * _curvature(bottom)[fade]).mean()  # the two surfaces' own
+    linear = bottom + mv.alpha * (top - bottom)
+    assert _curvature(linear)[fade].mean() / own > 1.3  # the plain linear fade adds a ridge along the fade ...
+    assert _curvature(out)[fade].mean() / own <= 1.0  # ... the corrected one no more than the two surfaces
+    spike = np.percentile(_curvature(out)[fade], 99.9)
+    assert spike <= max(np.percentile(_curvature(top), 99.9), np.percentile(_curvature(bottom), 99.9))
+    # and it is still a cross-fade: the moved sea inside, the other water outside, untouched
+    np.testing.assert_allclose(out[mv.alpha >= 1], top[mv.alpha >= 1], atol=1e-6)
+    outside = ~ndi.binary_dilation(region)
+    np.testing.assert_array_equal(out[outside], bottom[outside])
+
+
+def test_cells_held_by_keep_are_not_corrected(monkeypatch):
+    top, bottom, region = _fade_scene()
+    mv = _move(top, region, soft=8.0)
+    keep = np.zeros_like(region)
+    keep[:, 30:40] = True  # a crest line inside the fade
+    free = mv.composite(top, bottom)
+    held = mv.composite(top, bottom, keep=keep)
+    monkeypatch.setattr(deform, "FIT_FADE_CURVATURE", False)
+    uncorrected = mv.composite(top, bottom)
+    assert not np.allclose(free[keep], uncorrected[keep], atol=1e-4)
+    np.testing.assert_allclose(held[keep], uncorrected[keep], atol=1e-6)
+
+
+def test_banded_solve_of_pieces_is_the_sparse_solve():
+    ring = np.zeros((30, 40), bool)
+    ring[3:27, 5:35] = True
+    ring[8:22, 10:30] = False  # a ring: one component wide both ways
+    ring[:, 20] = False  # cut into two pieces coupled only through the least-squares ring below
+    fitted = ndi.binary_dilation(ring, structure=structure.CROSS)
+    lap = deform._laplacian_matrix(fitted, ring)
+    normal = (lap.T @ lap).tocsr() + sparse.identity(lap.shape[1]) * 1e-3
+    rhs = np.random.default_rng(0).normal(size=lap.shape[1])
+    want = sparse_linalg.spsolve(normal.tocsc(), rhs)
+    got = structure.spd_solve(normal, ring, rhs)
+    np.testing.assert_allclose(got, want, rtol=2e-3, atol=2e-3 * np.abs(want).max())
