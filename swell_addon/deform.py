@@ -249,12 +249,14 @@ class Move:
         return out
 
     def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0,
-                  keep: np.ndarray | None = None) -> np.ndarray:
+                  keep: np.ndarray | None = None, fit: bool = True) -> np.ndarray:
         """The moved wave over the background, on rows that move; ``height`` elsewhere.
 
         Smooth parts blend linearly, ``alpha·shifted + (1 - alpha)·background``. Fine detail blends with
         weights normalised to keep its variance, ``(a·d1 + (1-a)·d2) / sqrt(a² + (1-a)²)``: a plain linear
-        mix of two unrelated textures is up to √2 smoother where they cross-fade.
+        mix of two unrelated textures is up to √2 smoother where they cross-fade. With ``fit``, the fade's
+        curvature is then fitted to the two surfaces' own (see :func:`_keep_curvature`), except on the
+        ``keep`` cells (``(H, W)`` bool).
         """
         a = self.alpha
         out = background + a * (self.shifted - background)
@@ -269,7 +271,7 @@ class Move:
             linear = w * ds + (1 - w) * db
             norm = np.sqrt(w * w + (1 - w) * (1 - w))
             out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
-        if FIT_FADE_CURVATURE and box is not None and sigma > 0:
+        if fit and FIT_FADE_CURVATURE and box is not None and sigma > 0:
             out[sub] = _keep_curvature(out[sub], self.shifted[sub], background[sub], a[sub],
                                        None if keep is None else keep[sub])
         return np.where(self.active[:, None], out, height).astype(np.float32)
