@@ -4,13 +4,13 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
-from ..blender.export import result_heights, use_mesh_cache
+from ..blender.export import SCENE_FORMATS, export_scene_file, result_heights, use_mesh_cache
 from ..swell_addon import SwellInputError, ensure_writable_dir, save_exr_sequence, save_npz, save_pc2
 from .common import NeedsGrid, active_grid, fail
 
 
 class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
-    """Export the grid's result as an EXR sequence (float32, channel Y), an .npz, or a .pc2 point cache"""
+    """Export the grid's result: EXR sequence, .npz, .pc2 point cache, or USD / Alembic via Blender's exporters"""
 
     bl_idname = "swell.export_heights"
     bl_label = "Export Heights"
@@ -20,7 +20,11 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
     format: EnumProperty(name="Format", items=(("EXR", "EXR Sequence", "One float32 EXR per frame, channel Y"),
                                                 ("NPZ", "NumPy .npz", "All frames in one compressed file"),
                                                 ("PC2", "Point Cache .pc2", "Vertex positions for a Mesh Cache "
-                                                                            "modifier (long shots)")),
+                                                                            "modifier (long shots)"),
+                                                ("USD", "USD (.usdc)", "The animated grid through Blender's USD "
+                                                                       "exporter: points sampled every frame"),
+                                                ("ABC", "Alembic (.abc)", "The animated grid through Blender's "
+                                                                          "Alembic exporter: points every frame")),
                          default="EXR")
     use_mesh_cache: BoolProperty(name="Switch Grid to Mesh Cache", default=False,
                                  description="PC2 only: add a Mesh Cache modifier reading the file and mute this "
@@ -39,6 +43,8 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
             name = bpy.path.clean_name(ob.name)
             if self.format == "EXR":
                 out = save_exr_sequence(folder / name, heights, prefix="height_", start=ob.swell.frame_start)[0].parent
+            elif self.format in SCENE_FORMATS:
+                out = export_scene_file(context, ob, folder / f"{name}{SCENE_FORMATS[self.format]}", self.format)
             elif self.format == "NPZ":
                 out = save_npz(folder / f"{name}.npz", heights, cell_size=np.float32(ob.swell.cell_size))
             else:

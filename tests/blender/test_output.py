@@ -151,3 +151,47 @@ def test_the_saved_shot_renders_in_eevee_without_the_add_on(saved_shot, tmp_path
     assert a.std() > 0.01
     assert max(stats["2"]["bright"], stats["11"]["bright"]) > 0  # foam on the crest
     assert np.abs(a - b).mean() > 0.005  # the shape keys play: the water moves between the frames
+
+
+def _usd_frames(path):
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    assert len(meshes) == 1, [str(p.GetPath()) for p in meshes]  # the grid alone
+    points = UsdGeom.Mesh(meshes[0]).GetPointsAttr()
+    return stage, points
+
+
+def test_usd_export_holds_one_time_sample_per_frame_with_the_result(sample_grid, tmp_path):
+    ob = sample_grid
+    result = synthesized(ob)
+    bpy.ops.object.camera_add()  # another object, selected too: not exported, and still selected after
+    cam = bpy.context.active_object
+    bpy.context.view_layer.objects.active = ob
+    bpy.context.scene.frame_set(5)
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="USD") == {"FINISHED"}
+    assert cam.select_get() and bpy.context.view_layer.objects.active == ob
+    assert bpy.context.scene.frame_current == 5
+    stage, points = _usd_frames(tmp_path / f"{bpy.path.clean_name(ob.name)}.usdc")
+    times = points.GetTimeSamples()
+    assert [int(t) for t in times] == list(range(ob.swell.frame_start, ob.swell.frame_start + len(result)))
+    up = stage.GetMetadata("upAxis")
+    for i in (0, 5, len(result) - 1):
+        co = np.asarray(points.Get(times[i]), np.float32)
+        z = co[:, 2] if up == "Z" else co[:, 1]
+        np.testing.assert_allclose(z.reshape(result.shape[1:]), result[i] * ob.swell.height_scale, atol=1e-5)
+
+
+def test_alembic_export_plays_the_same_shot_when_imported(sample_grid, tmp_path):
+    ob = sample_grid
+    result = synthesized(ob)
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="ABC") == {"FINISHED"}
+    path = tmp_path / f"{bpy.path.clean_name(ob.name)}.abc"
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert bpy.ops.wm.alembic_import(filepath=str(path), as_background_job=False) == {"FINISHED"}
+    (imported,) = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    for i in (0, 5, len(result) - 1):
+        co = evaluated_co(imported, 1 + i)
+        z = co[:, 2].reshape(result.shape[1:])
+        np.testing.assert_allclose(z, result[i], atol=1e-5)
