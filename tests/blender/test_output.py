@@ -195,3 +195,28 @@ def test_alembic_export_plays_the_same_shot_when_imported(sample_grid, tmp_path)
         co = evaluated_co(imported, 1 + i)
         z = co[:, 2].reshape(result.shape[1:])
         np.testing.assert_allclose(z, result[i], atol=1e-5)
+
+
+def test_a_bat_pack_of_the_saved_shot_renders_elsewhere_without_the_add_on(saved_shot, tmp_path):
+    """What a farm does (Flamenco packs with blender-asset-tracer): pack the shot, move the pack, render it in a
+    fresh process with no add-on; the same pixels as the original file."""
+    import shutil
+
+    import blender_asset_tracer
+
+    bat = [str(Path(sys.executable).with_name("bat"))]
+    if int(blender_asset_tracer.__version__.split(".")[0]) >= 2:
+        bat.append("--")  # BAT 2 (the one for Python >= 3.12) reads its arguments after "--", as inside Blender
+    packed = subprocess.run([*bat, "pack", str(saved_shot), str(tmp_path / "pack")], capture_output=True,
+                            text=True, timeout=300)
+    assert packed.returncode == 0, (packed.stderr or packed.stdout)[-2000:]
+    farm = tmp_path / "farm" / "shared"
+    farm.parent.mkdir()
+    shutil.move(tmp_path / "pack", farm)
+    # the shot needs no file but itself (the keys are in the .blend; the add-on's caches are not needed)
+    assert sorted(p.name for p in farm.rglob("*") if p.is_file()) == ["pack-info.txt", "shot.blend"]
+    saved_shot.rename(tmp_path / "gone.blend")  # the original is not there to be found
+    there = _stats(_render_saved(["CYCLES", farm / "shot.blend", tmp_path, 11], tmp_path))["11"]
+    here = _stats(_render_saved(["CYCLES", tmp_path / "gone.blend", tmp_path, 11], tmp_path))["11"]
+    assert np.array(here["pixels"]).std() > 0.01
+    assert np.abs(np.array(there["pixels"]) - np.array(here["pixels"])).mean() < 1e-6
