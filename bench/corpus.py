@@ -6,7 +6,8 @@ Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tes
 mask source (heights; the top-down renders as video): regions per frame and mask cover (min, max), the
 longest track, the crest rows followed steadily (corpus_checks.steady_crest_rows), the wave moved and in how
 many frames, the crest's distance to the curve (median cells from
-each curve row to the nearest height maximum of the output row, frames N..T; share within 3 cells), the
+each curve row to the nearest height maximum of the output row, frames N..T; share within 3 cells; the same
+share over only the rows where the moved crest still is, and in how many frames after N it still is), the
 roughness over the changed cells (worst frame's mean |Laplacian| ratio and 99.9th-percentile spike ratio),
 and a full decay of the moved wave (roughness, prominence left, detail kept, and how much of a known
 texture laid on the sea comes through it: std ratio and correlation).

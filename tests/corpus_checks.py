@@ -86,17 +86,17 @@ def steady_crest_rows(res, *, min_run: int = 12, jump: float = 6.0) -> int:
     return total
 
 
-def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float = 12.0):
+def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float = 12.0, rows=None):
     """Per curve row, the distance in cells from the curve to the nearest height maximum of the output row.
 
-    Returns ``(median, share within 3 cells)`` over the rows the curve covers (rows with no maximum within
-    ``search`` cells count as misses).
+    Returns ``(median, share within 3 cells)`` over the rows the curve covers, or over ``rows`` of them (rows
+    with no maximum within ``search`` cells count as misses).
     """
     smooth = ndi.gaussian_filter1d(out_frame.astype(np.float64), 1.0, axis=1)
     peak = (smooth > np.roll(smooth, 1, axis=1)) & (smooth >= np.roll(smooth, -1, axis=1))
     peak[:, [0, -1]] = False
     d = []
-    for r in np.flatnonzero(~np.isnan(target)):
+    for r in np.flatnonzero(~np.isnan(target)) if rows is None else rows:
         cols = np.flatnonzero(peak[r])
         near = np.abs(cols - target[r])
         d.append(near.min() if near.size and near.min() <= search else np.inf)
@@ -192,6 +192,17 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))
     figures["crest_within_3"] = float(np.mean([d[1] for d in dist]))
     figures["crest_at_end_of_bend"] = list(dist[0])  # frame N, where the curve is first reached
+    # the same on the rows where the moved crest still is: a crest of a short-crested sea shortens and dies
+    own, alive = [], 0
+    for t in range(frames, n):
+        rows = np.flatnonzero(np.isfinite(res.out_skeletons[res.moved][t]) & np.isfinite(target))
+        if rows.size:
+            alive += 1
+            own.append(crest_distance(res.heights[t], target, rows=rows)[1] * rows.size)
+    covered = sum(int(np.sum(np.isfinite(res.out_skeletons[res.moved][t]) & np.isfinite(target)))
+                  for t in range(frames, n))
+    figures["crest_within_3_own_rows"] = float(sum(own) / covered) if covered else 0.0
+    figures["moved_crest_frames_after_bend"] = [alive, n - frames]
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))

@@ -74,6 +74,17 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
+def test_the_moved_crest_stays_on_the_curve_while_it_lives(figures, case):
+    # over the shot after the bend, on the rows where the moved crest still is: a short-crested sea's crest
+    # shortens (JONSWAP: 229 rows to 114) or dies (TMA 144²: 4 frames after the bend), and the rows it has
+    # left hold no crest to put there
+    f = figures[case, "heights"]
+    assert f["crest_within_3_own_rows"] >= (0.75 if case.startswith("jonswap") else 0.9), f
+    alive, frames = f["moved_crest_frames_after_bend"]
+    assert alive >= 1 and (alive == frames or case == "tma_144_chop15"), f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
 def test_crest_reaches_the_curve_when_the_bend_completes(figures, case):
     # frame N, where the curve is first reached; later frames are in bench/RESULTS.md (on the short-crested
     # seas the track goes over to another crest a few frames on)
