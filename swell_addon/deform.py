@@ -279,6 +279,7 @@ class Move:
 
 FIT_FADE_CURVATURE = True
 CREASE, CREASE_REACH = 0.3, 4
+HOLD_ALPHA = 0.5
 
 
 def _keep_curvature(blend, top, bottom, a, keep=None):
@@ -293,7 +294,9 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     """
     fade = (a > 0) & (a < 1)
     if keep is not None:
-        fade &= ~keep
+        # held only where the moved wave shows more than the water under it: where the fade runs across the
+        # crest's end, holding it kept the crease there (JONSWAP: every 2x spike of a frame on the held cells)
+        fade &= ~(keep & (a >= HOLD_ALPHA))
     if not fade.any():
         return blend
     r, c = np.nonzero(fade)

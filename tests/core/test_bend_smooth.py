@@ -48,17 +48,21 @@ def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
     np.testing.assert_array_equal(out[outside], bottom[outside])
 
 
-def test_cells_held_by_keep_are_not_corrected(monkeypatch):
+def test_crest_cells_are_held_where_the_moved_wave_shows(monkeypatch):
     top, bottom, region = _fade_scene()
     mv = _move(top, region, soft=8.0)
     keep = np.zeros_like(region)
     keep[:, 30:40] = True  # a crest line inside the fade
+    shows = keep & (mv.alpha >= deform.HOLD_ALPHA)
+    assert shows.any() and (keep & ~shows & (mv.alpha > 0)).any()
     free = mv.composite(top, bottom)
     held = mv.composite(top, bottom, keep=keep)
     monkeypatch.setattr(deform, "FIT_FADE_CURVATURE", False)
     uncorrected = mv.composite(top, bottom)
-    assert not np.allclose(free[keep], uncorrected[keep], atol=1e-4)
-    np.testing.assert_allclose(held[keep], uncorrected[keep], atol=1e-6)
+    assert not np.allclose(free[shows], uncorrected[shows], atol=1e-4)
+    np.testing.assert_allclose(held[shows], uncorrected[shows], atol=1e-6)  # where the wave shows: held
+    faint = keep & ~shows & (mv.alpha > 0)  # where the water under it shows more: fitted, as if not held
+    assert not np.allclose(held[faint], uncorrected[faint], atol=1e-4)
 
 
 def test_banded_solve_of_pieces_is_the_sparse_solve():
