@@ -17,10 +17,15 @@ from scipy import sparse
 
 from .errors import SwellInputError
 from .morph import bbox, grow
-from .structure import spd_solve
+from .structure import CROSS, spd_solve
 
 MODES = ("absolute", "follow")
-CROSS = ndi.generate_binary_structure(2, 1)
+# the cross-fade's curvature fit (Move.composite, _keep_curvature): on, where a residual above CREASE times the
+# fade's 99th-percentile wanted curvature counts as a crease, solved CREASE_REACH cells around it; the crest's
+# cells are held where the moved wave's opacity is at least HOLD_ALPHA
+FIT_FADE_CURVATURE = True
+CREASE, CREASE_REACH = 0.3, 4
+HOLD_ALPHA = 0.5
 
 
 def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mode: str = "absolute") -> np.ndarray:
@@ -275,11 +280,6 @@ class Move:
             out[sub] = _keep_curvature(out[sub], self.shifted[sub], background[sub], a[sub],
                                        None if keep is None else keep[sub])
         return np.where(self.active[:, None], out, height).astype(np.float32)
-
-
-FIT_FADE_CURVATURE = True
-CREASE, CREASE_REACH = 0.3, 4
-HOLD_ALPHA = 0.5
 
 
 def _keep_curvature(blend, top, bottom, a, keep=None):

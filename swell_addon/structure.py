@@ -69,7 +69,7 @@ def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: np.ndarray | None = None,
-             rtol: float = 1e-6, source: np.ndarray | None = None) -> np.ndarray:
+             rtol: float = 1e-6) -> np.ndarray:
     """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
 
     Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
@@ -78,8 +78,7 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
     the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
     too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
-    with a direct sparse solve if they do not converge. With ``source`` (``(H, W)``), the surface's
-    5-point Laplacian on the ``solve`` cells is ``source`` there instead of 0 (Poisson's equation).
+    with a direct sparse solve if they do not converge.
     """
     rows, cols = field.shape
     r_idx, c_idx = np.nonzero(solve)
@@ -92,8 +91,6 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     pull = 1e-4
     diag = np.full(n, pull)
     rhs = np.full(n, pull * float(field[known].mean()))
-    if source is not None:
-        rhs -= np.asarray(source, np.float64)[r_idx, c_idx]
     i_list, j_list = [], []
     for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
         nr, nc = r_idx + dy, c_idx + dx
