@@ -9,8 +9,9 @@ many frames, the crest's distance to the curve (median cells from
 each curve row to the nearest height maximum of the output row, frames N..T; share within 3 cells; the same
 share over only the rows where the moved crest still is, and in how many frames after N it still is), the
 roughness over the changed cells (worst frame's mean |Laplacian| ratio and 99.9th-percentile spike ratio),
-and a full decay of the moved wave (roughness, prominence left, detail kept, and how much of a known
-texture laid on the sea comes through it: std ratio and correlation).
+and a full decay of the moved wave (roughness, prominence left over a ring 16–20 cells out and across the
+crest itself, detail kept, and how much of a known texture laid on the sea comes through it: std ratio and
+correlation).
 """
 
 from __future__ import annotations

@@ -135,6 +135,26 @@ def decay_figures(inp: np.ndarray, out: np.ndarray, wave_mask: np.ndarray, sigma
                                         / high_pass(inp, sigma_base)[inner].std())
 
 
+def crest_prominence(before: np.ndarray, after: np.ndarray, line: np.ndarray, reach: float) -> float:
+    """How much of the crest stands above the water beside it after a decay, over before: per crest row, the
+    height on the line minus the mean of the heights ``reach`` cells either side, median over the rows.
+
+    Unlike :func:`decay_figures`' ring, which on a crowded sea lands on the next crest or trough (its
+    "before" can be near 0, and the ratio anything), this looks only across the crest itself.
+    """
+    rows = np.flatnonzero(np.isfinite(line))
+    cols = before.shape[1]
+    c = np.clip(np.rint(line[rows]).astype(int), 0, cols - 1)
+    lo, hi = np.clip(c - int(round(reach)), 0, cols - 1), np.clip(c + int(round(reach)), 0, cols - 1)
+
+    def stand(h):
+        return h[rows, c] - 0.5 * (h[rows, lo] + h[rows, hi])
+
+    b, a = stand(before), stand(after)
+    keep = b > 0
+    return float(np.median(a[keep]) / np.median(b[keep])) if keep.any() else float("nan")
+
+
 def high_pass(a: np.ndarray, sigma: float) -> np.ndarray:
     return a - ndi.gaussian_filter(a, sigma, mode="nearest")
 
@@ -217,6 +237,8 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     rough_d = roughness(res.deformed[t], flat)
     figures["decay_lap_mean"], figures["decay_lap_spike"] = rough_d
     figures["decay_prominence"], figures["decay_detail"] = decay_figures(res.deformed[t], flat, only > 0)
+    reach = max(3.0, (sk.spacing or 24.0) / 4.0)  # a quarter of the crest spacing: the crest's own faces
+    figures["decay_crest_prominence"] = crest_prominence(res.deformed[t], flat, res.out_skeletons[wave][t], reach)
     skel = {wave: res.out_skeletons[wave][t]}
     figures["decay_texture_kept"], figures["decay_texture_corr"] = texture_kept(
         lambda h: decay.decay_frame(h, only, skel, 0.0, p), res.deformed[t], only > 0)

@@ -93,6 +93,14 @@ def test_crest_reaches_the_curve_when_the_bend_completes(figures, case):
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
+def test_a_full_decay_leaves_little_of_the_crest(figures, case):
+    # measured across the crest itself (its height over the water a quarter spacing either side): the ring
+    # figure, decay_prominence, lands on the next crests of a crowded sea and is reported only
+    f = figures[case, "heights"]
+    assert f["decay_crest_prominence"] <= 0.2, f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
 @pytest.mark.parametrize("source", ["heights", "video"])
 def test_a_full_decay_keeps_the_seas_own_texture(figures, case, source):
     f = figures[case, source]
