@@ -8,7 +8,8 @@ run, so the ratio is what to compare across machines:
 - hole fill: ours (a whole onion peel against the candidate matrix with BLAS) vs. a per-pixel loop
   (``naive_fill`` in tests/reference_fill.py) on the same frames and holes;
 - decay, and inside Blender (with --blender): grid load, shape-key write per frame, the decay slider's round trip,
-  and a 100-frame shot end to end with peak memory.
+  a 100-frame shot end to end with peak memory, and Set Up Shot (its time and the memory its foam and velocity
+  add).
 
     python bench/run.py [--frames 48] [--naive-frames 2] [--blender] [--json]
 """
@@ -141,6 +142,13 @@ def bench_blender(frames_long: int = 100) -> dict:
         s.decay_ratio = v
     t_slider = (time.perf_counter() - t0) / 5
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base_rss
+    rss = _rss()
+    t0 = time.perf_counter()
+    bpy.ops.swell.setup_shot()  # the material, and every frame's foam and velocity on a hidden object
+    t_setup = time.perf_counter() - t0
+    bpy.context.scene.frame_set(81)
+    bpy.context.active_object.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    setup_added = _rss() - rss
     memory = _memory_pass(bpy, frames_long, seq_bytes)
     return {
         "blender": bpy.app.version_string,
@@ -149,6 +157,9 @@ def bench_blender(frames_long: int = 100) -> dict:
         "shape_key_write_ms_per_frame": ms(t_keys, frames_long),
         "shot_end_to_end_s": round(t_shot, 2),
         "slider_round_trip_ms": round(1000 * t_slider, 2),
+        "setup_shot_s": round(t_setup, 2),
+        # resident memory Set Up Shot added (the foam and velocity holder, evaluated), over the sequence's bytes
+        "setup_shot_rss_added_over_sequence_bytes": round(setup_added / seq_bytes, 2),
         # what the timed shot added to the process's peak resident memory, over the sequence's bytes
         "process_peak_rss_added_over_sequence_bytes": round(peak / seq_bytes, 2),
         "memory_over_sequence_bytes": memory,

@@ -3,16 +3,18 @@
 import math
 
 import bpy
-import numpy as np
 from mathutils import Vector
 
-from .grid_data import source_heights
+from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, check_memory
+from .frame_data import write_frame_data
+from .grid_data import key_heights
 
 MATERIAL = "Swell Water"
 
 
-def water_material(name, *, foam_from, foam_full):
-    """Principled water whose base colour turns to foam where the vertex is high (animates with the keys)."""
+def water_material(name):
+    """Principled water turning to white, rough foam where the grid's ``foam`` attribute says (see
+    frame_data.py: on the crests, with a fading trail), so it animates with the shot and needs no Python."""
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):  # always node-based from 5.0 on (the switch is deprecated there)
         mat.use_nodes = True
@@ -20,22 +22,19 @@ def water_material(name, *, foam_from, foam_full):
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
     bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
-    geo = nt.nodes.new("ShaderNodeNewGeometry")
-    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
-    ramp = nt.nodes.new("ShaderNodeMapRange")
+    foam = nt.nodes.new("ShaderNodeAttribute")
+    foam.attribute_type, foam.attribute_name = "GEOMETRY", "foam"
+    rough = nt.nodes.new("ShaderNodeMapRange")
+    rough.inputs["To Min"].default_value, rough.inputs["To Max"].default_value = 0.08, 0.7
     mix = nt.nodes.new("ShaderNodeMix")
     mix.data_type = "RGBA"
-    ramp.inputs["From Min"].default_value = foam_from
-    ramp.inputs["From Max"].default_value = max(foam_full, foam_from + 1e-3)
     mix.inputs[6].default_value = (0.02, 0.12, 0.16, 1.0)
     mix.inputs[7].default_value = (0.9, 0.93, 0.95, 1.0)
-    bsdf.inputs["Roughness"].default_value = 0.08
     bsdf.inputs["IOR"].default_value = 1.333
-    nt.links.new(geo.outputs["Position"], sep.inputs[0])
-    nt.links.new(sep.outputs["Z"], ramp.inputs["Value"])
-    nt.links.new(ramp.outputs["Result"], mix.inputs["Factor"])
+    nt.links.new(foam.outputs["Fac"], mix.inputs["Factor"])
+    nt.links.new(foam.outputs["Fac"], rough.inputs["Value"])
     nt.links.new(mix.outputs[2], bsdf.inputs["Base Color"])
-    nt.links.new(ramp.outputs["Result"], bsdf.inputs["Roughness"])
+    nt.links.new(rough.outputs["Result"], bsdf.inputs["Roughness"])
     nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
     return mat
 
@@ -79,9 +78,9 @@ def add_sky(context):
 def setup_shot(context, ob) -> None:
     """Water material with foam on the crests, a low coastal camera, a sun, a sky; Cycles on the CPU."""
     s = ob.swell
-    heights = source_heights(ob)
-    lo, hi = float(np.percentile(heights, 50)), float(heights.max())
-    mat = water_material(f"{ob.name} {MATERIAL}", foam_from=lo + 0.55 * (hi - lo), foam_full=hi * s.height_scale)
+    check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
+    write_frame_data(context, ob, key_heights(ob))  # first: if the keys cannot be read, nothing has changed
+    mat = water_material(f"{ob.name} {MATERIAL}")
     if ob.data.materials:
         ob.data.materials[0] = mat
     else:

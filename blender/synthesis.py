@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from ..swell_addon import check_memory, synthesize
+from ..swell_addon import BYTES_PER_CELL, FRAME_DATA_BYTES_PER_CELL, check_memory, synthesize
 from . import cache, grid
+from .frame_data import has_frame_data, write_frame_data
 from .grid_data import dry_land, source_heights
 from .settings import swell_params
 from .skeleton_view import cached_skeleton, show_skeleton, store_skeleton, video_for
@@ -13,7 +14,8 @@ from .target_input import target_columns
 def gather(context, ob):
     """Everything the pipeline needs, read from Blender on the main thread."""
     heights = source_heights(ob)
-    check_memory(heights.shape, what="synthesis")  # before the worker starts, not inside it
+    extra = FRAME_DATA_BYTES_PER_CELL if has_frame_data(ob) else 0  # the shot's foam and velocity, rewritten
+    check_memory(heights.shape, bytes_per_cell=BYTES_PER_CELL + extra, what="synthesis")  # before the worker
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
     sk = cached_skeleton(ob, heights.shape)
@@ -47,6 +49,8 @@ def apply_result(context, ob, res, sk_was_cached):
             store_skeleton(ob, res.input)
         grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
                               height_scale=s.height_scale)
+        if has_frame_data(ob):  # a shot's foam and velocity follow the new result
+            write_frame_data(context, ob, res.frames)
     except Exception:
         s.cache_id, s.result_token = before  # the grid shows its previous result's files again
         raise

@@ -1,17 +1,21 @@
 import bpy
 
 from ..blender.shot import setup_shot
-from .common import NeedsGrid, active_grid
+from ..swell_addon import SwellInputError
+from .common import NeedsGrid, active_grid, fail
 
 
 class SWELL_OT_setup_shot(NeedsGrid, bpy.types.Operator):
-    """Give the grid a water material with foam on the crests, and add a camera, a sun and a sky"""
+    """Water material with crest foam and its trail, velocities for motion blur, a camera, a sun and a sky"""
 
     bl_idname = "swell.setup_shot"
     bl_label = "Set Up Shot"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        setup_shot(context, active_grid(context))
+        try:
+            setup_shot(context, active_grid(context))
+        except (SwellInputError, MemoryError) as e:
+            return fail(self, e, subject="Set Up Shot")
         self.report({"INFO"}, "Shot ready: render with F12, or blender -b file.blend -a")
         return {"FINISHED"}

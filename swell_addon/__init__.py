@@ -10,6 +10,7 @@ __version__ = "0.1.0"
 from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
 from .deform import MODES, move_wave, row_offsets, shape_sequence, wave_region  # noqa: E402
 from .errors import SwellCancelled, SwellInputError  # noqa: E402
+from .foam import foam_and_velocity  # noqa: E402
 from .heightfield import (  # noqa: E402
     HeightSequence,
     ensure_writable_dir,
@@ -21,7 +22,13 @@ from .heightfield import (  # noqa: E402
     save_pc2,
 )
 from .holefill import FillParams, fill  # noqa: E402
-from .memory import BYTES_PER_CELL, IMPORT_BYTES_PER_CELL, LOAD_BYTES_PER_CELL, check_memory  # noqa: E402
+from .memory import (  # noqa: E402
+    BYTES_PER_CELL,
+    FRAME_DATA_BYTES_PER_CELL,
+    IMPORT_BYTES_PER_CELL,
+    LOAD_BYTES_PER_CELL,
+    check_memory,
+)
 from .params import default, help_text  # noqa: E402
 from .pipeline import SwellParams, SynthResult, default_margin, nearest_wave, synthesize  # noqa: E402
 from .samples import make_sample  # noqa: E402
@@ -30,11 +37,11 @@ from .target import columns_from_strokes, formula_strokes, load_target_json  # n
 from .video import load_video  # noqa: E402
 
 __all__ = [
-    "BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
+    "BYTES_PER_CELL", "FRAME_DATA_BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
     "DecayParams", "FillParams", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
     "check_memory", "columns_from_strokes", "decay_frame", "default", "default_margin", "ensure_writable_dir",
-    "extract", "help_text",
+    "extract", "foam_and_velocity", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
     "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "__version__",

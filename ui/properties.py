@@ -45,6 +45,9 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
                                                             "show (undo restores it with them)")
     video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                               description="Optional folder of gray video frames (foam bright) for the wave mask")
+    data_object: PointerProperty(name="Foam and Velocity Data", type=bpy.types.Object,
+                                 description="The add-on's hidden object holding every frame's foam and velocity "
+                                             "(made by Set Up Shot, kept up to date by Synthesize)")
     target: PointerProperty(name="Target", type=bpy.types.Object, poll=_target_poll,
                             description="Grease Pencil or curve object whose stroke is where the crest should go")
     target_source: EnumProperty(

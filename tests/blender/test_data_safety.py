@@ -258,10 +258,10 @@ def test_only_the_newest_results_are_kept():
     assert len(results) == keep and cache().result_file(ob) in results
 
 
-@pytest.mark.parametrize("job", ["load", "import", "synthesize"])
+@pytest.mark.parametrize("job", ["load", "import", "synthesize", "shot"])
 def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, monkeypatch, job):
     bpy.ops.wm.read_homefile(use_empty=True)
-    if job == "synthesize":
+    if job in ("synthesize", "shot"):
         assert bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES) == {"FINISHED"}
         ob = bpy.context.active_object
         ob.swell.target_source = "FORMULA"
@@ -275,10 +275,12 @@ def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, mon
             bpy.ops.swell.load_sample(rows=ROWS, cols=COLS, frames=FRAMES)
         elif job == "import":
             bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "h.npz"))
+        elif job == "shot":
+            bpy.ops.swell.setup_shot()
         else:
             bpy.ops.swell.synthesize()
     assert set(bpy.data.objects) == objects
-    if job == "synthesize":
+    if job in ("synthesize", "shot"):
         assert addon_module("blender.grid").state_hash(ob) == before
 
 

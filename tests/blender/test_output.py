@@ -220,3 +220,91 @@ def test_a_bat_pack_of_the_saved_shot_renders_elsewhere_without_the_add_on(saved
     here = _stats(_render_saved(["CYCLES", tmp_path / "gone.blend", tmp_path, 11], tmp_path))["11"]
     assert np.array(here["pixels"]).std() > 0.01
     assert np.abs(np.array(there["pixels"]) - np.array(here["pixels"])).mean() < 1e-6
+
+
+def _point_attribute(ob, frame, name, width):
+    bpy.context.scene.frame_set(frame)
+    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    attr = ev.data.attributes[name]
+    vals = np.empty(len(attr.data) * width, np.float32)
+    attr.data.foreach_get("vector" if width == 3 else "value", vals)
+    return vals.reshape(-1, width) if width == 3 else vals
+
+
+def test_the_shot_has_foam_and_velocity_on_every_frame(sample_grid):
+    from swell_addon import foam_and_velocity
+
+    ob = sample_grid
+    result = synthesized(ob)
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    holder = ob.swell.data_object
+    assert holder is not None and holder.hide_render and holder.hide_viewport
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    want = list(foam_and_velocity(result, fps=fps))
+    for i in (0, 5, len(result) - 1):
+        foam = _point_attribute(ob, ob.swell.frame_start + i, "foam", 1)
+        np.testing.assert_allclose(foam.reshape(result.shape[1:]), want[i][0], atol=1e-6)
+        vel = _point_attribute(ob, ob.swell.frame_start + i, "velocity", 3)
+        assert np.abs(vel[:, :2]).max() == 0.0  # the points move only up and down
+        np.testing.assert_allclose(vel[:, 2].reshape(result.shape[1:]), want[i][1] * ob.swell.height_scale,
+                                   atol=1e-5)
+    # in the first frame (no trail yet) the foam is on the highest water and none is on the lower half
+    first = ob.swell.frame_start
+    z = evaluated_co(ob, first)[:, 2]
+    foam = _point_attribute(ob, first, "foam", 1)
+    assert foam[z >= np.percentile(z, 99.5)].mean() > 0.5 and foam[z <= np.percentile(z, 50)].max() < 0.05
+    # later, foam stays behind where the crest was: some low water has foam, less than the crest's
+    z, foam = evaluated_co(ob, first + 8)[:, 2], _point_attribute(ob, first + 8, "foam", 1)
+    trail = foam[z <= np.percentile(z, 50)]
+    assert 0.2 < trail.max() < 1.0
+
+
+def test_synthesize_after_the_shot_moves_its_foam_with_the_crest(sample_grid):
+    ob = sample_grid
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    before = _point_attribute(ob, 12, "foam", 1).copy()
+    result = synthesized(ob)
+    after = _point_attribute(ob, 12, "foam", 1)
+    assert np.abs(after - before).max() > 0.5  # the crest moved, and its foam with it
+    from swell_addon import foam_and_velocity
+
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    want = list(foam_and_velocity(result, fps=fps))[-1][0]
+    np.testing.assert_allclose(after.reshape(result.shape[1:]), want, atol=1e-6)
+
+
+def test_a_duplicated_grid_gets_foam_of_its_own(sample_grid):
+    ob = sample_grid
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    original = _point_attribute(ob, 6, "foam", 1).copy()
+    bpy.ops.object.duplicate()
+    twin = bpy.context.active_object
+    assert twin is not ob and twin.swell.data_object == ob.swell.data_object  # shared until it writes
+    twin.swell.target_source, twin.swell.deform_frames = "FORMULA", 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    assert twin.swell.data_object != ob.swell.data_object
+    np.testing.assert_array_equal(_point_attribute(ob, 6, "foam", 1), original)  # the original's foam untouched
+
+
+def test_usd_export_of_a_shot_carries_its_foam_and_velocity(sample_grid, tmp_path):
+    from pxr import UsdGeom
+
+    from swell_addon import foam_and_velocity
+
+    ob = sample_grid
+    result = synthesized(ob)
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    bpy.context.view_layer.objects.active = ob
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="USD") == {"FINISHED"}
+    stage, points = _usd_frames(tmp_path / f"{bpy.path.clean_name(ob.name)}.usdc")
+    mesh = UsdGeom.Mesh(points.GetPrim())
+    foam = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("foam")
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    want = list(foam_and_velocity(result, fps=fps))
+    i = 7
+    t = ob.swell.frame_start + i
+    np.testing.assert_allclose(np.asarray(foam.Get(t)).reshape(result.shape[1:]), want[i][0], atol=1e-6)
+    up = stage.GetMetadata("upAxis")
+    vel = np.asarray(mesh.GetVelocitiesAttr().Get(t))
+    np.testing.assert_allclose(vel[:, 2 if up == "Z" else 1].reshape(result.shape[1:]),
+                               want[i][1] * ob.swell.height_scale, atol=1e-4)

@@ -1,0 +1,73 @@
+"""Foam and vertical velocity per cell and frame, from the heights (beyond the paper).
+
+Foam comes where a crest stands above the water around it (its height over a Gaussian of a quarter of the
+crest spacing), and stays behind as a fading trail once the crest has moved on, as the foam an Ocean
+modifier leaves does: ``foam_t = max(source_t, trail · foam_(t-1))``. Velocity is the heights' central
+difference in time (the grid's points move only up and down), for motion blur and exports.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from .errors import SwellInputError
+from .skeleton import wavelength
+
+TRAIL = 0.9  # foam kept from one frame to the next where no crest renews it (half gone in ~7 frames)
+FOAM_FROM, FOAM_FULL = 0.35, 0.85  # crest height over its surroundings, as a share of the first frame's top
+
+
+def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float = TRAIL
+                      ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Per frame, ``(foam, velocity)``: each ``(H, W)`` float32.
+
+    Parameters
+    ----------
+    frames : sequence of (H, W) ndarray of float
+        Heights, frame by frame (``len`` and indexing; each frame is read once, in order).
+    fps : float
+        Frames per second, > 0: the velocity is in height units per second.
+    trail : float
+        Share of the foam kept from one frame to the next, in [0, 1).
+
+    Yields
+    ------
+    foam : (H, W) ndarray of float32 in [0, 1]
+    velocity : (H, W) ndarray of float32
+        ``dh/dt``: central difference, one-sided at the first and last frame (0 for a single frame).
+    """
+    n = len(frames)
+    if n == 0:
+        return
+    if not np.isfinite(fps) or fps <= 0:
+        raise SwellInputError(f"fps must be > 0, got {fps!r}")
+    if not 0.0 <= trail < 1.0:
+        raise SwellInputError(f"foam trail must be in [0, 1), got {trail!r}")
+    first = np.asarray(frames[0], np.float32)
+    sigma = max(1.0, wavelength(first[None]) / 4.0)
+    scale = None
+    foam = None
+    prev, cur = None, first
+    for i in range(n):
+        nxt = np.asarray(frames[i + 1], np.float32) if i + 1 < n else None
+        above = cur - ndi.gaussian_filter(cur, sigma, mode="nearest")
+        if scale is None:
+            scale = max(float(np.percentile(above, 99.5)), 1e-9)
+        u = np.clip((above / scale - FOAM_FROM) / (FOAM_FULL - FOAM_FROM), 0.0, 1.0)
+        source = u * u * (3.0 - 2.0 * u)
+        foam = source if foam is None else np.maximum(source, trail * foam)
+        yield foam.astype(np.float32), _velocity(prev, cur, nxt, fps)
+        prev, cur = cur, nxt
+
+
+def _velocity(prev, cur, nxt, fps):
+    if prev is not None and nxt is not None:
+        return ((nxt - prev) * (0.5 * fps)).astype(np.float32)
+    if nxt is not None:
+        return ((nxt - cur) * fps).astype(np.float32)
+    if prev is not None:
+        return ((cur - prev) * fps).astype(np.float32)
+    return np.zeros_like(cur, np.float32)

@@ -1,0 +1,55 @@
+"""Foam on the crests with a trail behind them, and the heights' velocity."""
+
+import numpy as np
+import pytest
+
+from swell_addon import foam_and_velocity, make_sample
+from swell_addon.errors import SwellInputError
+
+
+def _moving_crest(frames=12, rows=20, cols=120, speed=4.0):
+    c = np.arange(cols)[None, None, :]
+    t = np.arange(frames)[:, None, None]
+    crest = 30.0 + speed * t
+    h = 0.2 * np.cos(2 * np.pi * c / 40.0) * 0.05 + np.exp(-((c - crest) / 4.0) ** 2)
+    return np.broadcast_to(h, (frames, rows, cols)).astype(np.float32), crest[:, 0, 0]
+
+
+def test_foam_is_on_the_crest_and_not_in_calm_water():
+    s = make_sample(rows=96, cols=128, frames=6, seed=0)
+    heights = s.seq.heights
+    out = list(foam_and_velocity(heights, fps=24.0))
+    foam = out[0][0]
+    assert foam.dtype == np.float32 and 0.0 <= foam.min() and foam.max() <= 1.0
+    rows = np.flatnonzero(np.isfinite(s.crest[0]))
+    on_crest = foam[rows, np.rint(s.crest[0][rows]).astype(int)]
+    calm = np.abs(np.arange(heights.shape[2])[None, :] - s.crest[0][:, None]) > 30  # far from the swell's crest
+    assert on_crest.mean() > 0.5, on_crest.mean()
+    assert foam[np.nan_to_num(calm, nan=True).astype(bool)].mean() < 0.05
+
+
+def test_the_foam_trails_behind_the_crest_and_fades():
+    heights, crest = _moving_crest()
+    foam = np.stack([f for f, _ in foam_and_velocity(heights, fps=24.0, trail=0.9)])
+    behind = int(round(crest[0]))  # where the crest was in frame 0
+    assert foam[0, 10, behind] > 0.9
+    left = foam[:, 10, behind]
+    assert np.all(np.diff(left[3:]) < 0) and left[-1] > 0.2  # fading, not gone: a trail
+    np.testing.assert_allclose(left[6] / left[5], 0.9, rtol=1e-5)
+    ahead = int(round(crest[-1])) + 15
+    assert foam[:, 10, ahead].max() < 0.05  # nothing ahead of the crest
+
+
+def test_velocity_is_the_heights_change_per_second():
+    heights, _ = _moving_crest()
+    vel = [v for _, v in foam_and_velocity(heights, fps=24.0)]
+    np.testing.assert_allclose(vel[5], (heights[6] - heights[4]) * 12.0, atol=1e-5)
+    np.testing.assert_allclose(vel[0], (heights[1] - heights[0]) * 24.0, atol=1e-5)
+    np.testing.assert_allclose(vel[-1], (heights[-1] - heights[-2]) * 24.0, atol=1e-5)
+
+
+@pytest.mark.parametrize("kw", [{"fps": 0.0}, {"fps": 24.0, "trail": 1.0}])
+def test_bad_settings_are_refused_with_the_value(kw):
+    heights, _ = _moving_crest(frames=2)
+    with pytest.raises(SwellInputError, match=str(list(kw.values())[-1])):
+        list(foam_and_velocity(heights, **kw))
