@@ -308,3 +308,26 @@ def test_usd_export_of_a_shot_carries_its_foam_and_velocity(sample_grid, tmp_pat
     vel = np.asarray(mesh.GetVelocitiesAttr().Get(t))
     np.testing.assert_allclose(vel[:, 2 if up == "Z" else 1].reshape(result.shape[1:]),
                                want[i][1] * ob.swell.height_scale, atol=1e-4)
+
+
+def test_motion_blur_blurs_what_moves(sample_grid, tmp_path):
+    """Cycles' motion blur on the shot: the render changes where the picture moves between frames."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from render_saved import preview_settings, render_frame
+
+    synthesized(sample_grid)
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    scene = bpy.context.scene
+    preview_settings(scene, "CYCLES")
+    scene.cycles.samples = 16
+    scene.render.resolution_x, scene.render.resolution_y = 160, 90
+    sharp = render_frame(scene, 6, tmp_path / "sharp.png")
+    scene.render.use_motion_blur, scene.render.motion_blur_shutter = True, 1.0
+    blurred = render_frame(scene, 6, tmp_path / "blurred.png")
+    scene.render.use_motion_blur = False
+    moved = np.abs(render_frame(scene, 7, tmp_path / "7.png") - render_frame(scene, 5, tmp_path / "5.png")).sum(1)
+    changed = np.abs(blurred - sharp).sum(1)
+    assert changed.max() > 0.1  # something is blurred
+    most = changed >= np.percentile(changed, 99)
+    # the most blurred pixels are where the picture moves most: 66% of them in its moving tenth (chance: 10%)
+    assert np.mean(moved[most] >= np.percentile(moved, 90)) >= 0.4
