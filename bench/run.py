@@ -144,7 +144,7 @@ def bench_blender(frames_long: int = 100) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base_rss
     rss = _rss()
     t0 = time.perf_counter()
-    bpy.ops.swell.setup_shot()  # the material, and every frame's foam and velocity on a hidden object
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}  # the material, every frame's foam and velocity
     t_setup = time.perf_counter() - t0
     bpy.context.scene.frame_set(81)
     bpy.context.active_object.evaluated_get(bpy.context.evaluated_depsgraph_get())

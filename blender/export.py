@@ -44,6 +44,8 @@ def export_scene_file(context, ob, path: Path, kind: str) -> Path:
         for o in selected:
             o.select_set(False)
         ob.select_set(True)
+        if not ob.select_get():  # a hidden grid cannot be selected: the exporter would write an empty file
+            raise OSError(f"{ob.name} is hidden or not in the view layer: show it to export it as {kind}")
         view_layer.objects.active = ob
         scene.frame_start, scene.frame_end = first, last
         if kind == "USD":
@@ -55,6 +57,8 @@ def export_scene_file(context, ob, path: Path, kind: str) -> Path:
         else:
             result = bpy.ops.wm.alembic_export(filepath=str(path), selected=True, start=first, end=last,
                                                as_background_job=False, evaluation_mode="RENDER", normals=False)
+    except RuntimeError as e:  # the exporter's own error report
+        raise OSError(f"Blender's {kind} exporter failed on {ob.name}: {e}") from None
     finally:
         ob.select_set(False)
         for o in selected:

@@ -2,11 +2,18 @@
 
 The values of all frames sit in one hidden mesh object of the add-on's (``Object.swell.data_object``): a
 point per cell and frame, its position holding ``(foam, velocity, 0)``. A Geometry Nodes modifier on the
-grid samples the points of the current frame (Scene Time → Sample Index) and stores them on the grid's
-points as the attributes ``foam`` (0–1) and ``velocity`` (a vector, m/s along z) that the water material,
-Cycles' motion blur and the USD and Alembic exporters read. The holder costs 12 bytes per cell and frame,
-as much as the shape keys themselves.
+grid, first in its stack, samples the points of the current frame (Scene Time → Sample Index, the index in
+integer maths: a float index is exact only up to 2²⁴ points) and stores them on the grid's points as the
+attributes ``foam`` (0–1) and ``velocity`` (a vector along z, in grid units per second) that the water
+material, Cycles' motion blur and the USD exporter read. The holder costs 12 bytes per cell and frame, as
+much as the shape keys themselves.
+
+Writing is in two steps, so that a failure leaves the shot as it was: :func:`prepare` works out the values
+and builds the new mesh, touching nothing in the scene; :func:`commit` swaps it in, and undoes itself if a
+step fails.
 """
+
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
@@ -14,33 +21,29 @@ import numpy as np
 from ..swell_addon import foam_and_velocity
 
 MODIFIER = "Swell Foam and Velocity"
-
-
-def _names(ob):
-    return f"{ob.name} Swell Data"
-
-
-OWNER = "swell_owner"  # custom property on the holder and the node tree: the cache id of the grid they serve
-
-
-def _owner(ob) -> str:
-    return ob.swell.cache_id or ob.name
+OWNER = "swell_frame_data"  # custom property: this holder or node tree was made by the add-on for one grid
 
 
 def has_frame_data(ob) -> bool:
+    """Whether the grid shows foam and velocity (Set Up Shot made them; Synthesize keeps them up to date)."""
     return ob.swell.data_object is not None and ob.modifiers.get(MODIFIER) is not None
 
 
-def _ours(idblock, ob) -> bool:
-    """Whether ``idblock`` serves this grid alone: a duplicated grid shares its original's holder and tree
-    until its first write, which then makes its own instead of changing the original's foam."""
-    return idblock is not None and idblock.get(OWNER) == _owner(ob)
+@dataclass
+class Prepared:
+    """A new holder mesh for one grid, not yet in the scene (see :func:`prepare`)."""
+
+    mesh: bpy.types.Mesh
+    frames: int
 
 
-def write_frame_data(context, ob, frames) -> None:
-    """Work out foam and velocity of ``frames`` (a sequence of ``(H, W)`` heights) and show them on ``ob``.
+def prepare(context, ob, frames) -> Prepared:
+    """Work out the foam and velocity of ``frames`` and build the holder's new mesh; the scene is untouched.
 
-    The values are worked out in full before the scene is touched; the holder's mesh is replaced whole.
+    Parameters
+    ----------
+    frames : sequence of (H, W) ndarray of float
+        The heights the grid shows, frame by frame (``len`` and indexing), in height units.
     """
     s = ob.swell
     n = s.rows * s.cols
@@ -48,68 +51,144 @@ def write_frame_data(context, ob, frames) -> None:
     values = np.zeros((len(frames), n, 3), np.float32)
     for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps)):
         values[i, :, 0] = foam.reshape(-1)
-        values[i, :, 1] = velocity.reshape(-1) * np.float32(s.height_scale)
-    mesh = bpy.data.meshes.new(_names(ob))
-    mesh.vertices.add(values.shape[0] * n)
-    mesh.vertices.foreach_set("co", values.reshape(-1))
-    holder = s.data_object
-    if not _ours(holder, ob):
-        holder = bpy.data.objects.new(_names(ob), mesh)
-        holder[OWNER] = _owner(ob)
-        for coll in ob.users_collection:
-            coll.objects.link(holder)
-        holder.hide_viewport = holder.hide_render = True
-        holder.hide_select = True
-        s.data_object = holder
-    else:
-        old = holder.data
-        holder.data = mesh
-        if old.users == 0:
-            bpy.data.meshes.remove(old)
-    _attach(ob, holder, frame_start=s.frame_start, frames=values.shape[0])
+        values[i, :, 1] = velocity.reshape(-1) * np.float32(s.height_scale)  # the grid's z is height × scale
+    mesh = bpy.data.meshes.new(f"{ob.name} Swell Data")
+    try:
+        mesh.vertices.add(values.shape[0] * n)
+        mesh.vertices.foreach_set("co", values.reshape(-1))
+    except BaseException:
+        bpy.data.meshes.remove(mesh)
+        raise
+    return Prepared(mesh, values.shape[0])
 
 
-def _attach(ob, holder, *, frame_start: int, frames: int) -> None:
+def discard(prepared: Prepared) -> None:
+    """Remove a prepared mesh that was not committed."""
+    if prepared.mesh.users == 0:
+        bpy.data.meshes.remove(prepared.mesh)
+
+
+def commit(context, ob, prepared: Prepared) -> None:
+    """Show ``prepared`` on ``ob``: the holder takes the new mesh and a new node tree reads it. Cheap, and
+    undone in full if any step fails; the old mesh and tree are removed once nothing uses them."""
+    s = ob.swell
+    old_holder = s.data_object
     mod = ob.modifiers.get(MODIFIER)
-    tree = mod.node_group if mod is not None else None
-    if not _ours(tree, ob):
-        tree = bpy.data.node_groups.new(_names(ob), "GeometryNodeTree")
-        tree[OWNER] = _owner(ob)
+    old_tree = mod.node_group if mod is not None else None
+    old_mesh = old_holder.data if _ours(old_holder, ob) else None
+    made = []
+    try:
+        if old_mesh is not None:
+            old_holder.data = prepared.mesh
+            holder = old_holder
+        else:  # none yet, or the one a duplicated grid still shares with its original: make this grid's own
+            holder = bpy.data.objects.new(prepared.mesh.name, prepared.mesh)
+            made.append(holder)
+            holder[OWNER] = True
+            for coll in ob.users_collection:
+                coll.objects.link(holder)
+            holder.hide_viewport = holder.hide_render = holder.hide_select = True
+            s.data_object = holder
+        tree = _new_tree(ob, holder, frame_start=s.frame_start, frames=prepared.frames, cells=s.rows * s.cols)
+        made.append(tree)
+        if mod is None:
+            mod = ob.modifiers.new(MODIFIER, "NODES")
+            made.append(mod)
+            _move_first(context, ob, mod)
+        mod.node_group = tree
+    except BaseException:
+        _undo(ob, old_holder, old_mesh, old_tree, made)
+        raise
+    if old_mesh is not None and old_mesh.users == 0:
+        bpy.data.meshes.remove(old_mesh)
+    if old_tree is not None and old_tree.get(OWNER) and old_tree.users == 0:
+        bpy.data.node_groups.remove(old_tree)
+
+
+def write_frame_data(context, ob, frames) -> None:
+    """:func:`prepare` then :func:`commit`: ``ob`` shows the foam and velocity of ``frames``."""
+    prepared = prepare(context, ob, frames)
+    try:
+        commit(context, ob, prepared)
+    except BaseException:
+        discard(prepared)
+        raise
+
+
+def _ours(idblock, ob) -> bool:
+    """Whether ``idblock`` is the add-on's and serves this grid alone: a duplicated grid shares its original's
+    holder until one of the two writes, which then makes its own instead of changing the other's foam."""
+    if idblock is None or not idblock.get(OWNER):
+        return False
+    return not any(o != ob and getattr(o, "swell", None) is not None and o.swell.data_object == idblock
+                   for o in bpy.data.objects)
+
+
+def _undo(ob, old_holder, old_mesh, old_tree, made) -> None:
+    """Put the grid's holder, its mesh and the modifier's tree back; remove what ``commit`` made."""
+    s = ob.swell
+    if old_mesh is not None:
+        old_holder.data = old_mesh  # the prepared mesh is left to the caller's discard()
+    s.data_object = old_holder
+    mod = ob.modifiers.get(MODIFIER)
+    for block in reversed(made):
+        if isinstance(block, bpy.types.Modifier):
+            ob.modifiers.remove(block)
+            mod = None
+        elif isinstance(block, bpy.types.NodeTree):
+            if mod is not None:
+                mod.node_group = old_tree
+            bpy.data.node_groups.remove(block)
+        elif isinstance(block, bpy.types.Object):
+            bpy.data.objects.remove(block)
+
+
+def _move_first(context, ob, mod) -> None:
+    # first in the stack: a modifier before it (a Subdivision, say) would change which point is which cell
+    index = list(ob.modifiers).index(mod)
+    if index:
+        with context.temp_override(object=ob, active_object=ob):
+            bpy.ops.object.modifier_move_to_index(modifier=mod.name, index=0)
+
+
+def _new_tree(ob, holder, *, frame_start: int, frames: int, cells: int):
+    tree = bpy.data.node_groups.new(f"{ob.name} Swell Data", "GeometryNodeTree")
+    tree[OWNER] = True
+    try:
         tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
         tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    _build(tree, holder, frame_start=frame_start, frames=frames)
-    if mod is None:
-        mod = ob.modifiers.new(MODIFIER, "NODES")
-    mod.node_group = tree
+        _build(tree, holder, frame_start=frame_start, frames=frames, cells=cells)
+    except BaseException:
+        bpy.data.node_groups.remove(tree)
+        raise
+    return tree
 
 
-def _math(tree, operation, a, b=None):
-    node = tree.nodes.new("ShaderNodeMath")
+def _int_math(tree, operation, *inputs):
+    node = tree.nodes.new("FunctionNodeIntegerMath")
     node.operation = operation
-    for socket, value in ((node.inputs[0], a), (node.inputs[1], b)):
-        if value is None:
-            continue
-        if isinstance(value, (int, float)):
-            socket.default_value = float(value)
+    for socket, value in zip(node.inputs, inputs):
+        if isinstance(value, int):
+            socket.default_value = value
         else:
             tree.links.new(value, socket)
     return node.outputs[0]
 
 
-def _build(tree, holder, *, frame_start: int, frames: int) -> None:
-    """The node tree: index = clamp(floor(frame) - start, 0, T - 1) · N + point index; sample; store."""
-    tree.nodes.clear()
+def _build(tree, holder, *, frame_start: int, frames: int, cells: int) -> None:
+    """index = clamp(floor(frame) - start, 0, T - 1) · cells + point index, in integers; sample; store."""
     nodes, links = tree.nodes, tree.links
     group_in, group_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     info = nodes.new("GeometryNodeObjectInfo")
     info.inputs["Object"].default_value = holder
     scene_time = nodes.new("GeometryNodeInputSceneTime")
-    frame = _math(tree, "FLOOR", _math(tree, "SUBTRACT", scene_time.outputs["Frame"], frame_start))
-    frame = _math(tree, "MINIMUM", _math(tree, "MAXIMUM", frame, 0.0), frames - 1)
-    count = nodes.new("GeometryNodeAttributeDomainSize")
-    links.new(group_in.outputs[0], count.inputs[0])
+    whole = nodes.new("FunctionNodeFloatToInt")
+    whole.rounding_mode = "FLOOR"
+    links.new(scene_time.outputs["Frame"], whole.inputs[0])
+    frame = _int_math(tree, "SUBTRACT", whole.outputs[0], frame_start)
+    frame = _int_math(tree, "MINIMUM", _int_math(tree, "MAXIMUM", frame, 0), frames - 1)
     index = nodes.new("GeometryNodeInputIndex")
-    at = _math(tree, "ADD", _math(tree, "MULTIPLY", frame, count.outputs["Point Count"]), index.outputs[0])
+    at = _int_math(tree, "MULTIPLY_ADD", frame, cells, index.outputs[0])
     sample = nodes.new("GeometryNodeSampleIndex")
     sample.data_type, sample.domain = "FLOAT_VECTOR", "POINT"
     position = nodes.new("GeometryNodeInputPosition")

@@ -3,8 +3,8 @@
 import numpy as np
 
 from ..swell_addon import BYTES_PER_CELL, FRAME_DATA_BYTES_PER_CELL, check_memory, synthesize
-from . import cache, grid
-from .frame_data import has_frame_data, write_frame_data
+from . import cache, frame_data, grid
+from .frame_data import has_frame_data
 from .grid_data import dry_land, source_heights
 from .settings import swell_params
 from .skeleton_view import cached_skeleton, show_skeleton, store_skeleton, video_for
@@ -41,18 +41,25 @@ def apply_result(context, ob, res, sk_was_cached):
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
     before = s.cache_id, s.result_token
+    # a shot's foam and velocity follow the new result: worked out before anything is written (decaying the
+    # frames once for them and the keys), swapped in last
+    shot = has_frame_data(ob)
+    frames = res.heights if shot else res.frames
+    prepared = frame_data.prepare(context, ob, frames) if shot else None
     try:
         # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
         cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                     out_skeleton_lines=lines)
         if not sk_was_cached:
             store_skeleton(ob, res.input)
-        grid.write_frame_keys(ob, res.frames, frame_start=s.frame_start, cell_size=s.cell_size,
+        grid.write_frame_keys(ob, frames, frame_start=s.frame_start, cell_size=s.cell_size,
                               height_scale=s.height_scale)
-        if has_frame_data(ob):  # a shot's foam and velocity follow the new result
-            write_frame_data(context, ob, res.frames)
+        if prepared is not None:
+            frame_data.commit(context, ob, prepared)
     except Exception:
         s.cache_id, s.result_token = before  # the grid shows its previous result's files again
+        if prepared is not None:
+            frame_data.discard(prepared)
         raise
     s.baked = True
     if res.moved:

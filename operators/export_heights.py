@@ -38,13 +38,15 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
         ob = active_grid(context)
         folder = Path(bpy.path.abspath(self.directory or "//swell_export/"))
         try:
-            heights = result_heights(ob)
             ensure_writable_dir(folder)
             name = bpy.path.clean_name(ob.name)
+            if self.format in SCENE_FORMATS:  # Blender's exporters read the scene: no heights to gather
+                out = export_scene_file(context, ob, folder / f"{name}{SCENE_FORMATS[self.format]}", self.format)
+                self.report({"INFO"}, f"Exported {ob.swell.frames} frames to {out}")
+                return {"FINISHED"}
+            heights = result_heights(ob)
             if self.format == "EXR":
                 out = save_exr_sequence(folder / name, heights, prefix="height_", start=ob.swell.frame_start)[0].parent
-            elif self.format in SCENE_FORMATS:
-                out = export_scene_file(context, ob, folder / f"{name}{SCENE_FORMATS[self.format]}", self.format)
             elif self.format == "NPZ":
                 out = save_npz(folder / f"{name}.npz", heights, cell_size=np.float32(ob.swell.cell_size))
             else:

@@ -43,6 +43,10 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             synthesis.apply_result(context, ob, res, inputs[4] is not None)
         except OSError as e:
             return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
+        except Exception as e:  # after the cache: the keys may already show part of the new result
+            return fail(self, f"{ob.name}: writing the result failed ({type(e).__name__}: {e}); the grid keeps its "
+                              "previous cache files, and its shape keys may show part of the new result: run "
+                              "Synthesize again")
         self.report({"INFO"}, synthesis.summary(res, time.perf_counter() - t0))
         return {"FINISHED"}
 

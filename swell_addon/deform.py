@@ -20,10 +20,9 @@ from .morph import bbox, grow
 from .structure import CROSS, spd_solve
 
 MODES = ("absolute", "follow")
-# the cross-fade's curvature fit (Move.composite, _keep_curvature): on, where a residual above CREASE times the
+# the cross-fade's curvature fit (Move.composite(fit=True), _keep_curvature): a residual above CREASE times the
 # fade's 99th-percentile wanted curvature counts as a crease, solved CREASE_REACH cells around it; the crest's
 # cells are held where the moved wave's opacity is at least HOLD_ALPHA
-FIT_FADE_CURVATURE = True
 CREASE, CREASE_REACH = 0.3, 4
 HOLD_ALPHA = 0.5
 
@@ -254,7 +253,7 @@ class Move:
         return out
 
     def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0,
-                  keep: np.ndarray | None = None, fit: bool = True) -> np.ndarray:
+                  keep: np.ndarray | None = None, fit: bool = False) -> np.ndarray:
         """The moved wave over the background, on rows that move; ``height`` elsewhere.
 
         Smooth parts blend linearly, ``alpha·shifted + (1 - alpha)·background``. Fine detail blends with
@@ -276,7 +275,7 @@ class Move:
             linear = w * ds + (1 - w) * db
             norm = np.sqrt(w * w + (1 - w) * (1 - w))
             out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
-        if fit and FIT_FADE_CURVATURE and box is not None and sigma > 0:
+        if fit and box is not None and sigma > 0:
             out[sub] = _keep_curvature(out[sub], self.shifted[sub], background[sub], a[sub],
                                        None if keep is None else keep[sub])
         return np.where(self.active[:, None], out, height).astype(np.float32)
@@ -416,7 +415,8 @@ CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with
 ROUGH_BETWEEN = 0.5  # or when the water between the waves varies by more than this share of the waves' own spread
 
 
-def cross_fade_width(height: np.ndarray, waves: np.ndarray, margin: int, spacing: float) -> float:
+def cross_fade_width(height: np.ndarray, waves: np.ndarray, margin: int, spacing: float, *,
+                     crowded: bool | None = None) -> float:
     """How many cells the moved strip's edge fades over (``move_wave``'s ``soft``), from the first frame.
 
     A sea crowded with crests needs a wider cross-fade where the moved strip meets water that moved
@@ -424,7 +424,7 @@ def cross_fade_width(height: np.ndarray, waves: np.ndarray, margin: int, spacing
     slopes creases it (TMA 144²: a 3-cell fade in a 72-cell swell gave a 6.6x |Laplacian| spike, a 7-cell one
     1.6x). A swell over calm water does with a narrow one, which keeps the filled water steady.
     """
-    if sea_is_crowded(height, waves, margin):
+    if crowded if crowded is not None else sea_is_crowded(height, waves, margin):
         return max(margin / 2.0, spacing / 10.0)
     return max(margin / 5.0, 2.0)
 

@@ -17,7 +17,8 @@ from .errors import SwellInputError
 from .skeleton import wavelength
 
 TRAIL = 0.9  # foam kept from one frame to the next where no crest renews it (half gone in ~7 frames)
-FOAM_FROM, FOAM_FULL = 0.35, 0.85  # crest height over its surroundings, as a share of the first frame's top
+FOAM_FROM, FOAM_FULL = 0.35, 0.85  # crest height over its surroundings, as a share of the shot's tallest
+SCALE_FRAMES = 8
 
 
 def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float = TRAIL
@@ -27,7 +28,8 @@ def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float 
     Parameters
     ----------
     frames : sequence of (H, W) ndarray of float
-        Heights, frame by frame (``len`` and indexing; each frame is read once, in order).
+        Heights, frame by frame (``len`` and indexing; read in order, and up to 8 spread frames first for
+        the foam's scale).
     fps : float
         Frames per second, > 0: the velocity is in height units per second.
     trail : float
@@ -48,19 +50,25 @@ def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float 
         raise SwellInputError(f"foam trail must be in [0, 1), got {trail!r}")
     first = np.asarray(frames[0], np.float32)
     sigma = max(1.0, wavelength(first[None]) / 4.0)
-    scale = None
+    # the tallest crest of up to 8 frames spread over the shot sets the scale: a shot that opens on calm water
+    # does not foam on its ripples (or all over, once the swell comes)
+    picks = np.unique(np.linspace(0, n - 1, min(n, SCALE_FRAMES)).astype(int))
+    scale = max(max(float(np.percentile(_above(np.asarray(frames[i], np.float32), sigma), 99.5)) for i in picks),
+                1e-9)
     foam = None
     prev, cur = None, first
     for i in range(n):
         nxt = np.asarray(frames[i + 1], np.float32) if i + 1 < n else None
-        above = cur - ndi.gaussian_filter(cur, sigma, mode="nearest")
-        if scale is None:
-            scale = max(float(np.percentile(above, 99.5)), 1e-9)
-        u = np.clip((above / scale - FOAM_FROM) / (FOAM_FULL - FOAM_FROM), 0.0, 1.0)
+        u = np.clip((_above(cur, sigma) / scale - FOAM_FROM) / (FOAM_FULL - FOAM_FROM), 0.0, 1.0)
         source = u * u * (3.0 - 2.0 * u)
         foam = source if foam is None else np.maximum(source, trail * foam)
         yield foam.astype(np.float32), _velocity(prev, cur, nxt, fps)
         prev, cur = cur, nxt
+
+
+def _above(height, sigma):
+    """How far each cell stands above the water around it (a Gaussian of ``sigma`` cells)."""
+    return height - ndi.gaussian_filter(height, sigma, mode="nearest")
 
 
 def _velocity(prev, cur, nxt, fps):

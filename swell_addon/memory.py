@@ -15,9 +15,10 @@ from .heightfield import free_memory
 BYTES_PER_CELL = 12
 LOAD_BYTES_PER_CELL = 36
 IMPORT_BYTES_PER_CELL = 34
-# a shot's foam and velocity (Set Up Shot; Synthesize again once a grid has them): 12.8 B measured (3.19x the
-# sequence in Blender 4.5), a point per cell and frame on a hidden object
-FRAME_DATA_BYTES_PER_CELL = 16
+# a shot's foam and velocity (Set Up Shot; Synthesize again once a grid has them), at their peak: the heights
+# read (4 B), the values (12 B), the new holder mesh (12.8 B measured: 3.19x the sequence in Blender 4.5) and
+# the old one until it is swapped out (12.8 B)
+FRAME_DATA_BYTES_PER_CELL = 44
 
 
 def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL, what: str = "job") -> None:

@@ -374,7 +374,7 @@ class BentFrame:
 
 # the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
 # are: on a crowded sea the crest can lie in the fade, and fitting it moved its height maximum (JONSWAP: 71% of
-# the curve's rows within 3 cells when the bend completes, 66% with 2 columns held, 69% with 4)
+# the curve's rows within 3 cells when the bend completes, 66% with 2 columns held, 70% with 4)
 KEEP_CREST = 4
 
 
@@ -396,10 +396,10 @@ def _plan_bend(heights, sk, moved, target, params) -> _Bend:
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
     spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
-    soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing)
     # over calm water a linear fade creases nothing (the sample: mean |Laplacian| 1.05x with it, 1.02x fitted),
-    # so the fit's 5-6 ms a frame is spent only on a crowded sea
+    # so the fade's curvature fit (5-6 ms a frame) runs only on a crowded sea
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
+    soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
     return _Bend(moved, own, shapes, margin, soft, params, crowded)
 
 

@@ -134,11 +134,13 @@ def spd_solve(matrix, solve: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     banded Cholesky when a numbering keeps the band narrow, else a direct sparse solve."""
     r_idx, c_idx = np.nonzero(solve)
     coo = sparse.triu(matrix, format="coo")
-    x = banded_spd_solve(r_idx, c_idx, (coo.data, coo.row, coo.col), rhs)
+    # in double precision: a least-squares system's normal equations square its condition number (float32 was
+    # off by up to 7e-3 of the solution on a 60-cell fade)
+    x = banded_spd_solve(r_idx, c_idx, (coo.data, coo.row, coo.col), rhs, dtype=np.float64)
     return x if x is not None else sparse_linalg.spsolve(sparse.csc_matrix(matrix), rhs)
 
 
-def banded_spd_solve(r_idx, c_idx, upper, rhs):
+def banded_spd_solve(r_idx, c_idx, upper, rhs, *, dtype=np.float32):
     """Solve the SPD system given by its upper triangle ``(values, rows, cols)`` (diagonal included) by banded
     Cholesky, or None when no numbering keeps the band narrow.
 
@@ -164,12 +166,12 @@ def banded_spd_solve(r_idx, c_idx, upper, rhs):
     width = int(np.abs(pos[i_all] - pos[j_all]).max()) if i_all.size else 0
     if (width + 1) * n > BANDED_MAX_ENTRIES:
         return None
-    # float32 in LAPACK's layout, so the solve works in place: the band is the fill's largest array, and
-    # single precision stays within 2e-6 of the float64 solve on the sample's holes
-    band = np.zeros((width + 1, n), np.float32, order="F")
+    # float32 by default, in LAPACK's layout, so the solve works in place: the band is the fill's largest array,
+    # and single precision stays within 2e-6 of the float64 solve on the sample's holes (Laplace's equation)
+    band = np.zeros((width + 1, n), dtype, order="F")
     lo, hi = np.minimum(pos[i_all], pos[j_all]), np.maximum(pos[i_all], pos[j_all])
     band[width + lo - hi, hi] = values
-    b = np.empty(n, np.float32)
+    b = np.empty(n, dtype)
     b[pos] = rhs
     with one_blas_thread():
         return linalg.solveh_banded(band, b, overwrite_ab=True, overwrite_b=True, check_finite=False)[pos]

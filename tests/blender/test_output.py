@@ -169,10 +169,12 @@ def test_usd_export_holds_one_time_sample_per_frame_with_the_result(sample_grid,
     bpy.ops.object.camera_add()  # another object, selected too: not exported, and still selected after
     cam = bpy.context.active_object
     bpy.context.view_layer.objects.active = ob
-    bpy.context.scene.frame_set(5)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 3, 40  # the artist's range, not the grid's: put back after
+    scene.frame_set(5)
     assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="USD") == {"FINISHED"}
     assert cam.select_get() and bpy.context.view_layer.objects.active == ob
-    assert bpy.context.scene.frame_current == 5
+    assert (scene.frame_start, scene.frame_end, scene.frame_current) == (3, 40, 5)
     stage, points = _usd_frames(tmp_path / f"{bpy.path.clean_name(ob.name)}.usdc")
     times = points.GetTimeSamples()
     assert [int(t) for t in times] == list(range(ob.swell.frame_start, ob.swell.frame_start + len(result)))
@@ -188,11 +190,12 @@ def test_alembic_export_plays_the_same_shot_when_imported(sample_grid, tmp_path)
     result = synthesized(ob)
     assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="ABC") == {"FINISHED"}
     path = tmp_path / f"{bpy.path.clean_name(ob.name)}.abc"
+    first = ob.swell.frame_start
     bpy.ops.wm.read_homefile(use_empty=True)
     assert bpy.ops.wm.alembic_import(filepath=str(path), as_background_job=False) == {"FINISHED"}
     (imported,) = [o for o in bpy.context.scene.objects if o.type == "MESH"]
     for i in (0, 5, len(result) - 1):
-        co = evaluated_co(imported, 1 + i)
+        co = evaluated_co(imported, first + i)
         z = co[:, 2].reshape(result.shape[1:])
         np.testing.assert_allclose(z, result[i], atol=1e-5)
 
@@ -273,17 +276,48 @@ def test_synthesize_after_the_shot_moves_its_foam_with_the_crest(sample_grid):
     np.testing.assert_allclose(after.reshape(result.shape[1:]), want, atol=1e-6)
 
 
-def test_a_duplicated_grid_gets_foam_of_its_own(sample_grid):
+def _ours(kind):
+    addon = addon_module("blender.frame_data")
+    return [b for b in getattr(bpy.data, kind) if b.get(addon.OWNER)]
+
+
+@pytest.mark.parametrize("first_write", ["synthesize", "setup_shot"])
+def test_a_duplicated_grid_gets_foam_of_its_own(sample_grid, first_write):
     ob = sample_grid
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     original = _point_attribute(ob, 6, "foam", 1).copy()
     bpy.ops.object.duplicate()
     twin = bpy.context.active_object
-    assert twin is not ob and twin.swell.data_object == ob.swell.data_object  # shared until it writes
+    assert twin is not ob and twin.swell.data_object == ob.swell.data_object  # shared until one of them writes
     twin.swell.target_source, twin.swell.deform_frames = "FORMULA", 6
-    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    assert getattr(bpy.ops.swell, first_write)() == {"FINISHED"}
     assert twin.swell.data_object != ob.swell.data_object
+    assert twin.modifiers["Swell Foam and Velocity"].node_group != ob.modifiers["Swell Foam and Velocity"].node_group
     np.testing.assert_array_equal(_point_attribute(ob, 6, "foam", 1), original)  # the original's foam untouched
+
+
+def test_set_up_shot_again_or_after_a_save_as_replaces_the_foam_data_without_leaving_any(sample_grid, tmp_path):
+    ob = sample_grid
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "a.blend"))
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "b.blend"))  # beside it: the grid gets a new cache id
+    ob = bpy.data.objects[ob.name]
+    ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    (holder,) = _ours("objects")
+    assert len(_ours("node_groups")) == 1 and holder == ob.swell.data_object
+    assert [m for m in bpy.data.meshes if m.users == 0] == []  # every replaced holder mesh was removed
+    assert [m for m in bpy.data.meshes if m.name.startswith(f"{ob.name} Swell Data")] == [holder.data]
+    assert [m.name for m in ob.modifiers].count("Swell Foam and Velocity") == 1
+    assert ob.modifiers[0].name == "Swell Foam and Velocity"
+
+
+def test_the_foam_modifier_goes_first_in_a_stack_the_artist_made(sample_grid):
+    ob = sample_grid
+    ob.modifiers.new("Artist's Subdivision", "SUBSURF")
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    assert [m.name for m in ob.modifiers] == ["Swell Foam and Velocity", "Artist's Subdivision"]
 
 
 def test_usd_export_of_a_shot_carries_its_foam_and_velocity(sample_grid, tmp_path):

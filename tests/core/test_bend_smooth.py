@@ -2,7 +2,6 @@
 
 import numpy as np
 from scipy import ndimage as ndi
-from scipy import sparse
 from scipy.sparse import linalg as sparse_linalg
 
 from swell_addon import deform, structure
@@ -33,7 +32,7 @@ def _curvature(a):
 def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
     top, bottom, region = _fade_scene()
     mv = _move(top, region, soft=8.0)
-    out = mv.composite(top, bottom)
+    out = mv.composite(top, bottom, fit=True)
     fade = ndi.binary_dilation((mv.alpha > 0) & (mv.alpha < 1))
     a = mv.alpha[fade]
     own = (a * _curvature(top)[fade] + (1 - a) * _curvature(bottom)[fade]).mean()  # the two surfaces' own
@@ -48,16 +47,15 @@ def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
     np.testing.assert_array_equal(out[outside], bottom[outside])
 
 
-def test_crest_cells_are_held_where_the_moved_wave_shows(monkeypatch):
+def test_crest_cells_are_held_where_the_moved_wave_shows():
     top, bottom, region = _fade_scene()
     mv = _move(top, region, soft=8.0)
     keep = np.zeros_like(region)
     keep[:, 30:40] = True  # a crest line inside the fade
     shows = keep & (mv.alpha >= deform.HOLD_ALPHA)
     assert shows.any() and (keep & ~shows & (mv.alpha > 0)).any()
-    free = mv.composite(top, bottom)
-    held = mv.composite(top, bottom, keep=keep)
-    monkeypatch.setattr(deform, "FIT_FADE_CURVATURE", False)
+    free = mv.composite(top, bottom, fit=True)
+    held = mv.composite(top, bottom, keep=keep, fit=True)
     uncorrected = mv.composite(top, bottom)
     assert not np.allclose(free[shows], uncorrected[shows], atol=1e-4)
     np.testing.assert_allclose(held[shows], uncorrected[shows], atol=1e-6)  # where the wave shows: held
@@ -72,8 +70,8 @@ def test_banded_solve_of_pieces_is_the_sparse_solve():
     ring[:, 20] = False  # cut into two pieces coupled only through the least-squares ring below
     fitted = ndi.binary_dilation(ring, structure=structure.CROSS)
     lap = deform._laplacian_matrix(fitted, ring)
-    normal = (lap.T @ lap).tocsr() + sparse.identity(lap.shape[1]) * 1e-3
+    normal = (lap.T @ lap).tocsr()  # the fade fit's normal equations, as solved in the pipeline
     rhs = np.random.default_rng(0).normal(size=lap.shape[1])
     want = sparse_linalg.spsolve(normal.tocsc(), rhs)
     got = structure.spd_solve(normal, ring, rhs)
-    np.testing.assert_allclose(got, want, rtol=2e-3, atol=2e-3 * np.abs(want).max())
+    np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())

@@ -23,9 +23,9 @@ def test_foam_is_on_the_crest_and_not_in_calm_water():
     assert foam.dtype == np.float32 and 0.0 <= foam.min() and foam.max() <= 1.0
     rows = np.flatnonzero(np.isfinite(s.crest[0]))
     on_crest = foam[rows, np.rint(s.crest[0][rows]).astype(int)]
-    calm = np.abs(np.arange(heights.shape[2])[None, :] - s.crest[0][:, None]) > 30  # far from the swell's crest
+    far = np.abs(np.arange(heights.shape[2])[None, :] - s.crest[0][rows, None]) > 30  # far from the swell's crest
     assert on_crest.mean() > 0.5, on_crest.mean()
-    assert foam[np.nan_to_num(calm, nan=True).astype(bool)].mean() < 0.05
+    assert foam[rows][far].mean() < 0.05
 
 
 def test_the_foam_trails_behind_the_crest_and_fades():
@@ -38,6 +38,16 @@ def test_the_foam_trails_behind_the_crest_and_fades():
     np.testing.assert_allclose(left[6] / left[5], 0.9, rtol=1e-5)
     ahead = int(round(crest[-1])) + 15
     assert foam[:, 10, ahead].max() < 0.05  # nothing ahead of the crest
+
+
+def test_a_shot_that_opens_on_calm_water_does_not_foam_on_its_ripples():
+    heights, _ = _moving_crest(frames=10)
+    heights = heights.copy()
+    calm = 0.01 * np.cos(2 * np.pi * np.arange(heights.shape[2]) / 40.0)
+    heights[:4] = calm  # ripples only: the swell arrives at frame 4
+    foam = np.stack([f for f, _ in foam_and_velocity(heights, fps=24.0)])
+    assert foam[:4].max() < 0.05  # ripples are no crest
+    assert foam[9].max() > 0.9  # the swell's crest foams
 
 
 def test_velocity_is_the_heights_change_per_second():
