@@ -5,7 +5,7 @@ point per cell and frame, its position holding ``(foam, velocity, 0)``. A Geomet
 grid, first in its stack, samples the points of the current frame (Scene Time → Sample Index, the index in
 integer maths: a float index is exact only up to 2²⁴ points) and stores them on the grid's points as the
 attributes ``foam`` (0–1) and ``velocity`` (a vector along z, in grid units per second) that the water
-material, Cycles' motion blur and the USD exporter read. The holder costs 12 bytes per cell and frame, as
+material and the USD exporter read. The holder costs 12 bytes per cell and frame, as
 much as the shape keys themselves.
 
 Writing is in two steps, so that a failure leaves the shot as it was: :func:`prepare` works out the values
