@@ -149,6 +149,9 @@ def bench_blender(frames_long: int = 100) -> dict:
     bpy.context.scene.frame_set(81)
     bpy.context.active_object.evaluated_get(bpy.context.evaluated_depsgraph_get())
     setup_added = _rss() - rss
+    t0 = time.perf_counter()
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # again, now keeping the shot's foam and velocity too
+    t_shot_with_foam = time.perf_counter() - t0
     memory = _memory_pass(bpy, frames_long, seq_bytes)
     return {
         "blender": bpy.app.version_string,
@@ -158,6 +161,7 @@ def bench_blender(frames_long: int = 100) -> dict:
         "shot_end_to_end_s": round(t_shot, 2),
         "slider_round_trip_ms": round(1000 * t_slider, 2),
         "setup_shot_s": round(t_setup, 2),
+        "shot_end_to_end_with_foam_s": round(t_shot_with_foam, 2),
         # resident memory Set Up Shot added (the foam and velocity holder, evaluated), over the sequence's bytes
         "setup_shot_rss_added_over_sequence_bytes": round(setup_added / seq_bytes, 2),
         # what the timed shot added to the process's peak resident memory, over the sequence's bytes
