@@ -365,3 +365,10 @@ def test_motion_blur_blurs_what_moves(sample_grid, tmp_path):
     most = changed >= np.percentile(changed, 99)
     # the most blurred pixels are where the picture moves most: 66% of them in its moving tenth (chance: 10%)
     assert np.mean(moved[most] >= np.percentile(moved, 90)) >= 0.4
+
+
+def test_a_hidden_grid_is_refused_for_usd_rather_than_exported_empty(sample_grid, tmp_path):
+    sample_grid.hide_set(True)
+    with pytest.raises(RuntimeError, match="hidden"):
+        bpy.ops.swell.export_heights(directory=str(tmp_path), format="USD")
+    assert not list(tmp_path.glob("*.usdc"))
