@@ -64,19 +64,30 @@ def add_sun(context):
     sun.rotation_euler = (math.radians(50), math.radians(10), math.radians(-30))
 
 
-def add_sky(context):
-    world = context.scene.world or bpy.data.worlds.new("Swell World")
-    context.scene.world = world
+WORLD = "swell_world"  # custom property: a world the add-on made
+
+
+def add_sky(context) -> bool:
+    """A plain sky, on a world of the add-on's own; a world the artist made is left as it is (False then)."""
+    scene = context.scene
+    if scene.world is not None and not scene.world.get(WORLD):
+        return False
+    world = scene.world or bpy.data.worlds.new("Swell World")
+    world[WORLD] = True
+    scene.world = world
     if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
     bg = world.node_tree.nodes.get("Background")
     if bg is not None:
         bg.inputs["Color"].default_value = (0.45, 0.6, 0.8, 1.0)
         bg.inputs["Strength"].default_value = 0.8
+    return True
 
 
-def setup_shot(context, ob) -> None:
-    """Water material with foam on the crests, a low coastal camera, a sun, a sky; Cycles on the CPU."""
+def setup_shot(context, ob) -> bool:
+    """Water material with foam on the crests, a low coastal camera, a sun, a sky; Cycles on the CPU.
+
+    Returns whether the sky was set (a world the artist made is kept as it is)."""
     s = ob.swell
     check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
     write_frame_data(context, ob, key_heights(ob))  # first: if the keys cannot be read, nothing has changed
@@ -88,8 +99,9 @@ def setup_shot(context, ob) -> None:
     width, depth = (s.cols - 1) * s.cell_size, (s.rows - 1) * s.cell_size
     add_camera(context, ob, width, depth)
     add_sun(context)
-    add_sky(context)
+    sky = add_sky(context)
     scene = context.scene
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 32
     scene.cycles.device = "CPU"
+    return sky

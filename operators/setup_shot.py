@@ -14,8 +14,9 @@ class SWELL_OT_setup_shot(NeedsGrid, bpy.types.Operator):
 
     def execute(self, context):
         try:
-            setup_shot(context, active_grid(context))
+            sky = setup_shot(context, active_grid(context))
         except (SwellInputError, MemoryError) as e:
             return fail(self, e, subject="Set Up Shot")
-        self.report({"INFO"}, "Shot ready: render with F12, or blender -b file.blend -a")
+        kept = "" if sky else " (the scene's own world was kept)"
+        self.report({"INFO"}, f"Shot ready{kept}: render with F12, or blender -b file.blend -a")
         return {"FINISHED"}
