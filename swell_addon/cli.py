@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -72,7 +73,8 @@ def build_parser():
     y.add_argument("--alpha", type=float, default=FillParams.alpha, help=_help(FillParams, "alpha"))
     y.add_argument("--window", type=int, default=FillParams.window, help=_help(FillParams, "window"))
     y.add_argument("--seed", type=int, default=SwellParams.seed, help=_help(SwellParams, "seed"))
-    y.add_argument("--out", required=True, type=Path)
+    y.add_argument("--out", required=True, type=Path,
+                   help="an .npz (heights, masks, skeletons), or a folder of EXR frames frame_0001.exr... (channel Y)")
     y.add_argument("--json", action="store_true")
     return p
 
@@ -117,14 +119,41 @@ def _load(args):
     return seq, frames, time.perf_counter() - t0
 
 
-def _check_out(path: Path):
+FRAME_NAME = re.compile(r"frame_\d{4,}\.exr")
+
+
+def _check_out(path: Path, *, folder_ok: bool = False):
+    """An ``.npz`` to write, or (``folder_ok``) a folder of EXR frames: new, empty, or holding only frames."""
     from .heightfield import ensure_writable_dir
 
     if path.suffix.lower() != ".npz":
-        raise SwellInputError(f"{path}: output must be an .npz file")
+        if not folder_ok:
+            raise SwellInputError(f"{path}: output must be an .npz file")
+        if path.exists() and not path.is_dir():
+            raise SwellInputError(f"{path}: output is a file, not a folder of EXR frames (or name an .npz)")
+        others = sorted(p.name for p in path.iterdir() if not FRAME_NAME.fullmatch(p.name)) if path.exists() else []
+        if others:  # never overwrite or delete what this command did not write
+            raise SwellInputError(f"{path}: output folder holds other files ({', '.join(others[:3])}); "
+                                  "name an empty folder or an .npz")
+        ensure_writable_dir(path)
+        return
     ensure_writable_dir(path.parent if str(path.parent) else Path("."))
     if path.exists() and path.is_dir():
         raise SwellInputError(f"{path}: output is a folder")
+
+
+def _save_frames(folder: Path, frames) -> None:
+    """Each frame as ``folder/frame_####.exr`` (float32, channel Y), one at a time; older frames past the end go."""
+    from .heightfield import write_exr
+
+    try:
+        for i in range(len(frames)):
+            write_exr(folder / f"frame_{i + 1:04d}.exr", frames[i])
+        for old in folder.iterdir():
+            if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > len(frames):
+                old.unlink()  # a longer earlier run's frames: this folder holds this run's shot
+    except OSError as e:
+        raise SwellInputError(f"{folder}: cannot write output ({e.strerror or e})") from None
 
 
 def _save(path: Path, **arrays):
@@ -164,7 +193,7 @@ def cmd_synth(args) -> int:
     from .pipeline import synthesize
     from .target import columns_from_strokes, load_target_json
 
-    _check_out(args.out)
+    _check_out(args.out, folder_ok=True)
     if args.decay_ratio is not None and not 0.0 <= args.decay_ratio <= 1.0:
         raise SwellInputError(f"--decay-ratio must be in [0, 1], got {args.decay_ratio}")
     strokes = load_target_json(args.target) if args.target else None
@@ -176,9 +205,14 @@ def cmd_synth(args) -> int:
             target = columns_from_strokes(strokes, seq.grid_shape)
         except SwellInputError as e:
             raise SwellInputError(f"{args.target}: {e}") from None
-    res = synthesize(seq, params, frames=frames, target=target)
-    _save(args.out, heights=res.heights, masks=res.masks, skeletons=res.skeletons,
-          cell_size=np.float32(seq.cell_size))
+    to_folder = args.out.suffix.lower() != ".npz"
+    # to a folder, frame by frame: the decayed result is never held whole
+    res = synthesize(seq, params, frames=frames, target=target, lazy_decay=to_folder)
+    if to_folder:
+        _save_frames(args.out, res.frames)
+    else:
+        _save(args.out, heights=res.heights, masks=res.masks, skeletons=res.skeletons,
+              cell_size=np.float32(seq.cell_size))
     sec = dict(res.seconds)
     sec["load"] = t_load
     sec["total"] = sec["total"] + t_load

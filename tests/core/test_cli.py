@@ -210,3 +210,30 @@ def test_a_seed_gives_the_same_fill_in_every_process_and_another_seed_another_fi
     assert changed[3:].mean() > 0.005  # another seed, another fill in every bent frame ...
     assert changed.mean() < 0.25  # ... and only there: the seed is the fill's, nothing else moves
     assert not changed[0].any()  # frame 0 is not bent: no fill, nothing the seed could change
+
+
+def test_synth_reads_and_writes_folders_of_exr_frames(sample_dir, tmp_path, capsys):
+    from swell_addon.heightfield import load_heights
+
+    with np.load(sample_dir / "heights.npz") as z:
+        heights = z["heights"]
+    save_exr_sequence(tmp_path / "in", heights, prefix="frame_")
+    args = ["synth", "--heights", tmp_path / "in", "--deform-frames", "3", "--decay-ratio", "0.5"]
+    assert run([*args, "--out", tmp_path / "o.npz"], capsys)[0] == 0
+    out = tmp_path / "out"
+    (out).mkdir()
+    for i in (1, 2, 9):  # a longer earlier run's frames: replaced, and the ones past this shot removed
+        (out / f"frame_{i:04d}.exr").write_bytes(b"old")
+    assert run([*args, "--out", out], capsys)[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == [f"frame_{i:04d}.exr" for i in range(1, 7)]
+    with np.load(tmp_path / "o.npz") as z:
+        np.testing.assert_array_equal(load_heights(out).heights, z["heights"])  # the same result either way
+
+
+def test_synth_never_writes_into_a_folder_of_other_files(sample_dir, tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--out", out], capsys)
+    assert code == 2 and "holds other files (notes.txt)" in err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
