@@ -68,11 +68,15 @@ WORLD = "swell_world"  # custom property: a world the add-on made
 
 
 def add_sky(context) -> bool:
-    """A plain sky, on a world of the add-on's own; a world the artist made is left as it is (False then)."""
+    """A plain sky on a world of the add-on's own, made the scene's world. A world the add-on did not make is
+    not changed: it gets a fake user, so it stays in the file for the artist to switch back to (True then)."""
     scene = context.scene
-    if scene.world is not None and not scene.world.get(WORLD):
-        return False
-    world = scene.world or bpy.data.worlds.new("Swell World")
+    previous = scene.world
+    kept = previous is not None and not previous.get(WORLD)
+    if kept:
+        previous.use_fake_user = True
+    world = previous if previous is not None and not kept else None
+    world = world or next((w for w in bpy.data.worlds if w.get(WORLD)), None) or bpy.data.worlds.new("Swell World")
     world[WORLD] = True
     scene.world = world
     if bpy.app.version < (5, 0, 0):
@@ -81,13 +85,13 @@ def add_sky(context) -> bool:
     if bg is not None:
         bg.inputs["Color"].default_value = (0.45, 0.6, 0.8, 1.0)
         bg.inputs["Strength"].default_value = 0.8
-    return True
+    return kept
 
 
 def setup_shot(context, ob) -> bool:
     """Water material with foam on the crests, a low coastal camera, a sun, a sky; Cycles on the CPU.
 
-    Returns whether the sky was set (a world the artist made is kept as it is)."""
+    Returns whether the scene had a world of the artist's (kept unchanged, with a fake user)."""
     s = ob.swell
     check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
     write_frame_data(context, ob, key_heights(ob))  # first: if the keys cannot be read, nothing has changed
@@ -99,9 +103,9 @@ def setup_shot(context, ob) -> bool:
     width, depth = (s.cols - 1) * s.cell_size, (s.rows - 1) * s.cell_size
     add_camera(context, ob, width, depth)
     add_sun(context)
-    sky = add_sky(context)
+    kept = add_sky(context)
     scene = context.scene
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 32
     scene.cycles.device = "CPU"
-    return sky
+    return kept

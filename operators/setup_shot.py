@@ -14,9 +14,9 @@ class SWELL_OT_setup_shot(NeedsGrid, bpy.types.Operator):
 
     def execute(self, context):
         try:
-            sky = setup_shot(context, active_grid(context))
+            kept = setup_shot(context, active_grid(context))
         except (SwellInputError, MemoryError) as e:
             return fail(self, e, subject="Set Up Shot")
-        kept = "" if sky else " (the scene's own world was kept)"
-        self.report({"INFO"}, f"Shot ready{kept}: render with F12, or blender -b file.blend -a")
+        note = " (the scene's own world is kept in the file, unchanged)" if kept else ""
+        self.report({"INFO"}, f"Shot ready{note}: render with F12, or blender -b file.blend -a")
         return {"FINISHED"}

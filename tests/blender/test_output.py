@@ -72,22 +72,21 @@ def test_shot_setup_adds_camera_sun_material_and_keeps_user_objects(sample_grid)
     assert scene.render.engine == "CYCLES"
 
 
-def test_shot_setup_keeps_the_artists_own_world(sample_grid):
+def test_shot_setup_keeps_the_artists_own_world(sample_grid, tmp_path):
     world = bpy.data.worlds.new("artist's world")
     if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (1.0, 0.2, 0.1, 1.0)
     bpy.context.scene.world = world
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
-    assert bpy.context.scene.world == world
-    np.testing.assert_allclose(world.node_tree.nodes["Background"].inputs["Color"].default_value,
-                               (1.0, 0.2, 0.1, 1.0), atol=1e-6)
-    assert bpy.ops.swell.setup_shot() == {"FINISHED"}  # and a world of the add-on's is set up again each time
-    bpy.context.scene.world = None
-    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     ours = bpy.context.scene.world
-    assert ours is not None and ours != world
-    assert bpy.ops.swell.setup_shot() == {"FINISHED"} and bpy.context.scene.world == ours
+    assert ours != world and ours.name == "Swell World"  # the shot's sky is on a world of its own
+    np.testing.assert_allclose(world.node_tree.nodes["Background"].inputs["Color"].default_value,
+                               (1.0, 0.2, 0.1, 1.0), atol=1e-6)  # the artist's is unchanged ...
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"} and bpy.context.scene.world == ours  # (one, reused)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "shot.blend"))
+    assert "artist's world" in bpy.data.worlds  # ... and still in the file, for the artist to switch back to
 
 
 def test_headless_synthesize_on_a_saved_blend(sample_grid, tmp_path):
