@@ -144,11 +144,10 @@ def _check_out(path: Path, *, folder_ok: bool = False):
 
 def _save_frames(folder: Path, frames) -> None:
     """Each frame as ``folder/frame_####.exr`` (float32, channel Y), one at a time; older frames past the end go."""
-    from .heightfield import write_exr
+    from .heightfield import save_exr_sequence
 
     try:
-        for i in range(len(frames)):
-            write_exr(folder / f"frame_{i + 1:04d}.exr", frames[i])
+        save_exr_sequence(folder, frames, prefix="frame_")
         for old in folder.iterdir():
             if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > len(frames):
                 old.unlink()  # a longer earlier run's frames: this folder holds this run's shot

@@ -345,13 +345,20 @@ def write_exr(path, height: np.ndarray) -> None:
     OpenEXR.File(header, {"Y": np.ascontiguousarray(height, dtype=np.float32)}).write(str(path))
 
 
-def save_exr_sequence(folder, heights: np.ndarray, *, prefix: str = "height_", start: int = 1) -> list[Path]:
-    """Write each frame of ``heights`` to ``folder/prefix####.exr`` (numbered from ``start``)."""
+def save_exr_sequence(folder, heights, *, prefix: str = "height_", start: int = 1) -> list[Path]:
+    """Write each frame of ``heights`` to ``folder/prefix####.exr`` (numbered from ``start``).
+
+    ``heights`` is a ``(T, H, W)`` array, or any sequence of ``(H, W)`` frames (``len`` and indexing), which is
+    read and written one frame at a time (a lazily decayed result is never held whole).
+    """
     folder = Path(folder)
-    heights = validate_heights(heights, source=str(folder))
+    whole = isinstance(heights, np.ndarray)
+    if whole:
+        heights = validate_heights(heights, source=str(folder))
     ensure_writable_dir(folder)
     paths = []
-    for i, h in enumerate(heights):
+    for i in range(len(heights)):
+        h = heights[i] if whole else validate_heights(np.asarray(heights[i])[None], source=f"{folder} frame {i}")[0]
         f = folder / f"{prefix}{i + start:04d}.exr"
         write_exr(f, h)
         paths.append(f)
