@@ -59,6 +59,26 @@ def picture(name, heights, kept: dict, out_dir: Path):
     pic.save(out_dir / f"corpus_{name}.png", optimize=True)
 
 
+def foam_picture(cases, out_dir: Path, frames=(10, 20, -1)):
+    """Foam (red, from swell_addon.foam_and_velocity) over the shaded heights of each sea, three frames a row."""
+    from PIL import Image
+
+    from swell_addon import foam_and_velocity
+
+    rows = []
+    for h in cases:
+        foam = [f for f, _ in foam_and_velocity(h, fps=24.0)]
+        tiles = []
+        for t in frames:
+            f = foam[t][..., None]
+            rgb = (shade(h[t]) * (1 - f) + np.array([255, 30, 20]) * f).astype(np.uint8)
+            tiles.append(np.pad(rgb, ((3, 3), (3, 3), (0, 0)), constant_values=255))
+        rows.append(np.concatenate(tiles, axis=1))
+    width = max(r.shape[1] for r in rows)
+    pic = np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0)), constant_values=255) for r in rows])
+    Image.fromarray(pic).save(out_dir / "foam_corpus.png", optimize=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pictures", type=Path)
@@ -82,6 +102,8 @@ def main(argv=None) -> int:
             picture(name, h, kept, args.pictures)
         if not args.json:
             print(name, out[name], flush=True)
+    if args.pictures:
+        foam_picture([cases[0][1], cases[-2][1]], args.pictures)  # the coastal run and the last Ocean sea
     print(json.dumps(out))
     return 0
 

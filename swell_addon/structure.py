@@ -103,7 +103,7 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
         j_list.append(other[free])
         np.add.at(rhs, me[fixed], field[rr[fixed], cc[fixed]])
     i_all, j_all = np.concatenate(i_list), np.concatenate(j_list)
-    banded = _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs)
+    banded = _banded_solve(r_idx, c_idx, diag, i_all, j_all, rhs)
     if banded is not None:
         out[r_idx, c_idx] = banded
         return out
@@ -119,7 +119,7 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
 BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to conjugate gradients
 
 
-def _banded_solve(solve, r_idx, c_idx, diag, i_all, j_all, rhs):
+def _banded_solve(r_idx, c_idx, diag, i_all, j_all, rhs):
     """Solve ``(diag - adjacency) x = rhs`` by banded Cholesky, or None when no numbering keeps the band narrow."""
     n = r_idx.size
     upper = i_all < j_all
