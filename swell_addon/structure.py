@@ -16,6 +16,8 @@ from scipy.sparse import csgraph
 from scipy.sparse import linalg as sparse_linalg
 from threadpoolctl import ThreadpoolController
 
+from .morph import bbox
+
 CROSS = ndi.generate_binary_structure(2, 1)
 _BLAS = []  # the ThreadpoolController, made on first use (after scipy has loaded its BLAS)
 
@@ -41,6 +43,7 @@ def with_structure(out, hole, unknown, prev, sigma, search, held=None):
     known = ~unknown
     smooth, texture, prev_texture = split_texture(out, known, prev, sigma)
     filled, extra = search(texture, prev_texture)
+    filled = match_grain(filled, hole, known)
     if held is None:
         surface = membrane(out, hole, known, guess=smooth)
     else:
@@ -48,6 +51,55 @@ def with_structure(out, hole, unknown, prev, sigma, search, held=None):
         surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth)
     out[hole] = surface[hole] + filled[hole]
     return out, extra
+
+
+# the blurs match_grain tries, smallest first (cells)
+GRAIN_SIGMAS = (0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.4, 1.7)
+
+
+def match_grain(texture: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """The synthesised texture on ``hole`` blurred just enough that its curvature per unit of relief is the
+    known water's, then scaled back to the relief it had.
+
+    Efros–Leung copies every cell from its own source, so neighbouring cells of the fill come from different
+    windows: on a smooth sea (an Ocean bake, most of whose texture is slopes a few cells long) those seams
+    show as grain, the fill's |Laplacian| 1.3-1.7x the sea's around at the same relief. Water whose own
+    texture is that fine (the sample) is left as it is.
+    """
+    if not hole.any():
+        return texture
+    box = bbox(hole, 8)
+    if box is None:
+        return texture
+    sub = (slice(box[0], box[1]), slice(box[2], box[3]))
+    t, h, k = texture[sub].astype(np.float64), hole[sub], known[sub]
+    inner_k = ndi.binary_erosion(k, structure=CROSS, iterations=2)
+    inner_h = ndi.binary_erosion(h, structure=CROSS)
+    if inner_k.sum() < 50 or inner_h.sum() < 20:
+        return texture
+    want = _grain(t, inner_k)
+    have = _grain(t, inner_h)
+    if not have > want * 1.05:
+        return texture
+    relief = float(t[h].std())
+    for sigma in GRAIN_SIGMAS:
+        blurred = ndi.gaussian_filter(t, sigma, mode="nearest")
+        trial = np.where(h, blurred, t)
+        if _grain(trial, inner_h) <= want * 1.05:
+            break
+    spread = float(trial[h].std())
+    if spread > 1e-12:
+        trial[h] *= relief / spread
+    out = texture.copy()
+    out[sub] = trial.astype(np.float32)
+    return out
+
+
+def _grain(field, cells):
+    """Mean |Laplacian| over the std of ``field`` on ``cells``: how rough it is for its relief."""
+    lap = np.abs(ndi.laplace(field))[cells]
+    spread = float(field[cells].std())
+    return float(lap.mean()) / spread if spread > 1e-12 else 0.0
 
 
 def split_texture(frame, known, prev, sigma):
