@@ -22,9 +22,10 @@ from .structure import CROSS, spd_solve
 MODES = ("absolute", "follow")
 # the cross-fade's curvature fit (Move.composite(fit=True), _keep_curvature): a residual above CREASE times the
 # fade's 99th-percentile wanted curvature counts as a crease, solved CREASE_REACH cells around it; the crest's
-# cells are held where the moved wave's opacity is at least HOLD_ALPHA
+# cells are held where the moved wave's opacity is at least HOLD_ALPHA, by a penalty of HOLD_WEIGHT on moving them
+# (the Laplacian's normal equations have 20 on their diagonal; 1 or 5 let JONSWAP's crest drift off the curve)
 CREASE, CREASE_REACH = 0.3, 4
-HOLD_ALPHA = 0.5
+HOLD_ALPHA, HOLD_WEIGHT = 0.5, 20.0
 
 
 def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mode: str = "absolute") -> np.ndarray:
@@ -259,8 +260,8 @@ class Move:
         Smooth parts blend linearly, ``alpha·shifted + (1 - alpha)·background``. Fine detail blends with
         weights normalised to keep its variance, ``(a·d1 + (1-a)·d2) / sqrt(a² + (1-a)²)``: a plain linear
         mix of two unrelated textures is up to √2 smoother where they cross-fade. With ``fit``, the fade's
-        curvature is then fitted to the two surfaces' own (see :func:`_keep_curvature`), except on the
-        ``keep`` cells (``(H, W)`` bool).
+        curvature is then fitted to the two surfaces' own (see :func:`_keep_curvature`), the ``keep`` cells
+        (``(H, W)`` bool) held close to where they are.
         """
         a = self.alpha
         out = background + a * (self.shifted - background)
@@ -289,13 +290,14 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     Ocean seas' fades were 2.5-3x as rough as either surface). The correction, on the fade's cells, makes the
     Laplacian there and on the ring around it the mix ``a·Δtop + (1 - a)·Δbottom`` in the least-squares sense:
     fitting the ring too keeps the correction's slope continuous where the fade ends (Poisson's equation
-    alone, exact on the fade, leaves a kink all along its edges).
+    alone, exact on the fade, leaves a kink all along its edges). The ``keep`` cells the moved wave shows on
+    are moved only against a penalty of ``HOLD_WEIGHT`` per unit squared.
     """
     fade = (a > 0) & (a < 1)
-    if keep is not None:
-        # held only where the moved wave shows more than the water under it: where the fade runs across the
-        # crest's end, holding it kept the crease there (JONSWAP: every 2x spike of a frame on the held cells)
-        fade &= ~(keep & (a >= HOLD_ALPHA))
+    # held only where the moved wave shows more than the water under it: where the fade runs across the crest's
+    # end, holding it kept the crease there. Held softly (a penalty on moving them, not fixed): fixed, the held
+    # cells kept every 2x spike of JONSWAP's worst frame (2.1x; penalised, 1.9x, the crest where it was)
+    held = fade & keep & (a >= HOLD_ALPHA) if keep is not None else np.zeros_like(fade)
     if not fade.any():
         return blend
     r, c = np.nonzero(fade)
@@ -314,7 +316,10 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     fa = a[fr, fc]
     target = fa * laplace_at(top, fr, fc) + (1 - fa) * laplace_at(bottom, fr, fc) - laplace_at(blend, fr, fc)
     lap = _laplacian_matrix(fitted, fade)
-    fix = spd_solve((lap.T @ lap).tocsr(), fade, lap.T @ target)
+    normal = lap.T @ lap
+    if held.any():
+        normal = normal + sparse.diags(HOLD_WEIGHT * held[fade].astype(np.float64))
+    fix = spd_solve(normal.tocsr(), fade, lap.T @ target)
     out = blend.copy()
     out[fade] += fix.astype(np.float32)
     return out

@@ -65,12 +65,12 @@ def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
 def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
-    # over the cells the run changed, every frame: the cross-fade keeps the two surfaces' own curvature. The
-    # spike bound of 2 holds except on the short-crested JONSWAP sea (2.1, bench/RESULTS.md); before the
-    # curvature fit the heights-mode runs spiked to 1.5-3.2x, and in earlier sessions tore to 20x
+    # over the cells the run changed, every frame: the cross-fade keeps the two surfaces' own curvature and the
+    # fill is no grainier than the sea; before the curvature fit the heights-mode runs spiked to 1.5-3.2x, and
+    # in earlier sessions tore to 20x
     f = figures[case, "heights"]
     assert f["lap_mean_max"] <= 1.5, f
-    assert f["lap_spike_max"] <= (2.25 if case.startswith("jonswap") else 2.0), f
+    assert f["lap_spike_max"] <= 2.0, f
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)

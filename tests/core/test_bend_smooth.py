@@ -58,7 +58,9 @@ def test_crest_cells_are_held_where_the_moved_wave_shows():
     held = mv.composite(top, bottom, keep=keep, fit=True)
     uncorrected = mv.composite(top, bottom)
     assert not np.allclose(free[shows], uncorrected[shows], atol=1e-4)
-    np.testing.assert_allclose(held[shows], uncorrected[shows], atol=1e-6)  # where the wave shows: held
+    # where the wave shows: held (softly, by a penalty on moving it), here within 1% of what the free fit moves it
+    moved_free = np.abs(free - uncorrected)[shows].max()
+    assert np.abs(held - uncorrected)[shows].max() <= 0.01 * moved_free
     faint = keep & ~shows & (mv.alpha > 0)  # where the water under it shows more: fitted, as if not held
     assert not np.allclose(held[faint], uncorrected[faint], atol=1e-4)
 
