@@ -54,7 +54,7 @@ def with_structure(out, hole, unknown, prev, sigma, search, held=None):
 
 
 # the blurs match_grain tries, smallest first (cells)
-GRAIN_SIGMAS = (0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.4, 1.7)
+GRAIN_SIGMAS = (0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.4, 1.7, 2.0, 2.5)
 
 
 def match_grain(texture: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:

@@ -74,6 +74,16 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
+def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
+    # the mean bound holds on every render but TMA 144²'s (1.62: its dying crest's wide cross-fade carries the
+    # sea's relief onto water that was flat there); the fill was 1.3-1.7x as rough as the hole's water before
+    # its texture was matched to the sea's grain. Spikes: 1.2-2.4x (bench/RESULTS.md)
+    f = figures[case, "video"]
+    assert f["lap_mean_max"] <= (1.7 if case == "tma_144_chop15" else 1.5), f
+    assert f["lap_spike_max"] <= 2.5, f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
 def test_the_moved_crest_stays_on_the_curve_while_it_lives(figures, case):
     # over the shot after the bend, on the rows where the moved crest still is: a short-crested sea's crest
     # shortens (JONSWAP: 229 rows to 114) or dies (TMA 144²: 4 frames after the bend), and the rows it has

@@ -247,6 +247,31 @@ def test_fill_on_a_smooth_sloping_sea_is_no_grainier_than_the_sea():
     assert grain(0.0) >= 3.0  # the paper's plain fill, for contrast: this is what the split fixes
 
 
+def test_a_grainy_synthesised_texture_is_smoothed_to_the_seas_own_grain_and_keeps_its_relief():
+    # Efros-Leung copies each cell from its own window: on a sea whose texture is smooth, the seams between
+    # neighbouring cells' sources show as grain; match_grain blurs the hole's texture until it is as rough
+    # for its relief as the known water's, and scales it back to the relief it had
+    rng = np.random.default_rng(11)
+    texture = ndi.gaussian_filter(rng.normal(size=(80, 80)), 1.5).astype(np.float32)
+    texture /= texture.std()
+    hole = np.zeros(texture.shape, bool)
+    hole[20:60, 30:50] = True
+    grainy = texture.copy()
+    grainy[hole] = rng.permutation(texture[~hole])[: hole.sum()]  # the sea's values, each from elsewhere
+    out = structure.match_grain(grainy, hole, ~hole)
+    inner, known = ndi.binary_erosion(hole, iterations=2), ndi.binary_erosion(~hole, iterations=2)
+
+    def grain(a, cells):
+        return np.abs(ndi.laplace(a.astype(np.float64)))[cells].mean() / a[cells].std()
+
+    assert grain(grainy, inner) > 3 * grain(texture, known)
+    assert grain(out, inner) <= 1.2 * grain(texture, known)
+    assert out[hole].std() == pytest.approx(grainy[hole].std(), rel=1e-3)  # the relief is kept
+    np.testing.assert_array_equal(out[~hole], grainy[~hole])  # the known water is not touched
+    # a texture that is already as fine as the water around is left as it is
+    np.testing.assert_array_equal(structure.match_grain(texture, hole, ~hole), texture)
+
+
 def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     sk = skeleton.extract(sample.seq.heights[:1])
     h = sample.seq.heights[0]
