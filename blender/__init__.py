@@ -4,12 +4,14 @@ The operators (``operators/``) gather what the artist asked for and call these; 
 (``swell_addon``) through its front door.
 """
 
-from . import cache
+from . import cache, image_frames
 
 
 def register():
     cache.register()
+    image_frames.register()
 
 
 def unregister():
+    image_frames.unregister()
     cache.unregister()

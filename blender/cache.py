@@ -83,6 +83,11 @@ def _grid_dir(ob, blend: str | None = None) -> tuple[Path, str]:
     return folder, prefix
 
 
+def grid_dir(ob, blend: str | None = None) -> tuple[Path, str]:
+    """The folder of ``ob``'s cache files and their name prefix (see :func:`_grid_dir`)."""
+    return _grid_dir(ob, blend)
+
+
 def base_file(ob, blend: str | None = None) -> Path:
     folder, prefix = _grid_dir(ob, blend)
     return folder / f"{prefix}{ob.swell.cache_id}.npz"
@@ -279,10 +284,13 @@ def _before_save(target, *_):
     two files never share (or prune, or overwrite) each other's caches."""
     before = bpy.data.filepath
     _SAVING.update(before=before, renamed={})
-    if not before or not target or os.path.abspath(target) == os.path.abspath(before):
+    if not target or (before and os.path.abspath(target) == os.path.abspath(before)):
         return
-    if cache_dir(target)[0] != cache_dir(before)[0]:
-        return  # another folder: the files are copied after the save, under the same ids
+    if not before or cache_dir(target)[0] != cache_dir(before)[0]:
+        # another folder: the arrays are copied after the save, under the same ids; the frames an image
+        # sequence reads go first, so the saved file points at its own copy (by a relative path)
+        _frames_along(target)
+        return
     for ob in grids():
         try:
             _copy_to_new_id(ob)
@@ -290,20 +298,40 @@ def _before_save(target, *_):
             print(f"Coastal Swell: {ob.name}: could not give the saved copy caches of its own ({e})")
 
 
+def _frames_along(target) -> None:
+    from . import image_frames
+
+    for ob in grids():
+        try:
+            image_frames.save_beside(ob, bpy.data.filepath, target)
+        except OSError as e:
+            print(f"Coastal Swell: {ob.name}: its frames could not be copied beside {target} ({e}); the saved "
+                  "file reads them where they are")
+
+
 def _copy_to_new_id(ob) -> None:
-    """Give ``ob`` a new id, and copies of its base file and current result under it (owned by the new id)."""
+    """Give ``ob`` a new id, and copies of its base file, current result and frames under it (owned by the new
+    id)."""
+    from . import image_frames
+
     old_id, old_base, old_result = ob.swell.cache_id, base_file(ob), result_file(ob)
+    old_frames = image_frames.current_folder(ob) if ob.swell.frames_token else None
     pairs = [(src, {k: v for k, v in _read(ob, src).items() if k not in _META}) for src in (old_base, old_result)
              if src is not None and src.is_file()]
     ob.swell.cache_id = new_id()
     for src, data in pairs:
         _write(ob, base_file(ob) if src == old_base else result_file(ob), data)
+    if old_frames is not None and old_frames.is_dir():
+        shutil.copytree(old_frames, image_frames.current_folder(ob), dirs_exist_ok=True)
+        image_frames.repoint(ob)
     _SAVING["renamed"][ob.name_full] = old_id
 
 
 @persistent
 def _after_save(target, *_):
     """Take the caches along to the folder the .blend was saved in (Save As, Save Copy, a first save)."""
+    from . import image_frames
+
     before = _SAVING.pop("before", bpy.data.filepath)
     renamed = _SAVING.pop("renamed", {})
     copy_saved = bpy.data.filepath != target  # Save Copy: the open file is still the old one
@@ -316,11 +344,18 @@ def _after_save(target, *_):
                   f"{base_file(ob, before).parent}")
         if copy_saved and ob.name_full in renamed:
             ob.swell.cache_id = renamed[ob.name_full]  # the copy keeps the new ids, the open file its own
+            image_frames.repoint(ob)
         if not copy_saved:
             ob.swell.cache_path = _shown_path(base_file(ob))
+            image_frames.repoint(ob)
 
 
 def _take_along(ob, before, target, moved) -> None:
+    from . import image_frames
+
+    frames = image_frames.folder_for(ob, ob.swell.frames_token, before) if ob.swell.frames_token else None
+    if frames is not None and frames == image_frames.folder_for(ob, ob.swell.frames_token, target):
+        frames = None
     pairs = [(base_file(ob, before), base_file(ob, target))]
     if ob.swell.result_token:
         pairs.append((result_file(ob, blend=before), result_file(ob, blend=target)))
@@ -335,6 +370,8 @@ def _take_along(ob, before, target, moved) -> None:
             if src.is_file():
                 src.unlink(missing_ok=True)
                 _MEMORY.pop(str(src), None)
+        if frames is not None and image_frames.current_folder(ob).is_dir():
+            shutil.rmtree(frames, ignore_errors=True)
 
 
 @persistent

@@ -6,12 +6,13 @@ import bpy
 import numpy as np
 
 from . import grid
-from .grid_data import key_heights
+from .storage import stored_heights
 
 
 def result_heights(ob) -> np.ndarray:
-    """What the shape keys show: the synthesis with every slider preview, or the source before a synthesis."""
-    return key_heights(ob)
+    """What the grid shows (its shape keys or its image sequence): the synthesis with every slider preview, or
+    the source before a synthesis."""
+    return stored_heights(ob)
 
 
 def use_mesh_cache(ob, path: Path) -> None:

@@ -94,7 +94,7 @@ def commit(context, ob, prepared: Prepared) -> None:
         if mod is None:
             mod = ob.modifiers.new(MODIFIER, "NODES")
             made.append(mod)
-            _move_first(context, ob, mod)
+            move_first(context, ob, mod)
         mod.node_group = tree
     except BaseException:
         _undo(ob, old_holder, old_mesh, old_tree, made)
@@ -113,6 +113,25 @@ def write_frame_data(context, ob, frames) -> None:
     except BaseException:
         discard(prepared)
         raise
+
+
+def remove(ob) -> None:
+    """Take the foam and velocity holder off the grid (its modifier, its tree, and the holder if no other grid
+    shares it); the image sequence storage brings its own."""
+    mod = ob.modifiers.get(MODIFIER)
+    if mod is not None:
+        tree = mod.node_group
+        ob.modifiers.remove(mod)
+        if tree is not None and tree.get(OWNER) and tree.users == 0:
+            bpy.data.node_groups.remove(tree)
+    holder = ob.swell.data_object
+    ob.swell.data_object = None
+    if holder is not None and holder.get(OWNER) and not any(
+            getattr(o, "swell", None) is not None and o.swell.data_object == holder for o in bpy.data.objects):
+        mesh = holder.data
+        bpy.data.objects.remove(holder)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
 
 
 def _ours(idblock, ob) -> bool:
@@ -143,7 +162,7 @@ def _undo(ob, old_holder, old_mesh, old_tree, made) -> None:
             bpy.data.objects.remove(block)
 
 
-def _move_first(context, ob, mod) -> None:
+def move_first(context, ob, mod) -> None:
     # first in the stack: a modifier before it (a Subdivision, say) would change which point is which cell
     index = list(ob.modifiers).index(mod)
     if index:

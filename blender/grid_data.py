@@ -15,7 +15,9 @@ def source_heights(ob) -> np.ndarray:
     if s.baked:
         raise SwellInputError(f"{ob.name}: its cache {s.cache_path!r} is missing and the shape keys hold a result, "
                               "not the source; import the height field again")
-    return key_heights(ob)
+    from .storage import stored_heights
+
+    return stored_heights(ob)
 
 
 def dry_land(ob):
@@ -39,16 +41,20 @@ def key_heights(ob) -> np.ndarray:
     return out
 
 
-def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float, video=None):
-    """Build a swell grid object from a HeightSequence: mesh, keys, frame range, settings, cache."""
+def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float, video=None,
+              storage: str = "AUTO"):
+    """Build a swell grid object from a HeightSequence: mesh, frames (in ``storage``, see ``Object.swell``),
+    frame range, settings, cache."""
     t, rows, cols = seq.heights.shape
+    from . import image_frames
+    from . import storage as storages
+
     ob = grid.create_grid_object(context, name, rows, cols, seq.cell_size)
     try:
-        grid.write_frame_keys(ob, seq.heights, frame_start=frame_start, cell_size=seq.cell_size,
-                              height_scale=height_scale)
         s = ob.swell
         s.is_grid = True
         s.rows, s.cols, s.frames = rows, cols, t
+        s.storage = storage
         s.frame_start = frame_start
         s.cell_size = seq.cell_size
         s.height_scale = height_scale
@@ -60,6 +66,10 @@ def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float,
         if seq.land is not None:
             arrays["land"] = seq.land
         cache.store(ob, fresh=True, **arrays)
+        if storages.chosen(ob) == "IMAGE_SEQUENCE":
+            image_frames.write(context, ob, seq.heights)
+        else:
+            storages.write_shape_keys(ob, seq.heights)
     except Exception:
         remove_object(ob)
         raise

@@ -3,7 +3,7 @@
 import numpy as np
 
 from ..swell_addon import SwellInputError, decay_frame, ratio_at
-from . import cache, grid
+from . import cache, grid, image_frames
 from .settings import decay_params
 from .synthesis import RUNNING
 
@@ -33,12 +33,16 @@ def preview_decay(ob, scene) -> bool:
     i = scene.frame_current - s.frame_start
     if not 0 <= i < deformed.shape[0]:
         return False
-    kb = grid.frame_key(ob, scene.frame_current)
-    if kb is None:
+    images = image_frames.uses_images(ob)
+    kb = None if images else grid.frame_key(ob, scene.frame_current)
+    if kb is None and not images:
         return False
     params = decay_params(s)
     ratio = ratio_at(i, params)
     frame = decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()}, ratio, params)
+    if images:
+        image_frames.write_frame(ob, i, np.asarray(frame))
+        return True
     grid.write_key_heights(kb, np.asarray(frame), cell_size=s.cell_size, height_scale=s.height_scale)
     ob.data.update()
     return True

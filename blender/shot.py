@@ -8,6 +8,7 @@ from mathutils import Vector
 from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, check_memory
 from .frame_data import write_frame_data
 from .grid_data import key_heights
+from .image_frames import uses_images
 
 MATERIAL = "Swell Water"
 
@@ -94,7 +95,8 @@ def setup_shot(context, ob) -> bool:
     Returns whether the scene had a world of the artist's (kept unchanged, with a fake user)."""
     s = ob.swell
     check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
-    write_frame_data(context, ob, key_heights(ob))  # first: if the keys cannot be read, nothing has changed
+    if not uses_images(ob):  # an image sequence carries its own foam and velocity
+        write_frame_data(context, ob, key_heights(ob))  # first: if the keys cannot be read, nothing has changed
     mat = water_material(f"{ob.name} {MATERIAL}")
     if ob.data.materials:
         ob.data.materials[0] = mat

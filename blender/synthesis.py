@@ -3,8 +3,7 @@
 import numpy as np
 
 from ..swell_addon import BYTES_PER_CELL, FRAME_DATA_BYTES_PER_CELL, check_memory, synthesize
-from . import cache, frame_data, grid
-from .frame_data import has_frame_data
+from . import cache, frame_data, grid, image_frames, storage
 from .grid_data import dry_land, source_heights
 from .settings import swell_params
 from .skeleton_view import cached_skeleton, show_skeleton, store_skeleton, video_for
@@ -14,7 +13,7 @@ from .target_input import target_columns
 def gather(context, ob):
     """Everything the pipeline needs, read from Blender on the main thread."""
     heights = source_heights(ob)
-    extra = FRAME_DATA_BYTES_PER_CELL if has_frame_data(ob) else 0  # the shot's foam and velocity, rewritten
+    extra = FRAME_DATA_BYTES_PER_CELL if storage.wants_foam(ob) else 0  # the shot's foam and velocity, rewritten
     check_memory(heights.shape, bytes_per_cell=BYTES_PER_CELL + extra, what="synthesis")  # before the worker
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
@@ -30,41 +29,50 @@ def gather(context, ob):
 RUNNING: set = set()  # cache ids of the grids a modal synthesis is working on
 
 
-def apply_result(context, ob, res, sk_was_cached):
-    """Write the result: cache, then shape keys. Runs only after the pipeline fully succeeded.
+def apply_result(context, ob, res, sk_was_cached) -> str:
+    """Write the result: cache, then the frames. Runs only after the pipeline fully succeeded; returns the
+    storage written (``'SHAPE_KEYS'`` or ``'IMAGE_SEQUENCE'``, see :func:`storage.chosen`).
 
-    The cache goes first: if it cannot be written (disk full), the scene is still untouched. If anything fails
-    later, the grid goes back to its previous cache files (a key write that stops half way leaves the keys it
-    wrote: the error says so).
+    The cache goes first: if it cannot be written (disk full), the scene is still untouched. An image sequence
+    is written to a folder of its own before that, and shown only at the end. If anything fails later, the
+    grid goes back to its previous cache files (a key write that stops half way leaves the keys it wrote: the
+    error says so).
     """
     s = ob.swell
     ids = np.array(sorted(res.out_skeletons), np.int32)
     lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
     before = s.cache_id, s.result_token
+    kind = storage.chosen(ob)
     # a shot's foam and velocity follow the new result: worked out before anything is written (decaying the
-    # frames once for them and the keys), swapped in last
-    shot = has_frame_data(ob)
+    # frames once for them and the keys), swapped in last. An image sequence carries its own.
+    shot = kind == "SHAPE_KEYS" and storage.wants_foam(ob)
     frames = res.heights if shot else res.frames
     prepared = frame_data.prepare(context, ob, frames) if shot else None
+    images = image_frames.prepare(context, ob, frames) if kind == "IMAGE_SEQUENCE" else None
     try:
-        # no decayed copy is kept: the keys hold the result, and the slider decays the cached undecayed frames
+        # no decayed copy is kept: the frames hold the result, and the slider decays the cached undecayed ones
         cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                     out_skeleton_lines=lines)
         if not sk_was_cached:
             store_skeleton(ob, res.input)
-        grid.write_frame_keys(ob, frames, frame_start=s.frame_start, cell_size=s.cell_size,
-                              height_scale=s.height_scale)
+        if images is not None:
+            image_frames.commit(context, ob, images)
+        else:
+            storage.write_shape_keys(ob, frames)
         if prepared is not None:
             frame_data.commit(context, ob, prepared)
     except Exception:
         s.cache_id, s.result_token = before  # the grid shows its previous result's files again
         if prepared is not None:
             frame_data.discard(prepared)
+        if images is not None and s.frames_token != images.token:
+            image_frames.discard(images)
         raise
     s.baked = True
     if res.moved:
         show_skeleton(context, ob, res.out_skeletons[res.moved])
     grid.set_scene_range(context.scene, s.frame_start, s.frames)
+    return kind
 
 
 def failure(ob, err) -> str:

@@ -1,10 +1,11 @@
 from pathlib import Path
 
 import bpy
-from bpy.props import FloatProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..blender.grid_data import make_grid
+from ..blender.storage import STORAGE_ITEMS
 from ..swell_addon import IMPORT_BYTES_PER_CELL, SwellInputError, check_memory, load_heights
 from .common import fail
 
@@ -22,6 +23,8 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
     height_scale: FloatProperty(name="Height Scale", default=1.0,
                                 description="Multiplies the heights (16-bit PNG: metres at full scale)")
     frame_start: IntProperty(name="Frame Start", default=1, description="Scene frame of the first height frame")
+    storage: EnumProperty(name="Storage", items=STORAGE_ITEMS, default="AUTO",
+                          description="Where the grid keeps its frames (the grid's Storage setting)")
 
     def execute(self, context):
         path = Path(self.filepath)
@@ -32,7 +35,7 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
             seq = load_heights(path, cell_size=self.cell_size or None)
             check_memory(seq.heights.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
             make_grid(context, seq, name=path.stem or "Swell Grid", frame_start=self.frame_start,
-                      height_scale=self.height_scale)
+                      height_scale=self.height_scale, storage=self.storage)
         except (SwellInputError, MemoryError) as e:
             return fail(self, e, subject=str(path))
         self.report({"INFO"}, f"Imported {seq.frames} frames of {seq.grid_shape[0]}x{seq.grid_shape[1]}")

@@ -4,7 +4,7 @@ import traceback
 
 import bpy
 
-from ..blender import synthesis
+from ..blender import storage, synthesis
 from ..swell_addon import SwellCancelled, SwellInputError
 from .common import NeedsGrid, active_grid, fail
 
@@ -40,14 +40,14 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
 
     def finish(self, context, ob, res, inputs, t0):
         try:
-            synthesis.apply_result(context, ob, res, inputs[4] is not None)
+            kind = synthesis.apply_result(context, ob, res, inputs[4] is not None)
         except OSError as e:
             return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
         except Exception as e:  # after the cache: the keys may already show part of the new result
             return fail(self, f"{ob.name}: writing the result failed ({type(e).__name__}: {e}); the grid keeps its "
                               "previous cache files, and its shape keys may show part of the new result: run "
                               "Synthesize again")
-        self.report({"INFO"}, synthesis.summary(res, time.perf_counter() - t0))
+        self.report({"INFO"}, synthesis.summary(res, time.perf_counter() - t0) + storage.auto_note(ob, kind))
         return {"FINISHED"}
 
     def invoke(self, context, event):

@@ -17,9 +17,11 @@ from .heightfield import (  # noqa: E402
     free_memory,
     grid_coords,
     load_heights,
+    read_exr_channel,
     save_exr_sequence,
     save_npz,
     save_pc2,
+    write_exr_channels,
 )
 from .holefill import FillParams, fill  # noqa: E402
 from .memory import (  # noqa: E402
@@ -44,5 +46,6 @@ __all__ = [
     "extract", "foam_and_velocity", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
-    "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "__version__",
+    "read_exr_channel", "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "write_exr_channels",
+    "__version__",
 ]

@@ -345,6 +345,31 @@ def write_exr(path, height: np.ndarray) -> None:
     OpenEXR.File(header, {"Y": np.ascontiguousarray(height, dtype=np.float32)}).write(str(path))
 
 
+def write_exr_channels(path, channels: dict) -> None:
+    """Write ``(H, W)`` float32 channels (e.g. ``{"R": height, "G": foam, "B": velocity}``) to one ZIP EXR."""
+    import OpenEXR
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    data = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in channels.items()}
+    OpenEXR.File(header, data).write(str(path))
+
+
+def read_exr_channel(path, name: str) -> np.ndarray:
+    """One channel of an EXR file, ``(H, W)`` float32, row 0 = top row of the image."""
+    import OpenEXR
+
+    try:
+        with OpenEXR.File(str(path), separate_channels=True) as f:
+            ch = f.channels()
+            if name not in ch:
+                raise SwellInputError(f"{path}: no channel {name!r} (found {', '.join(ch)})")
+            return np.asarray(ch[name].pixels, dtype=np.float32)
+    except SwellInputError:
+        raise
+    except Exception as e:  # OpenEXR raises RuntimeError/OSError/TypeError for damaged files
+        raise SwellInputError(f"{path}: not a readable EXR file ({e})") from None
+
+
 def save_exr_sequence(folder, heights, *, prefix: str = "height_", start: int = 1) -> list[Path]:
     """Write each frame of ``heights`` to ``folder/prefix####.exr`` (numbered from ``start``).
 

@@ -53,6 +53,7 @@ class VIEW3D_PT_swell(bpy.types.Panel):
         row.prop(s, "alpha")
         row.prop(s, "window")
         box.prop(s, "seed")
+        box.prop(s, "storage")
         box.operator("swell.synthesize", icon="SHAPEKEY_DATA")
 
 

@@ -4,6 +4,7 @@ help text (its dataclass field's ``metadata["help"]``)."""
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from ..blender.storage import STORAGE_ITEMS
 from ..swell_addon import DecayParams, FillParams, SwellParams, help_text
 
 
@@ -45,6 +46,15 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
                                                             "show (undo restores it with them)")
     video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                               description="Optional folder of gray video frames (foam bright) for the wave mask")
+    storage: EnumProperty(
+        name="Storage",
+        items=STORAGE_ITEMS,
+        default="AUTO",
+        description="Where the grid's frames are kept; a change takes effect at the next Synthesize, which "
+                    "writes this storage and removes the other",
+    )
+    frames_token: StringProperty(name="Frames", description="Which folder of EXR frames in the cache the grid's "
+                                                            "image sequence shows (empty: shape keys)")
     data_object: PointerProperty(name="Foam and Velocity Data", type=bpy.types.Object,
                                  description="The add-on's hidden object holding every frame's foam and velocity "
                                              "(made by Set Up Shot, kept up to date by Synthesize)")

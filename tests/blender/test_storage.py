@@ -1,0 +1,174 @@
+"""The grid's two storages: shape keys, and an EXR image sequence streamed by Geometry Nodes."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+from blender_helpers import addon_module, evaluated_heights
+
+FRAMES = (1, 6, 12)  # first, the end of the bend, last
+
+
+def _synthesize(ob, storage, **settings):
+    ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
+    ob.swell.storage = storage
+    for name, value in settings.items():
+        setattr(ob.swell, name, value)
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    return addon_module("blender.export").result_heights(ob)
+
+
+def _attribute(ob, frame, name, width):
+    bpy.context.scene.frame_set(frame)
+    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    attr = ev.data.attributes[name]
+    vals = np.empty(len(attr.data) * width, np.float32)
+    attr.data.foreach_get("vector" if width == 3 else "value", vals)
+    return vals.reshape(-1, width) if width == 3 else vals
+
+
+def _our_keys(ob):
+    key = ob.data.shape_keys
+    return [] if key is None else [kb.name for kb in key.key_blocks if kb.name.startswith("swell_")]
+
+
+def test_both_storages_show_the_synthesized_heights_foam_and_velocity(sample_grid):
+    ob = sample_grid
+    keys = _synthesize(ob, "SHAPE_KEYS")
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    on_keys = {f: (evaluated_heights(ob, f), _attribute(ob, f, "foam", 1), _attribute(ob, f, "velocity", 3))
+               for f in FRAMES}
+    images = _synthesize(ob, "IMAGE_SEQUENCE")
+    np.testing.assert_array_equal(images, keys)  # the same result, read back from the EXR files
+    assert _our_keys(ob) == [] and ob.modifiers[0].name == "Swell Frames"
+    assert ob.swell.data_object is None  # the foam holder went: the frames carry foam and velocity
+    for f in FRAMES:
+        heights, foam, velocity = on_keys[f]
+        np.testing.assert_array_equal(evaluated_heights(ob, f), keys[f - 1])
+        np.testing.assert_array_equal(evaluated_heights(ob, f), heights)
+        np.testing.assert_allclose(_attribute(ob, f, "foam", 1), foam, atol=1e-6)
+        np.testing.assert_allclose(_attribute(ob, f, "velocity", 3), velocity, atol=1e-5)
+
+
+def test_switching_storage_converts_at_the_next_synthesize_and_leaves_the_artists_keys(sample_grid):
+    ob = sample_grid
+    ob.shape_key_add(name="Artist's key", from_mix=False)
+    keys = _synthesize(ob, "IMAGE_SEQUENCE")
+    image = addon_module("blender.image_frames").image_of(ob)
+    assert image is not None and image.source == "SEQUENCE"
+    image_name = image.name
+    assert "Artist's key" in ob.data.shape_keys.key_blocks
+    ob.swell.storage = "SHAPE_KEYS"  # nothing changes until the next Synthesize
+    assert ob.modifiers.get("Swell Frames") is not None and _our_keys(ob) == []
+    again = _synthesize(ob, "SHAPE_KEYS")
+    np.testing.assert_array_equal(again, keys)
+    assert ob.modifiers.get("Swell Frames") is None and len(_our_keys(ob)) == ob.swell.frames
+    assert image_name not in bpy.data.images  # the add-on's image went with its modifier
+    assert "Artist's key" in ob.data.shape_keys.key_blocks
+    np.testing.assert_array_equal(evaluated_heights(ob, 6), keys[5])
+
+
+def test_the_slider_previews_the_current_frame_on_an_image_sequence(sample_grid):
+    ob = sample_grid
+    _synthesize(ob, "SHAPE_KEYS")
+    bpy.context.scene.frame_set(9)
+    ob.swell.decay_ratio = 0.3
+    on_keys = evaluated_heights(ob, 9)
+    ob.swell.decay_ratio = 1.0
+    before = _synthesize(ob, "IMAGE_SEQUENCE")
+    bpy.context.scene.frame_set(9)
+    ob.swell.decay_ratio = 0.3
+    np.testing.assert_allclose(evaluated_heights(ob, 9), on_keys, atol=1e-6)  # what the keys' preview shows
+    assert np.abs(evaluated_heights(ob, 9) - before[8]).max() > 0.05
+    np.testing.assert_array_equal(evaluated_heights(ob, 3), before[2])  # other frames wait for Synthesize
+
+
+def test_auto_storage_streams_a_shot_whose_keys_would_be_too_large(sample_grid, monkeypatch):
+    ob = sample_grid
+    storage = addon_module("blender.storage")
+    assert storage.chosen(ob) == "SHAPE_KEYS"  # a small grid keeps its keys
+    monkeypatch.setattr(storage, "SHAPE_KEY_LIMIT", 1 << 20)
+    assert storage.chosen(ob) == "IMAGE_SEQUENCE"
+    assert "image sequence" in storage.auto_note(ob, "IMAGE_SEQUENCE")
+    _synthesize(ob, "AUTO")
+    assert ob.modifiers.get("Swell Frames") is not None and _our_keys(ob) == []
+
+
+def test_a_saved_image_sequence_shot_reads_its_frames_by_relative_path_wherever_it_goes(sample_grid, tmp_path):
+    ob = sample_grid
+    heights = _synthesize(ob, "IMAGE_SEQUENCE")
+    first = tmp_path / "a" / "shot.blend"
+    first.parent.mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(first))  # an unsaved session's frames move beside the file
+    frames = addon_module("blender.image_frames")
+    image = frames.image_of(ob)
+    assert image.filepath.startswith("//swell_cache/"), image.filepath
+    assert Path(bpy.path.abspath(image.filepath)).is_file()
+    second = tmp_path / "b" / "shot.blend"
+    second.parent.mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(second))  # Save As elsewhere: a copy of the frames goes along
+    shutil.rmtree(first.parent)  # the first folder is gone: the second file needs nothing from it
+    name = ob.name
+    bpy.ops.wm.open_mainfile(filepath=str(second))
+    ob = bpy.data.objects[name]
+    image = addon_module("blender.image_frames").image_of(ob)
+    assert image.filepath.startswith("//swell_cache/"), image.filepath
+    for f in FRAMES:
+        np.testing.assert_array_equal(evaluated_heights(ob, f), heights[f - 1])
+
+
+_MEMORY_PROBE = """
+import gc, sys
+import bpy
+bpy.ops.wm.read_homefile(use_empty=True)
+kind, frames = sys.argv[1], int(sys.argv[2])
+cache = sys.modules["bl_ext.user_default.coastal_swell.blender.cache"]
+def rss():
+    return next(int(ln.split()[1]) * 1024 for ln in open("/proc/self/status") if ln.startswith("VmRSS"))
+def held():
+    return sum(a.nbytes for _, d in cache._MEMORY.values() for a in d.values() if hasattr(a, "nbytes"))
+gc.collect()
+start = rss()
+bpy.ops.swell.load_sample(rows=200, cols=240, frames=frames, seed=0, storage=kind)
+gc.collect()
+grid = rss() - start - held()  # the grid and its frames, less the add-on's arrays
+ob = bpy.context.active_object
+ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
+assert bpy.ops.swell.synthesize() == {"FINISHED"}
+gc.collect()
+before_play = rss()
+for f in range(1, frames + 1):  # play the whole shot once
+    bpy.context.scene.frame_set(f)
+    bpy.context.evaluated_depsgraph_get()
+gc.collect()
+print("MEMORY", (grid + rss() - before_play) / 2**20)
+"""
+
+
+def _blender_memory(kind, frames, tmp_path):
+    """MB a grid of ``frames`` frames takes in a fresh Blender, less the add-on's own arrays, plus what one play
+    of its synthesized shot adds (the synthesis's own working memory, the same for both storages, left out)."""
+    script = tmp_path / "probe.py"
+    script.write_text("import sys\nsys.path[:0] = " + json.dumps([str(Path(__file__).parent)]) +
+                      "\nimport conftest\n" + _MEMORY_PROBE)
+    r = subprocess.run([sys.executable, str(script), kind, str(frames)], capture_output=True, text=True,
+                       timeout=600, env=dict(os.environ))
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("MEMORY ")), None)
+    assert r.returncode == 0 and line is not None, (r.stderr or r.stdout)[-2000:]
+    return float(line.split()[1])
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the resident memory from /proc")
+def test_an_image_sequence_keeps_blenders_memory_flat_as_the_shot_gets_longer(tmp_path):
+    grown = {kind: _blender_memory(kind, 64, tmp_path) - _blender_memory(kind, 16, tmp_path)
+             for kind in ("SHAPE_KEYS", "IMAGE_SEQUENCE")}
+    print("grown MB", grown)
+    keys_bytes = 48 * 200 * 240 * 24 / 2**20  # 48 more frames of shape keys: 53 MB
+    assert grown["SHAPE_KEYS"] > 0.5 * keys_bytes, grown
+    assert grown["IMAGE_SEQUENCE"] < 0.15 * keys_bytes, grown
