@@ -172,3 +172,67 @@ def test_an_image_sequence_keeps_blenders_memory_flat_as_the_shot_gets_longer(tm
     keys_bytes = 48 * 200 * 240 * 24 / 2**20  # 48 more frames of shape keys: 53 MB
     assert grown["SHAPE_KEYS"] > 0.5 * keys_bytes, grown
     assert grown["IMAGE_SEQUENCE"] < 0.15 * keys_bytes, grown
+
+
+def test_usd_export_of_an_image_sequence_shot_holds_its_heights_and_foam(sample_grid, tmp_path):
+    from pxr import Usd, UsdGeom
+
+    ob = sample_grid
+    heights = _synthesize(ob, "IMAGE_SEQUENCE")
+    bpy.context.view_layer.objects.active = ob
+    assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="USD") == {"FINISHED"}
+    stage = Usd.Stage.Open(str(tmp_path / f"{bpy.path.clean_name(ob.name)}.usdc"))
+    mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+    points = mesh.GetPointsAttr()
+    assert len(points.GetTimeSamples()) == ob.swell.frames
+    up = 2 if stage.GetMetadata("upAxis") == "Z" else 1
+    for f in FRAMES:
+        t = ob.swell.frame_start + f - 1
+        got = np.asarray(points.Get(t))[:, up].reshape(heights.shape[1:])
+        np.testing.assert_allclose(got, heights[f - 1] * ob.swell.height_scale, atol=1e-5)
+    foam = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("foam")
+    assert foam and np.asarray(foam.Get(ob.swell.frame_start + 5)).max() > 0.5  # the crest's foam goes along
+
+
+def test_a_bat_pack_of_an_image_sequence_shot_renders_elsewhere_without_the_add_on(sample_grid, tmp_path):
+    """The farm's packer takes the frames along: the pack, moved, renders with no add-on as the original."""
+    import blender_asset_tracer
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from render_saved import preview_settings
+
+    ob = sample_grid
+    _synthesize(ob, "IMAGE_SEQUENCE")
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    preview_settings(bpy.context.scene, "CYCLES")
+    blend = tmp_path / "shot" / "shot.blend"
+    blend.parent.mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bat = [str(Path(sys.executable).with_name("bat"))]
+    if int(blender_asset_tracer.__version__.split(".")[0]) >= 2:
+        bat.append("--")
+    packed = subprocess.run([*bat, "pack", str(blend), str(tmp_path / "pack")], capture_output=True, text=True,
+                            timeout=300)
+    assert packed.returncode == 0, (packed.stderr or packed.stdout)[-2000:]
+    farm = tmp_path / "farm" / "shared"
+    farm.parent.mkdir()
+    shutil.move(tmp_path / "pack", farm)
+    exr = sorted(p.name for p in farm.rglob("frame_*.exr"))
+    assert len(exr) == ob.swell.frames, exr  # every frame of the sequence went into the pack
+    (tmp_path / "shot").rename(tmp_path / "gone")  # the original folder is not there to be found
+    here = _render(tmp_path / "gone" / "shot.blend", tmp_path, 9)
+    there = _render(farm / "shot.blend", tmp_path, 9)
+    assert np.array(here["pixels"]).std() > 0.01
+    assert np.abs(np.array(there["pixels"]) - np.array(here["pixels"])).mean() < 1e-6
+    assert np.abs(np.array(_render(farm / "shot.blend", tmp_path, 3)["pixels"]) -
+                  np.array(there["pixels"])).mean() > 0.005  # the frames play
+
+
+def _render(blend, tmp_path, frame):
+    script = Path(__file__).with_name("render_saved.py")
+    r = subprocess.run([sys.executable, str(script), "CYCLES", str(blend), str(tmp_path), str(frame)],
+                       capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")})
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RENDER_STATS ")), None)
+    assert r.returncode == 0 and line is not None, (r.stderr or r.stdout)[-2000:]
+    return json.loads(line.split(" ", 1)[1])[str(frame)]
