@@ -236,3 +236,18 @@ def _render(blend, tmp_path, frame):
     line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RENDER_STATS ")), None)
     assert r.returncode == 0 and line is not None, (r.stderr or r.stdout)[-2000:]
     return json.loads(line.split(" ", 1)[1])[str(frame)]
+
+
+def test_each_synthesis_writes_frames_of_its_own_and_only_the_newest_are_kept(sample_grid):
+    # undo gives the grid back the image and token it had, so the frames they name must still be there
+    ob = sample_grid
+    frames = addon_module("blender.image_frames")
+    keep = addon_module("blender.cache").KEEP_RESULTS
+    shown = []
+    for k in range(keep + 2):
+        _synthesize(ob, "IMAGE_SEQUENCE", formula_amplitude=0.02 + 0.01 * k)
+        shown.append(frames.current_folder(ob))
+    assert len(set(shown)) == keep + 2
+    assert all(f.is_dir() for f in shown[-keep:]) and not any(f.is_dir() for f in shown[:2])
+    folder, prefix = addon_module("blender.cache").grid_dir(ob)
+    assert len(list(folder.glob(f"{prefix}{ob.swell.cache_id}_*_frames"))) == keep
