@@ -142,19 +142,6 @@ def _check_out(path: Path, *, folder_ok: bool = False):
         raise SwellInputError(f"{path}: output is a folder")
 
 
-def _save_frames(folder: Path, frames) -> None:
-    """Each frame as ``folder/frame_####.exr`` (float32, channel Y), one at a time; older frames past the end go."""
-    from .heightfield import save_exr_sequence
-
-    try:
-        save_exr_sequence(folder, frames, prefix="frame_")
-        for old in folder.iterdir():
-            if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > len(frames):
-                old.unlink()  # a longer earlier run's frames: this folder holds this run's shot
-    except OSError as e:
-        raise SwellInputError(f"{folder}: cannot write output ({e.strerror or e})") from None
-
-
 def _save(path: Path, **arrays):
     try:
         np.savez_compressed(path, **arrays)
@@ -196,6 +183,8 @@ def cmd_synth(args) -> int:
     if args.decay_ratio is not None and not 0.0 <= args.decay_ratio <= 1.0:
         raise SwellInputError(f"--decay-ratio must be in [0, 1], got {args.decay_ratio}")
     strokes = load_target_json(args.target) if args.target else None
+    if args.out.suffix.lower() != ".npz":
+        return cmd_synth_to_folder(args, strokes)
     seq, frames, t_load = _load(args)
     params = params_from_args(args, seq.frames)
     target = None
@@ -204,21 +193,71 @@ def cmd_synth(args) -> int:
             target = columns_from_strokes(strokes, seq.grid_shape)
         except SwellInputError as e:
             raise SwellInputError(f"{args.target}: {e}") from None
-    to_folder = args.out.suffix.lower() != ".npz"
-    # to a folder, frame by frame: the decayed result is never held whole
-    res = synthesize(seq, params, frames=frames, target=target, lazy_decay=to_folder)
-    if to_folder:
-        _save_frames(args.out, res.frames)
-    else:
-        _save(args.out, heights=res.heights, masks=res.masks, skeletons=res.skeletons,
-              cell_size=np.float32(seq.cell_size))
+    res = synthesize(seq, params, frames=frames, target=target)
+    _save(args.out, heights=res.heights, masks=res.masks, skeletons=res.skeletons,
+          cell_size=np.float32(seq.cell_size))
+    return _report_synth(args, seq.heights.shape, res, t_load)
+
+
+def _report_synth(args, shape, res, t_load) -> int:
     sec = dict(res.seconds)
     sec["load"] = t_load
     sec["total"] = sec["total"] + t_load
-    _print_json(args, seq.heights.shape, sec, moved=int(res.moved), moved_frames=int(res.moved_frames))
+    _print_json(args, shape, sec, moved=int(res.moved), moved_frames=int(res.moved_frames))
     if res.moved and not args.json:
-        print(f"bent wave {res.moved} in {res.moved_frames} of {seq.frames} frames")
+        print(f"bent wave {res.moved} in {res.moved_frames} of {shape[0]} frames")
     return 0
+
+
+def _stream_source(args):
+    """The heights and video of ``synth`` read one frame at a time where the input allows: a folder of EXR
+    frames or an ``.npy`` (memory-mapped) is streamed; an ``.npz`` or PNG frames are read whole first."""
+    from .frames import exr_folder, npy_frames
+    from .heightfield import EXR_SUFFIXES, frame_files, load_heights
+    from .video import video_frames
+
+    t0 = time.perf_counter()
+    p, land = args.heights, None
+    if p.is_dir() and frame_files(p, EXR_SUFFIXES):
+        source = exr_folder(p)
+        if frame_files(p, (".png",)):
+            raise SwellInputError(f"{p}: holds both .exr and .png frames; keep one kind per folder")
+    elif p.is_file() and p.suffix.lower() == ".npy":
+        source = npy_frames(p)
+    else:
+        seq = load_heights(p)
+        source, land = seq.heights, seq.land
+    video = video_frames(args.frames, source.shape) if args.frames else None
+    return source, video, land, time.perf_counter() - t0
+
+
+def cmd_synth_to_folder(args, strokes) -> int:
+    """``synth --out FOLDER``: the streaming core, each result frame written as it is made."""
+    from .heightfield import write_exr
+    from .pipeline import synthesize_stream
+    from .target import columns_from_strokes
+
+    source, video, land, t_load = _stream_source(args)
+    params = params_from_args(args, len(source))
+    target = None
+    if strokes is not None:
+        try:
+            target = columns_from_strokes(strokes, source.shape[1:])
+        except SwellInputError as e:
+            raise SwellInputError(f"{args.target}: {e}") from None
+
+    def write(i, frame):
+        path = args.out / f"frame_{i + 1:04d}.exr"
+        try:
+            write_exr(path, frame)
+        except OSError as e:
+            raise SwellInputError(f"{path}: cannot write output ({e.strerror or e})") from None
+
+    res = synthesize_stream(source, write, params, frames=video, target=target, land=land)
+    for old in args.out.iterdir():
+        if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > len(source):
+            old.unlink()  # a longer earlier run's frames: this folder holds this run's shot
+    return _report_synth(args, source.shape, res, t_load)
 
 
 def _print_json(args, shape, seconds, **extra):

@@ -299,6 +299,96 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     return res
 
 
+@dataclass
+class StreamResult:
+    """What :func:`synthesize_stream` returns: the run's figures (its frames went to ``write``)."""
+
+    frames: int
+    moved: int
+    moved_frames: int
+    seconds: dict
+
+
+def synthesize_stream(source, write, params: SwellParams | None = None, *, frames=None, target=None, land=None,
+                      progress=None, workdir=None) -> StreamResult:
+    """The pipeline of :func:`synthesize`, frame by frame, holding a few frames rather than the sequence.
+
+    Parameters
+    ----------
+    source : (T, H, W) sequence of float32
+        The heights, read one frame at a time: a memory-mapped ``.npy``, a folder of EXR frames
+        (:func:`swell_addon.frames.exr_folder`) or an array.
+    write : callable(i, frame)
+        Given each result frame ``(H, W)`` float32 in order, once.
+    frames : (T, H, W) sequence of float in [0, 1], optional
+        Gray video frames for the mask, read one at a time too.
+    workdir : str or Path, optional
+        Where the wave labels are kept on disk meanwhile (1 int32 per cell and frame; default: the system's
+        temporary folder). They are removed when the run ends.
+
+    The other arguments and the errors are :func:`synthesize`'s; the frames written equal its ``heights``.
+    Held in memory: a frame's working arrays and the fill's previous frame, plus every wave's crest line
+    (8 bytes per row, frame and wave).
+    """
+    from .frames import DiskFrames
+
+    params = (params or SwellParams()).validate(source.shape[1:])
+    n = len(source)
+    check_memory((min(n, 8),) + tuple(source.shape[1:]))
+    seconds = dict.fromkeys(("skeleton", "deform", "holefill", "decay"), 0.0)
+    t_total = time.perf_counter()
+
+    def report(fraction, message):
+        if progress is not None and progress(min(max(fraction, 0.0), 1.0), message) is False:
+            raise SwellCancelled("cancelled")
+
+    with DiskFrames(source.shape, np.int32, folder=workdir) as labels:
+        t0 = time.perf_counter()
+        sk = skeleton.extract(source, video=frames, land=land, params=params.skeleton, labels_out=labels,
+                              progress=lambda f, m: report(0.3 * f, m))
+        seconds["skeleton"] = time.perf_counter() - t0
+        out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
+        moved = moved_frames = 0
+        if target is not None:
+            target = np.asarray(target, np.float64)
+            if target.shape != (source.shape[1],):
+                raise SwellInputError(f"target must have one column per row ({source.shape[1]}), got {target.shape}")
+            first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
+            check_on_water(target, skeleton.dry_cells(np.asarray(source[:1]), first_land, params.skeleton))
+            moved = nearest_wave(sk.skeletons, target)
+            if moved == 0:
+                raise SwellInputError("no wave crosses the target's rows; nothing to deform")
+            check_overlap(target, deform.first_valid(sk.skeletons[moved]))
+            check_followed(sk, moved, params.deform_frames)
+            plan = _plan_bend(source, sk, moved, target, params)
+            out_skel[moved] = sk.skeletons[moved].copy()
+            bends = _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m))
+        else:
+            bends = ((i, None) for i in range(n))
+        for i, f in bends:
+            height, wave_ids = (source[i], None) if f is None else (f.heights, sk.labels[i])
+            if f is not None:
+                wave_ids[wave_ids == moved] = 0
+                wave_ids[f.wave_mask & (wave_ids == 0)] = moved
+                out_skel[moved][i] = f.crest
+                moved_frames += f.bent
+                for k, v in f.seconds.items():
+                    seconds[k] += v
+            ratio = decay_mod.ratio_at(i, params.decay)
+            if ratio < 1.0:
+                t0 = time.perf_counter()
+                height = decay_mod.decay_frame(height, sk.labels[i] if wave_ids is None else wave_ids,
+                                               _frame_skeletons(out_skel, i), ratio, params.decay)
+                seconds["decay"] += time.perf_counter() - t0
+            write(i, np.asarray(height, np.float32))
+            if target is None:
+                report((i + 1) / n, f"frame {i + 1}/{n}")
+        if target is not None and moved_frames == 0:
+            raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
+    seconds["total"] = time.perf_counter() - t_total
+    return StreamResult(n, moved, moved_frames, seconds)
+
+
 def check_on_water(target: np.ndarray, dry: np.ndarray | None) -> None:
     """Refuse a curve drawn mostly over dry land (``dry``: (1, H, W) bool of the first frame, or None)."""
     if dry is None:

@@ -17,6 +17,7 @@ from scipy.sparse.csgraph import dijkstra
 from skimage import morphology
 
 from .errors import SwellCancelled, SwellInputError
+from .frames import CrestLines, LazyFrames
 from .heightfield import validate_land
 from .morph import bbox
 
@@ -312,8 +313,8 @@ def _crest_distance(pred: np.ndarray, line: np.ndarray, *, min_shared: int = 3) 
     return float(np.median(np.abs(pred[both] - line[both])))
 
 
-def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, images: np.ndarray | None = None
-          ) -> np.ndarray:
+def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, images: np.ndarray | None = None,
+          out=None) -> np.ndarray:
     """Label the waves of every frame with ids that persist across frames.
 
     Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
@@ -336,15 +337,19 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
         that touched in this frame) is split between them along the valley of the image (a watershed from the
         predicted lines), so each crest keeps its id instead of one taking the whole region.
 
+    out : writable (T, H, W) sequence of int32, optional
+        Where the labels go (a store on disk, :class:`~swell_addon.frames.DiskFrames`); masks and images are
+        then read one frame at a time, so that nothing of the whole sequence is held.
+
     Returns
     -------
-    (T, H, W) ndarray of uint8, uint16 or int32: the smallest that holds every id
+    (T, H, W) ndarray of uint8, uint16 or int32: the smallest that holds every id (or ``out``)
     """
     from scipy.optimize import linear_sum_assignment
 
     # the (T, H, W) labels are the largest array after the heights; retired ids are never reused, so a long,
     # busy sea can outgrow a small type, and the whole array then moves up to the next
-    labels = np.zeros(masks.shape, np.uint8)
+    labels = np.zeros(masks.shape, np.uint8) if out is None else out
     tracks: dict[int, _Track] = {}
     next_id = 1
     for t in range(masks.shape[0]):
@@ -400,7 +405,7 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
                     step = moved / (t - tr.last)
                     tr.speed = step if tr.speed is None else 0.5 * (tr.speed + step)
             tr.line, tr.last = line, t
-        while next_id - 1 > np.iinfo(labels.dtype).max:
+        while out is None and next_id - 1 > np.iinfo(labels.dtype).max:
             labels = labels.astype(np.uint16 if labels.dtype == np.uint8 else np.int32)
         labels[t] = ids[lab]
     return labels
@@ -627,6 +632,7 @@ def extract(
     land: np.ndarray | None = None,
     params: SkeletonParams | None = None,
     progress=None,
+    labels_out=None,
 ) -> SkeletonResult:
     """Masks, tracked labels and per-row skeletons of a whole sequence.
 
@@ -641,6 +647,9 @@ def extract(
     params : SkeletonParams, optional
     progress : callable(fraction, message) -> bool, optional
         Called after each frame; returning False stops with :class:`~swell_addon.errors.SwellCancelled`.
+    labels_out : writable (T, H, W) sequence of int32, optional
+        Where the labels go (see :func:`track`); with ``heights`` (and ``video``) a sequence read frame by frame
+        (:mod:`swell_addon.frames`), no whole ``(T, H, W)`` array is then made.
 
     Returns
     -------
@@ -652,14 +661,15 @@ def extract(
     dry = dry_cells(heights, land, params)
     source = heights if video is None else video
     t = heights.shape[0]
-    spacing = wavelength(source, None if dry is None else ~dry)
-    masks = np.zeros(heights.shape, bool)
-    for i in range(t):
-        masks[i] = frame_masks(source[i : i + 1], params, land=None if dry is None else dry[i : i + 1],
-                               window=spacing)[0]
+    spacing = wavelength(source, None if dry is None else ~np.asarray(dry[:4]))
+
+    def mask_of(i):  # made as the tracker asks for it, frame by frame: the labels say it all afterwards
+        m = frame_masks(source[i : i + 1], params, land=None if dry is None else dry[i : i + 1], window=spacing)[0]
         _report(progress, 0.7 * (i + 1) / t, f"mask {i + 1}/{t}")
-    labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source)
-    del masks  # the labels say it all: masks == labels > 0
+        return m
+
+    masks = LazyFrames(t, heights.shape[1:], bool, mask_of)
+    labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source, out=labels_out)
     primary = _primary_id(labels, source)
     # the crest line is moved to the height ridge within ``search`` cells of the mask's middle. A video's mask
     # can sit on the sun-lit slope rather than on the crest (renders without foam): there the ridge is looked
@@ -669,12 +679,19 @@ def extract(
     if video is not None:
         search = max(search, int(round(0.25 * spacing)))
     skeletons = {}
+    # streamed, each wave keeps the lines of the frames it is in only (most of a long shot's waves live briefly)
+    def new_lines():
+        return np.full(heights.shape[:2], np.nan) if labels_out is None else CrestLines(*heights.shape[:2])
+
     for i in range(t):
         ridge = _smooth_ridge(heights[i])
-        ids = np.unique(labels[i])
+        frame = labels[i]
+        ids = np.unique(frame)
         for w in ids[ids > 0]:
-            sk = skeletons.setdefault(int(w), np.full(heights.shape[:2], np.nan))
-            sk[i] = skeleton_columns(labels[i] == w, ridge, search=search)
+            if int(w) not in skeletons:
+                skeletons[int(w)] = new_lines()
+            sk = skeletons[int(w)]
+            sk[i] = skeleton_columns(frame == w, ridge, search=search)
         _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
     bridge_gaps(labels, skeletons, dry)
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
@@ -695,16 +712,18 @@ def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = No
                 continue
             last = labels[a] == w
             for t in range(a + 1, b):
+                frame = labels[t]  # (a copy, from a store on disk: written back below)
                 u = (t - a) / (b - a)
                 line = (1 - u) * sk[a] + u * sk[b]
                 moved = line - sk[a]
                 # the two ends share no row (the crest broke and came back elsewhere): carried along unmoved
                 step = float(np.median(moved[~np.isnan(moved)])) if np.any(~np.isnan(moved)) else 0.0
                 line = np.where(np.isnan(line), sk[a] + step, line)
-                cells = _shift_columns(last, int(round(step))) & (labels[t] == 0)
+                cells = _shift_columns(last, int(round(step))) & (frame == 0)
                 if dry is not None:
                     cells &= ~dry[t]
-                labels[t][cells] = w
+                frame[cells] = w
+                labels[t] = frame
                 sk[t] = np.where(cells.any(axis=1), line, np.nan)
 
 
@@ -721,9 +740,24 @@ def _shift_columns(mask: np.ndarray, step: int) -> np.ndarray:
 
 
 def dry_cells(heights: np.ndarray, land: np.ndarray | None, params: SkeletonParams) -> np.ndarray | None:
-    """``(T, H, W)`` bool of dry cells (given, or flat plateaus of the heights), or None when all is water."""
+    """``(T, H, W)`` bool of dry cells (given, or flat plateaus of the heights), or None when all is water.
+
+    For heights that are not an array (frames read as they are needed) the result is a sequence of the same
+    kind, each frame worked out when it is asked for.
+    """
     t, rows, cols = heights.shape
     _, min_area = params.resolved((rows, cols))
+    if not isinstance(heights, np.ndarray):
+        given = None if land is None else validate_land(land, heights.shape)
+
+        def dry(i):
+            flat = plateau(heights[i], min_area=min_area)
+            return flat if given is None else flat | (given if given.ndim == 2 else given[i])
+
+        if given is None or not given.any():
+            if not any(dry(i).any() for i in range(t)):
+                return None
+        return LazyFrames(t, (rows, cols), bool, dry)
     out = np.zeros(heights.shape, bool)
     if land is not None:
         out |= np.broadcast_to(validate_land(land, heights.shape), heights.shape)

@@ -42,6 +42,23 @@ def load_video(folder, shape) -> np.ndarray:
     return out
 
 
+def video_frames(folder, shape):
+    """As :func:`load_video`, but each frame is read when it is asked for (the streaming core's input)."""
+    from .frames import LazyFrames
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SwellInputError(f"{folder}: no such video folder")
+    files = frame_files(folder, IMAGE_SUFFIXES)
+    t, rows, cols = shape
+    if not files:
+        raise SwellInputError(f"{folder}: no image frames (.png, .jpg, .tif, .exr)")
+    if len(files) != t:
+        raise SwellInputError(f"{folder}: {len(files)} video frames, but the height field has {t}")
+    return LazyFrames(t, (rows, cols), np.float32,
+                      lambda i: _fit(read_gray(files[i]), rows, cols, files[i], i).astype(np.float32))
+
+
 def read_gray(path: Path) -> np.ndarray:
     if path.suffix.lower() == ".exr":
         a = read_exr_height(path)

@@ -1,0 +1,89 @@
+"""The streaming core: the same frames as the whole-sequence pipeline, from files read one frame at a time."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swell_addon import pipeline, target
+from swell_addon.frames import DiskFrames, LazyFrames, exr_folder, npy_frames
+from swell_addon.heightfield import load_heights, save_exr_sequence
+
+
+def _arc(shape, column, amplitude=6):
+    strokes = target.formula_strokes("ARC", shape, column=column, amplitude=amplitude, row_start=4,
+                                     row_end=shape[0] - 5)
+    return target.columns_from_strokes(strokes, shape)
+
+
+class _Counted(LazyFrames):
+    """An array read through LazyFrames, counting how many frames are held at once by whoever reads it."""
+
+    def __init__(self, a):
+        super().__init__(a.shape[0], a.shape[1:], a.dtype, lambda i: a[i].copy())
+
+
+@pytest.mark.parametrize("decay", [1.0, 0.2])
+def test_the_stream_writes_the_whole_pipelines_frames_bit_for_bit(small_sample, decay):
+    heights = small_sample.seq.heights
+    tgt = _arc(heights.shape[1:], 80.0)
+    params = pipeline.SwellParams(deform_frames=5, decay=pipeline.decay_mod.DecayParams(ratio=decay))
+    whole = pipeline.synthesize(heights, params, target=tgt)
+    out = np.full(heights.shape, np.nan, np.float32)
+    written = []
+
+    def write(i, frame):
+        out[i] = frame
+        written.append(i)
+
+    res = pipeline.synthesize_stream(_Counted(heights), write, params, target=tgt)
+    assert written == list(range(heights.shape[0]))  # every frame once, in order
+    np.testing.assert_array_equal(out, whole.heights)
+    assert (res.moved, res.moved_frames) == (whole.moved, whole.moved_frames) and res.moved > 0
+
+
+def test_the_stream_reads_a_folder_of_exr_frames_and_an_npy_memory_map(small_sample, tmp_path):
+    heights = small_sample.seq.heights
+    save_exr_sequence(tmp_path / "in", heights, prefix="frame_")
+    np.save(tmp_path / "in.npy", heights)
+    tgt = _arc(heights.shape[1:], 80.0)
+    params = pipeline.SwellParams(deform_frames=5)
+    whole = pipeline.synthesize(load_heights(tmp_path / "in"), params, target=tgt).heights
+    for source in (exr_folder(tmp_path / "in"), npy_frames(tmp_path / "in.npy")):
+        got = {}
+        pipeline.synthesize_stream(source, got.__setitem__, params, target=tgt)
+        np.testing.assert_array_equal(np.stack([got[i] for i in range(len(got))]), whole)
+
+
+def test_the_stream_keeps_a_coastal_runs_dry_land_and_bends_the_same_wave(tmp_path):
+    seq = load_heights(Path(__file__).resolve().parents[1] / "corpus" / "coastal_anuga.npz")
+    heights = seq.heights[:16]
+    land = seq.land if seq.land.ndim == 2 else seq.land[:16]
+    tgt = _arc(heights.shape[1:], 100.0, amplitude=3)
+    params = pipeline.SwellParams(deform_frames=6)
+    whole = pipeline.synthesize(heights, params, target=tgt, land=land)
+    got = {}
+    res = pipeline.synthesize_stream(_Counted(heights), got.__setitem__, params, target=tgt, land=land)
+    np.testing.assert_array_equal(np.stack([got[i] for i in range(16)]), whole.heights)
+    assert res.moved == whole.moved
+
+
+def test_a_bad_frame_in_a_streamed_folder_names_the_file(small_sample, tmp_path):
+    heights = small_sample.seq.heights
+    save_exr_sequence(tmp_path / "in", heights, prefix="frame_")
+    save_exr_sequence(tmp_path / "odd", heights[:1, :50, :60], prefix="frame_", start=7)
+    (tmp_path / "odd" / "frame_0007.exr").replace(tmp_path / "in" / "frame_0007.exr")
+    with pytest.raises(pipeline.SwellInputError, match="frame_0007.exr: frame 6 is 50x60"):
+        pipeline.synthesize_stream(exr_folder(tmp_path / "in"), lambda i, f: None, pipeline.SwellParams())
+
+
+def test_the_label_store_on_disk_reads_back_what_was_written_and_cleans_up(tmp_path):
+    store = DiskFrames((3, 4, 5), np.int32, folder=tmp_path)
+    store[1] = np.arange(20).reshape(4, 5)
+    np.testing.assert_array_equal(store[1], np.arange(20).reshape(4, 5))
+    np.testing.assert_array_equal(store[0], np.zeros((4, 5), np.int32))  # never written: zeros
+    assert store[0:2].shape == (2, 4, 5)
+    with pytest.raises(ValueError, match="shape"):
+        store[2] = np.zeros((5, 4))
+    store.close()
+    assert list(tmp_path.iterdir()) == []
