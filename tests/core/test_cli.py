@@ -237,3 +237,35 @@ def test_synth_never_writes_into_a_folder_of_other_files(sample_dir, tmp_path, c
     code, _, err = run(["synth", "--heights", sample_dir / "heights.npz", "--out", out], capsys)
     assert code == 2 and "holds other files (notes.txt)" in err
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_synth_streams_a_folder_or_npy_to_a_folder_with_the_same_frames_and_json(sample_dir, tmp_path, capsys):
+    from swell_addon.heightfield import load_heights
+
+    with np.load(sample_dir / "heights.npz") as z:
+        heights = z["heights"]
+    save_exr_sequence(tmp_path / "in", heights, prefix="frame_")
+    np.save(tmp_path / "in.npy", heights)
+    tgt = tmp_path / "t.json"
+    tgt.write_text(json.dumps({"points": [[90, 8], [99, 72], [90, 136]]}))
+    common = ["--target", tgt, "--deform-frames", "3", "--decay-ratio", "0.5", "--json"]
+    code, out, _ = run(["synth", "--heights", sample_dir / "heights.npz", *common, "--out", tmp_path / "o.npz"], capsys)
+    whole = json.loads(out.strip().splitlines()[-1])
+    for name, source in (("exr", tmp_path / "in"), ("npy", tmp_path / "in.npy")):
+        code, out, _ = run(["synth", "--heights", source, *common, "--out", tmp_path / name], capsys)
+        assert code == 0
+        rec = json.loads(out.strip().splitlines()[-1])
+        assert set(rec) == set(whole) and (rec["moved"], rec["moved_frames"]) == (whole["moved"], whole["moved_frames"])
+        assert rec["moved"] > 0 and set(rec["seconds"]) == set(whole["seconds"])
+        with np.load(tmp_path / "o.npz") as z:
+            np.testing.assert_array_equal(load_heights(tmp_path / name).heights, z["heights"])
+
+
+def test_a_streamed_folder_with_a_frame_of_another_size_exits_2_naming_it(sample_dir, tmp_path, capsys):
+    with np.load(sample_dir / "heights.npz") as z:
+        heights = z["heights"]
+    save_exr_sequence(tmp_path / "in", heights, prefix="frame_")
+    save_exr_sequence(tmp_path / "odd", heights[:1, :40, :50], prefix="frame_", start=4)
+    (tmp_path / "odd" / "frame_0004.exr").replace(tmp_path / "in" / "frame_0004.exr")
+    code, _, err = run(["synth", "--heights", tmp_path / "in", "--out", tmp_path / "out"], capsys)
+    assert code == 2 and "frame_0004.exr: frame 3 is 40x50" in err and len(err.strip().splitlines()) == 1
