@@ -34,7 +34,7 @@ def apply_result(context, ob, res, sk_was_cached) -> str:
     storage written (``'SHAPE_KEYS'`` or ``'IMAGE_SEQUENCE'``, see :func:`storage.chosen`).
 
     The cache goes first: if it cannot be written (disk full), the scene is still untouched. An image sequence
-    is written to a folder of its own before that, and shown only at the end. If anything fails later, the
+    is then written to a folder of its own, and shown only at the end. If anything fails later, the
     grid goes back to its previous cache files (a key write that stops half way leaves the keys it wrote: the
     error says so).
     """
@@ -48,14 +48,16 @@ def apply_result(context, ob, res, sk_was_cached) -> str:
     shot = kind == "SHAPE_KEYS" and storage.wants_foam(ob)
     frames = res.heights if shot else res.frames
     prepared = frame_data.prepare(context, ob, frames) if shot else None
-    images = image_frames.prepare(context, ob, frames) if kind == "IMAGE_SEQUENCE" else None
+    images = None
     try:
         # no decayed copy is kept: the frames hold the result, and the slider decays the cached undecayed ones
         cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
                     out_skeleton_lines=lines)
         if not sk_was_cached:
             store_skeleton(ob, res.input)
-        if images is not None:
+        if kind == "IMAGE_SEQUENCE":
+            # after the cache: a duplicated grid has its own id by now, so its frames are named for it alone
+            images = image_frames.prepare(context, ob, frames)
             image_frames.commit(context, ob, images)
         else:
             storage.write_shape_keys(ob, frames)

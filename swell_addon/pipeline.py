@@ -327,8 +327,8 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         temporary folder). They are removed when the run ends.
 
     The other arguments and the errors are :func:`synthesize`'s; the frames written equal its ``heights``.
-    Held in memory: a frame's working arrays and the fill's previous frame, plus every wave's crest line
-    (8 bytes per row, frame and wave).
+    Held in memory: a frame's working arrays and the fill's previous frame, plus every wave's crest line in the
+    frames it is in (8 bytes per row).
     """
     from .frames import DiskFrames
 

@@ -251,3 +251,23 @@ def test_each_synthesis_writes_frames_of_its_own_and_only_the_newest_are_kept(sa
     assert all(f.is_dir() for f in shown[-keep:]) and not any(f.is_dir() for f in shown[:2])
     folder, prefix = addon_module("blender.cache").grid_dir(ob)
     assert len(list(folder.glob(f"{prefix}{ob.swell.cache_id}_*_frames"))) == keep
+
+
+def test_a_duplicated_image_sequence_grid_gets_frames_of_its_own(sample_grid):
+    ob = sample_grid
+    first = _synthesize(ob, "IMAGE_SEQUENCE")
+    frames = addon_module("blender.image_frames")
+    copy = ob.copy()
+    copy.data = ob.data.copy()
+    bpy.context.scene.collection.objects.link(copy)
+    bpy.context.view_layer.objects.active = copy
+    for other in bpy.context.view_layer.objects.selected:
+        other.select_set(False)
+    copy.select_set(True)
+    second = _synthesize(copy, "IMAGE_SEQUENCE", formula_amplitude=-0.1)
+    assert copy.swell.cache_id != ob.swell.cache_id
+    assert frames.current_folder(copy) != frames.current_folder(ob) and frames.current_folder(ob).is_dir()
+    assert frames.image_of(copy) != frames.image_of(ob)
+    assert np.abs(second - first).max() > 0.01
+    np.testing.assert_array_equal(evaluated_heights(ob, 12), first[11])  # the original plays as before
+    np.testing.assert_array_equal(evaluated_heights(copy, 12), second[11])
