@@ -107,11 +107,16 @@ def commit(context, ob, prepared: Prepared) -> None:
 
 def write_frame_data(context, ob, frames) -> None:
     """:func:`prepare` then :func:`commit`: ``ob`` shows the foam and velocity of ``frames``."""
-    prepared = prepare(context, ob, frames)
+    prepare_and_commit(prepare, commit, discard, context, ob, frames)
+
+
+def prepare_and_commit(prepare_fn, commit_fn, discard_fn, context, ob, frames) -> None:
+    """The two steps of a write that leaves the scene as it was if it fails: what was prepared is discarded."""
+    prepared = prepare_fn(context, ob, frames)
     try:
-        commit(context, ob, prepared)
+        commit_fn(context, ob, prepared)
     except BaseException:
-        discard(prepared)
+        discard_fn(prepared)
         raise
 
 
@@ -218,12 +223,18 @@ def _build(tree, holder, *, frame_start: int, frames: int, cells: int) -> None:
     links.new(sample.outputs[0], split.inputs[0])
     vertical = nodes.new("ShaderNodeCombineXYZ")
     links.new(split.outputs["Y"], vertical.inputs["Z"])
-    geometry = group_in.outputs[0]
-    for name, kind, value in (("foam", "FLOAT", split.outputs["X"]), ("velocity", "FLOAT_VECTOR", vertical.outputs[0])):
-        store = nodes.new("GeometryNodeStoreNamedAttribute")
+    links.new(store_foam_and_velocity(tree, group_in.outputs[0], split.outputs["X"], vertical.outputs[0]),
+              group_out.inputs[0])
+
+
+def store_foam_and_velocity(tree, geometry, foam, velocity):
+    """Store Named Attribute nodes putting ``foam`` (float) and ``velocity`` (vector) on the points of
+    ``geometry``; returns the geometry socket they give."""
+    for name, kind, value in (("foam", "FLOAT", foam), ("velocity", "FLOAT_VECTOR", velocity)):
+        store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
         store.data_type, store.domain = kind, "POINT"
         store.inputs["Name"].default_value = name
-        links.new(geometry, store.inputs["Geometry"])
-        links.new(value, store.inputs["Value"])
+        tree.links.new(geometry, store.inputs["Geometry"])
+        tree.links.new(value, store.inputs["Value"])
         geometry = store.outputs["Geometry"]
-    links.new(geometry, group_out.inputs[0])
+    return geometry

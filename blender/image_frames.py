@@ -27,7 +27,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..swell_addon import SwellInputError, foam_and_velocity, read_exr_channel, write_exr_channels
-from . import cache, grid
+from . import cache, frame_data, grid
 
 MODIFIER = "Swell Frames"
 OWNER = "swell_frames"  # custom property: an image or node tree the add-on made for one grid's frames
@@ -91,8 +91,6 @@ def discard(prepared: Prepared) -> None:
 def commit(context, ob, prepared: Prepared) -> None:
     """Show ``prepared`` on ``ob``: new images and node tree, the modifier first in the stack; the add-on's own
     shape keys and foam holder go (every other key and modifier stays). Undone in full if a step fails."""
-    from . import frame_data
-
     s = ob.swell
     made = []
     mod = ob.modifiers.get(MODIFIER)
@@ -129,12 +127,7 @@ def commit(context, ob, prepared: Prepared) -> None:
 
 def write(context, ob, frames) -> None:
     """:func:`prepare` then :func:`commit`."""
-    prepared = prepare(context, ob, frames)
-    try:
-        commit(context, ob, prepared)
-    except BaseException:
-        discard(prepared)
-        raise
+    frame_data.prepare_and_commit(prepare, commit, discard, context, ob, frames)
 
 
 def remove(ob) -> None:
@@ -330,12 +323,5 @@ def _build(tree, image, *, frame_start, frames, cells, cols, rows, scale) -> Non
     links.new(up.outputs[0], move.inputs["Offset"])
     vertical = nodes.new("ShaderNodeCombineXYZ")
     links.new(_math(tree, "ShaderNodeMath", "MULTIPLY", value["velocity"], float(scale)), vertical.inputs[2])
-    geometry = move.outputs[0]
-    for name, kind, socket in (("foam", "FLOAT", value["foam"]), ("velocity", "FLOAT_VECTOR", vertical.outputs[0])):
-        store = nodes.new("GeometryNodeStoreNamedAttribute")
-        store.data_type, store.domain = kind, "POINT"
-        store.inputs["Name"].default_value = name
-        links.new(geometry, store.inputs["Geometry"])
-        links.new(socket, store.inputs["Value"])
-        geometry = store.outputs["Geometry"]
+    geometry = frame_data.store_foam_and_velocity(tree, move.outputs[0], value["foam"], vertical.outputs[0])
     links.new(geometry, group_out.inputs[0])

@@ -259,16 +259,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     moved = moved_frames = 0
 
     if target is not None:
-        target = np.asarray(target, np.float64)
-        if target.shape != (heights.shape[1],):
-            raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
-        first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
-        check_on_water(target, skeleton.dry_cells(heights[:1], first_land, params.skeleton))
-        moved = nearest_wave(sk.skeletons, target)
-        if moved == 0:
-            raise SwellInputError("no wave crosses the target's rows; nothing to deform")
-        check_overlap(target, deform.first_valid(sk.skeletons[moved]))
-        check_followed(sk, moved, params.deform_frames)
+        target, moved = _wave_to_move(heights, sk, target, land, params)
         plan = _plan_bend(heights, sk, moved, target, params)
         for i, f in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.6 * f, m)):
             if f is None:
@@ -350,16 +341,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
         moved = moved_frames = 0
         if target is not None:
-            target = np.asarray(target, np.float64)
-            if target.shape != (source.shape[1],):
-                raise SwellInputError(f"target must have one column per row ({source.shape[1]}), got {target.shape}")
-            first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
-            check_on_water(target, skeleton.dry_cells(np.asarray(source[:1]), first_land, params.skeleton))
-            moved = nearest_wave(sk.skeletons, target)
-            if moved == 0:
-                raise SwellInputError("no wave crosses the target's rows; nothing to deform")
-            check_overlap(target, deform.first_valid(sk.skeletons[moved]))
-            check_followed(sk, moved, params.deform_frames)
+            target, moved = _wave_to_move(source, sk, target, land, params)
             plan = _plan_bend(source, sk, moved, target, params)
             out_skel[moved] = sk.skeletons[moved].copy()
             bends = _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m))
@@ -387,6 +369,21 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
             raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
     seconds["total"] = time.perf_counter() - t_total
     return StreamResult(n, moved, moved_frames, seconds)
+
+
+def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
+    """The curve as an array and the wave it bends, checked: refused when it would bend nothing."""
+    target = np.asarray(target, np.float64)
+    if target.shape != (heights.shape[1],):
+        raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
+    first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
+    check_on_water(target, skeleton.dry_cells(np.asarray(heights[:1]), first_land, params.skeleton))
+    moved = nearest_wave(sk.skeletons, target)
+    if moved == 0:
+        raise SwellInputError("no wave crosses the target's rows; nothing to deform")
+    check_overlap(target, deform.first_valid(sk.skeletons[moved]))
+    check_followed(sk, moved, params.deform_frames)
+    return target, moved
 
 
 def check_on_water(target: np.ndarray, dry: np.ndarray | None) -> None:

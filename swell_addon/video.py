@@ -27,15 +27,8 @@ def load_video(folder, shape) -> np.ndarray:
     -------
     (T, H, W) ndarray of float32 in [0, 1]
     """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise SwellInputError(f"{folder}: no such video folder")
-    files = frame_files(folder, IMAGE_SUFFIXES)
+    files = _video_files(folder, shape)
     t, rows, cols = shape
-    if not files:
-        raise SwellInputError(f"{folder}: no image frames (.png, .jpg, .tif, .exr)")
-    if len(files) != t:
-        raise SwellInputError(f"{folder}: {len(files)} video frames, but the height field has {t}")
     out = np.empty(shape, np.float32)
     for i, f in enumerate(files):
         out[i] = _fit(read_gray(f), rows, cols, f, i)
@@ -46,17 +39,23 @@ def video_frames(folder, shape):
     """As :func:`load_video`, but each frame is read when it is asked for (the streaming core's input)."""
     from .frames import LazyFrames
 
+    files = _video_files(folder, shape)
+    t, rows, cols = shape
+    return LazyFrames(t, (rows, cols), np.float32,
+                      lambda i: _fit(read_gray(files[i]), rows, cols, files[i], i).astype(np.float32))
+
+
+def _video_files(folder, shape) -> list[Path]:
+    """The frame files of a video folder, one per height frame (else a clear error)."""
     folder = Path(folder)
     if not folder.is_dir():
         raise SwellInputError(f"{folder}: no such video folder")
     files = frame_files(folder, IMAGE_SUFFIXES)
-    t, rows, cols = shape
     if not files:
         raise SwellInputError(f"{folder}: no image frames (.png, .jpg, .tif, .exr)")
-    if len(files) != t:
-        raise SwellInputError(f"{folder}: {len(files)} video frames, but the height field has {t}")
-    return LazyFrames(t, (rows, cols), np.float32,
-                      lambda i: _fit(read_gray(files[i]), rows, cols, files[i], i).astype(np.float32))
+    if len(files) != shape[0]:
+        raise SwellInputError(f"{folder}: {len(files)} video frames, but the height field has {shape[0]}")
+    return files
 
 
 def read_gray(path: Path) -> np.ndarray:

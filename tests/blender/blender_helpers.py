@@ -26,3 +26,13 @@ def evaluated_heights(ob, frame: int, subframe: float = 0.0) -> np.ndarray:
     """``(H, W)`` heights of a swell grid as evaluated at a scene frame."""
     s = ob.swell
     return evaluated_co(ob, frame, subframe)[:, 2].reshape(s.rows, s.cols)
+
+
+def point_attribute(ob, frame: int, name: str, width: int) -> np.ndarray:
+    """A point attribute of ``ob`` as evaluated at a scene frame: ``(N,)`` or ``(N, 3)`` for ``width`` 3."""
+    bpy.context.scene.frame_set(frame)
+    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    attr = ev.data.attributes[name]
+    vals = np.empty(len(attr.data) * width, np.float32)
+    attr.data.foreach_get("vector" if width == 3 else "value", vals)
+    return vals.reshape(-1, width) if width == 3 else vals

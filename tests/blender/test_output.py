@@ -9,7 +9,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from blender_helpers import addon_module, evaluated_co
+from blender_helpers import addon_module, evaluated_co, point_attribute
 
 from swell_addon.heightfield import load_heights
 
@@ -242,15 +242,6 @@ def test_a_bat_pack_of_the_saved_shot_renders_elsewhere_without_the_add_on(saved
     assert np.abs(np.array(there["pixels"]) - np.array(here["pixels"])).mean() < 1e-6
 
 
-def _point_attribute(ob, frame, name, width):
-    bpy.context.scene.frame_set(frame)
-    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    attr = ev.data.attributes[name]
-    vals = np.empty(len(attr.data) * width, np.float32)
-    attr.data.foreach_get("vector" if width == 3 else "value", vals)
-    return vals.reshape(-1, width) if width == 3 else vals
-
-
 def test_the_shot_has_foam_and_velocity_on_every_frame(sample_grid):
     from swell_addon import foam_and_velocity
 
@@ -262,19 +253,19 @@ def test_the_shot_has_foam_and_velocity_on_every_frame(sample_grid):
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
     want = list(foam_and_velocity(result, fps=fps))
     for i in (0, 5, len(result) - 1):
-        foam = _point_attribute(ob, ob.swell.frame_start + i, "foam", 1)
+        foam = point_attribute(ob, ob.swell.frame_start + i, "foam", 1)
         np.testing.assert_allclose(foam.reshape(result.shape[1:]), want[i][0], atol=1e-6)
-        vel = _point_attribute(ob, ob.swell.frame_start + i, "velocity", 3)
+        vel = point_attribute(ob, ob.swell.frame_start + i, "velocity", 3)
         assert np.abs(vel[:, :2]).max() == 0.0  # the points move only up and down
         np.testing.assert_allclose(vel[:, 2].reshape(result.shape[1:]), want[i][1] * ob.swell.height_scale,
                                    atol=1e-5)
     # in the first frame (no trail yet) the foam is on the highest water and none is on the lower half
     first = ob.swell.frame_start
     z = evaluated_co(ob, first)[:, 2]
-    foam = _point_attribute(ob, first, "foam", 1)
+    foam = point_attribute(ob, first, "foam", 1)
     assert foam[z >= np.percentile(z, 99.5)].mean() > 0.5 and foam[z <= np.percentile(z, 50)].max() < 0.05
     # later, foam stays behind where the crest was: some low water has foam, less than the crest's
-    z, foam = evaluated_co(ob, first + 8)[:, 2], _point_attribute(ob, first + 8, "foam", 1)
+    z, foam = evaluated_co(ob, first + 8)[:, 2], point_attribute(ob, first + 8, "foam", 1)
     trail = foam[z <= np.percentile(z, 50)]
     assert 0.2 < trail.max() < 1.0
 
@@ -282,9 +273,9 @@ def test_the_shot_has_foam_and_velocity_on_every_frame(sample_grid):
 def test_synthesize_after_the_shot_moves_its_foam_with_the_crest(sample_grid):
     ob = sample_grid
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
-    before = _point_attribute(ob, 12, "foam", 1).copy()
+    before = point_attribute(ob, 12, "foam", 1).copy()
     result = synthesized(ob)
-    after = _point_attribute(ob, 12, "foam", 1)
+    after = point_attribute(ob, 12, "foam", 1)
     assert np.abs(after - before).max() > 0.5  # the crest moved, and its foam with it
     from swell_addon import foam_and_velocity
 
@@ -302,7 +293,7 @@ def _ours(kind):
 def test_a_duplicated_grid_gets_foam_of_its_own(sample_grid, first_write):
     ob = sample_grid
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
-    original = _point_attribute(ob, 6, "foam", 1).copy()
+    original = point_attribute(ob, 6, "foam", 1).copy()
     bpy.ops.object.duplicate()
     twin = bpy.context.active_object
     assert twin is not ob and twin.swell.data_object == ob.swell.data_object  # shared until one of them writes
@@ -310,7 +301,7 @@ def test_a_duplicated_grid_gets_foam_of_its_own(sample_grid, first_write):
     assert getattr(bpy.ops.swell, first_write)() == {"FINISHED"}
     assert twin.swell.data_object != ob.swell.data_object
     assert twin.modifiers["Swell Foam and Velocity"].node_group != ob.modifiers["Swell Foam and Velocity"].node_group
-    np.testing.assert_array_equal(_point_attribute(ob, 6, "foam", 1), original)  # the original's foam untouched
+    np.testing.assert_array_equal(point_attribute(ob, 6, "foam", 1), original)  # the original's foam untouched
 
 
 def test_set_up_shot_again_or_after_a_save_as_replaces_the_foam_data_without_leaving_any(sample_grid, tmp_path):

@@ -10,7 +10,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from blender_helpers import addon_module, evaluated_heights
+from blender_helpers import addon_module, evaluated_heights, point_attribute
 
 FRAMES = (1, 6, 12)  # first, the end of the bend, last
 
@@ -24,15 +24,6 @@ def _synthesize(ob, storage, **settings):
     return addon_module("blender.export").result_heights(ob)
 
 
-def _attribute(ob, frame, name, width):
-    bpy.context.scene.frame_set(frame)
-    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    attr = ev.data.attributes[name]
-    vals = np.empty(len(attr.data) * width, np.float32)
-    attr.data.foreach_get("vector" if width == 3 else "value", vals)
-    return vals.reshape(-1, width) if width == 3 else vals
-
-
 def _our_keys(ob):
     key = ob.data.shape_keys
     return [] if key is None else [kb.name for kb in key.key_blocks if kb.name.startswith("swell_")]
@@ -42,7 +33,7 @@ def test_both_storages_show_the_synthesized_heights_foam_and_velocity(sample_gri
     ob = sample_grid
     keys = _synthesize(ob, "SHAPE_KEYS")
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
-    on_keys = {f: (evaluated_heights(ob, f), _attribute(ob, f, "foam", 1), _attribute(ob, f, "velocity", 3))
+    on_keys = {f: (evaluated_heights(ob, f), point_attribute(ob, f, "foam", 1), point_attribute(ob, f, "velocity", 3))
                for f in FRAMES}
     images = _synthesize(ob, "IMAGE_SEQUENCE")
     np.testing.assert_array_equal(images, keys)  # the same result, read back from the EXR files
@@ -52,8 +43,8 @@ def test_both_storages_show_the_synthesized_heights_foam_and_velocity(sample_gri
         heights, foam, velocity = on_keys[f]
         np.testing.assert_array_equal(evaluated_heights(ob, f), keys[f - 1])
         np.testing.assert_array_equal(evaluated_heights(ob, f), heights)
-        np.testing.assert_allclose(_attribute(ob, f, "foam", 1), foam, atol=1e-6)
-        np.testing.assert_allclose(_attribute(ob, f, "velocity", 3), velocity, atol=1e-5)
+        np.testing.assert_allclose(point_attribute(ob, f, "foam", 1), foam, atol=1e-6)
+        np.testing.assert_allclose(point_attribute(ob, f, "velocity", 3), velocity, atol=1e-5)
 
 
 def test_switching_storage_converts_at_the_next_synthesize_and_leaves_the_artists_keys(sample_grid):
