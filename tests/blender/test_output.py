@@ -352,11 +352,14 @@ def test_usd_export_of_a_shot_carries_its_foam_and_velocity(sample_grid, tmp_pat
                                want[i][1] * ob.swell.height_scale, atol=1e-4)
 
 
-def test_motion_blur_blurs_what_moves(sample_grid, tmp_path):
-    """Cycles' motion blur on the shot: the render changes where the picture moves between frames."""
+@pytest.mark.parametrize("storage", ["SHAPE_KEYS", "IMAGE_SEQUENCE"])
+def test_motion_blur_blurs_what_moves(sample_grid, tmp_path, storage):
+    """Cycles' motion blur on the shot: the render changes where the picture moves between frames (with an
+    image sequence the frame's geometry does not change within a frame: the ``velocity`` attribute blurs it)."""
     sys.path.insert(0, str(Path(__file__).parent))
     from render_saved import preview_settings, render_frame
 
+    sample_grid.swell.storage = storage
     synthesized(sample_grid)
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     scene = bpy.context.scene
