@@ -24,6 +24,21 @@ MODIFIER = "Swell Foam and Velocity"
 OWNER = "swell_frame_data"  # custom property: this holder or node tree was made by the add-on for one grid
 
 
+def foam_video(ob):
+    """The video brightness the grid's foam follows, ``(T, H, W)``, or None (no video: foam from the heights):
+    the one the last synthesis moved with the wave, else the grid's own video."""
+    from . import cache
+    from .skeleton_view import video_for
+
+    s = ob.swell
+    data = cache.load(ob)
+    if s.baked and "out_video" in data:
+        return data["out_video"]
+    if s.baked and "deformed" in data:
+        return None  # the result was made without a video: its foam comes from its heights
+    return video_for(ob, (s.frames, s.rows, s.cols))
+
+
 def has_frame_data(ob) -> bool:
     """Whether the grid shows foam and velocity (Set Up Shot made them; Synthesize keeps them up to date)."""
     return ob.swell.data_object is not None and ob.modifiers.get(MODIFIER) is not None
@@ -37,19 +52,21 @@ class Prepared:
     frames: int
 
 
-def prepare(context, ob, frames) -> Prepared:
+def prepare(context, ob, frames, video=None) -> Prepared:
     """Work out the foam and velocity of ``frames`` and build the holder's new mesh; the scene is untouched.
 
     Parameters
     ----------
     frames : sequence of (H, W) ndarray of float
         The heights the grid shows, frame by frame (``len`` and indexing), in height units.
+    video : (T, H, W) ndarray, optional
+        The video's brightness moved with the wave (see :func:`foam_video`): the foam follows it.
     """
     s = ob.swell
     n = s.rows * s.cols
     fps = context.scene.render.fps / (context.scene.render.fps_base or 1.0)
     values = np.zeros((len(frames), n, 3), np.float32)
-    for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps)):
+    for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps, video=video)):
         values[i, :, 0] = foam.reshape(-1)
         values[i, :, 1] = velocity.reshape(-1) * np.float32(s.height_scale)  # the grid's z is height × scale
     mesh = bpy.data.meshes.new(f"{ob.name} Swell Data")
@@ -105,14 +122,14 @@ def commit(context, ob, prepared: Prepared) -> None:
         bpy.data.node_groups.remove(old_tree)
 
 
-def write_frame_data(context, ob, frames) -> None:
+def write_frame_data(context, ob, frames, video=None) -> None:
     """:func:`prepare` then :func:`commit`: ``ob`` shows the foam and velocity of ``frames``."""
-    prepare_and_commit(prepare, commit, discard, context, ob, frames)
+    prepare_and_commit(prepare, commit, discard, context, ob, frames, video)
 
 
-def prepare_and_commit(prepare_fn, commit_fn, discard_fn, context, ob, frames) -> None:
+def prepare_and_commit(prepare_fn, commit_fn, discard_fn, context, ob, frames, video=None) -> None:
     """The two steps of a write that leaves the scene as it was if it fails: what was prepared is discarded."""
-    prepared = prepare_fn(context, ob, frames)
+    prepared = prepare_fn(context, ob, frames, video)
     try:
         commit_fn(context, ob, prepared)
     except BaseException:

@@ -67,7 +67,7 @@ def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float,
             arrays["land"] = seq.land
         cache.store(ob, fresh=True, **arrays)
         if storages.chosen(ob) == "IMAGE_SEQUENCE":
-            image_frames.write(context, ob, seq.heights)
+            image_frames.write(context, ob, seq.heights, video)
         else:
             storages.write_shape_keys(ob, seq.heights)
     except Exception:

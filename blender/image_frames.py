@@ -58,9 +58,10 @@ class Prepared:
     frames: int
 
 
-def prepare(context, ob, frames, progress=None) -> Prepared:
-    """Write ``frames`` (a sequence of ``(H, W)`` heights in height units) with their foam and velocity to a new
-    folder of the grid's cache; the scene is untouched. A failure (a full disk) leaves no folder behind."""
+def prepare(context, ob, frames, video=None) -> Prepared:
+    """Write ``frames`` (a sequence of ``(H, W)`` heights in height units) with their foam and velocity (the
+    foam following ``video``, the moved video's brightness, when there is one) to a new folder of the grid's
+    cache; the scene is untouched. A failure (a full disk) leaves no folder behind."""
     fps = context.scene.render.fps / (context.scene.render.fps_base or 1.0)
     token = cache.new_id()
     folder = folder_for(ob, token)
@@ -69,13 +70,11 @@ def prepare(context, ob, frames, progress=None) -> Prepared:
     try:
         partial.mkdir(parents=True)
         n = len(frames)
-        for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps)):
+        for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps, video=video)):
             # Blender's image rows run bottom to top: the file's first row is the grid's last
             layers = (frames[i], foam, velocity)
             write_exr_channels(frame_file(partial, i), {c: np.flipud(np.asarray(v, np.float32))
                                                         for c, v in zip(CHANNELS, layers)})
-            if progress is not None:
-                progress((i + 1) / n)
         os.replace(partial, folder)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
@@ -125,9 +124,9 @@ def commit(context, ob, prepared: Prepared) -> None:
         _remove_tree(old_tree)
 
 
-def write(context, ob, frames) -> None:
+def write(context, ob, frames, video=None) -> None:
     """:func:`prepare` then :func:`commit`."""
-    frame_data.prepare_and_commit(prepare, commit, discard, context, ob, frames)
+    frame_data.prepare_and_commit(prepare, commit, discard, context, ob, frames, video)
 
 
 def remove(ob) -> None:

@@ -6,7 +6,7 @@ import bpy
 from mathutils import Vector
 
 from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, check_memory
-from .frame_data import write_frame_data
+from .frame_data import foam_video, write_frame_data
 from .grid_data import key_heights
 from .image_frames import uses_images
 
@@ -96,7 +96,8 @@ def setup_shot(context, ob) -> bool:
     s = ob.swell
     check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
     if not uses_images(ob):  # an image sequence carries its own foam and velocity
-        write_frame_data(context, ob, key_heights(ob))  # first: if the keys cannot be read, nothing has changed
+        # first: if the keys cannot be read, nothing has changed
+        write_frame_data(context, ob, key_heights(ob), foam_video(ob))
     mat = water_material(f"{ob.name} {MATERIAL}")
     if ob.data.materials:
         ob.data.materials[0] = mat

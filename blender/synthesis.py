@@ -47,17 +47,17 @@ def apply_result(context, ob, res, sk_was_cached) -> str:
     # frames once for them and the keys), swapped in last. An image sequence carries its own.
     shot = kind == "SHAPE_KEYS" and storage.wants_foam(ob)
     frames = res.heights if shot else res.frames
-    prepared = frame_data.prepare(context, ob, frames) if shot else None
+    prepared = frame_data.prepare(context, ob, frames, res.video) if shot else None
     images = None
     try:
         # no decayed copy is kept: the frames hold the result, and the slider decays the cached undecayed ones
         cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
-                    out_skeleton_lines=lines)
+                    out_skeleton_lines=lines, out_video=res.video)
         if not sk_was_cached:
             store_skeleton(ob, res.input)
         if kind == "IMAGE_SEQUENCE":
             # after the cache: a duplicated grid has its own id by now, so its frames are named for it alone
-            images = image_frames.prepare(context, ob, frames)
+            images = image_frames.prepare(context, ob, frames, res.video)
             image_frames.commit(context, ob, images)
         else:
             storage.write_shape_keys(ob, frames)

@@ -244,6 +244,18 @@ class Move:
     offsets: np.ndarray
     window: tuple = (slice(None), slice(None))
 
+    def carry(self, field: np.ndarray, hole_value: float) -> np.ndarray:
+        """Another layer of the frame (the video's brightness, ``(H, W)``) moved as the wave was: the shifted
+        layer where the moved wave shows, ``hole_value`` where the water behind it was synthesised (a hole
+        filled from calm water holds no foam), the layer as it was elsewhere."""
+        field = np.asarray(field, np.float32)
+        base = np.where(self.hole, np.float32(hole_value), field)
+        rows, _ = self.window
+        shifted = field.copy()
+        shifted[self.window] = shift_rows(field[self.window], self.offsets[rows], cubic=False)
+        out = base + self.alpha * (shifted - base)
+        return np.where(self.active[:, None], out, field).astype(np.float32)
+
     def shift_mask(self, mask: np.ndarray) -> np.ndarray:
         """Where the cells of ``mask`` (inside the moving region) are after the move."""
         out = mask.copy()

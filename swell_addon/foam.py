@@ -1,7 +1,8 @@
-"""Foam and vertical velocity per cell and frame, from the heights (beyond the paper).
+"""Foam and vertical velocity per cell and frame, from the heights or a video (beyond the paper).
 
-Foam comes where a crest stands above the water around it (its height over a Gaussian of a quarter of the
-crest spacing), and stays behind as a fading trail once the crest has moved on, as the foam an Ocean
+Foam comes where the video is brighter than the water usually is (breaking water is white), when the shot has
+a video; else where a crest stands above the water around it (its height over a Gaussian of a quarter of the
+crest spacing). It stays behind as a fading trail once the crest has moved on, as the foam an Ocean
 modifier leaves does: ``foam_t = max(source_t, trail · foam_(t-1))``. Velocity is the heights' central
 difference in time (the grid's points move only up and down), for motion blur and exports.
 """
@@ -21,8 +22,8 @@ FOAM_FROM, FOAM_FULL = 0.35, 0.85  # crest height over its surroundings, as a sh
 SCALE_FRAMES = 8
 
 
-def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float = TRAIL
-                      ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float = TRAIL,
+                      video: Sequence[np.ndarray] | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Per frame, ``(foam, velocity)``: each ``(H, W)`` float32.
 
     Parameters
@@ -34,6 +35,10 @@ def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float 
         Frames per second, > 0: the velocity is in height units per second.
     trail : float
         Share of the foam kept from one frame to the next, in [0, 1).
+    video : sequence of (H, W) ndarray, optional
+        The video's brightness frame by frame, in [0, 1] (or 0-255 as uint8), moved with the wave as the
+        heights were (``SynthResult.video``). Given, the foam is where the water is brighter than its usual
+        brightness (breaking water is white), instead of where a crest stands above the water around it.
 
     Yields
     ------
@@ -48,22 +53,40 @@ def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float 
         raise SwellInputError(f"fps must be > 0, got {fps!r}")
     if not 0.0 <= trail < 1.0:
         raise SwellInputError(f"foam trail must be in [0, 1), got {trail!r}")
+    if video is not None and len(video) != n:
+        raise SwellInputError(f"{len(video)} video frames for {n} height frames")
     first = np.asarray(frames[0], np.float32)
-    sigma = max(1.0, wavelength(first[None]) / 4.0)
-    # the tallest crest of up to 8 frames spread over the shot sets the scale: a shot that opens on calm water
-    # does not foam on its ripples (or all over, once the swell comes)
     picks = np.unique(np.linspace(0, n - 1, min(n, SCALE_FRAMES)).astype(int))
-    scale = max(max(float(np.percentile(_above(np.asarray(frames[i], np.float32), sigma), 99.5)) for i in picks),
+    if video is None:
+        sigma = max(1.0, wavelength(first[None]) / 4.0)
+
+        def standing(i, height):
+            return _above(height, sigma)
+    else:
+        # how much brighter than the water's usual brightness (the median of the spread frames)
+        level = np.float32(np.median([np.median(_brightness(video[i])) for i in picks]))
+
+        def standing(i, height):
+            return _brightness(video[i]) - level
+    # the tallest crest (the brightest foam) of up to 8 frames spread over the shot sets the scale: a shot that
+    # opens on calm water does not foam on its ripples (or all over, once the swell comes)
+    scale = max(max(float(np.percentile(standing(i, np.asarray(frames[i], np.float32)), 99.5)) for i in picks),
                 1e-9)
     foam = None
     prev, cur = None, first
     for i in range(n):
         nxt = np.asarray(frames[i + 1], np.float32) if i + 1 < n else None
-        u = np.clip((_above(cur, sigma) / scale - FOAM_FROM) / (FOAM_FULL - FOAM_FROM), 0.0, 1.0)
+        u = np.clip((standing(i, cur) / scale - FOAM_FROM) / (FOAM_FULL - FOAM_FROM), 0.0, 1.0)
         source = u * u * (3.0 - 2.0 * u)
         foam = source if foam is None else np.maximum(source, trail * foam)
         yield foam.astype(np.float32), _velocity(prev, cur, nxt, fps)
         prev, cur = cur, nxt
+
+
+def _brightness(frame) -> np.ndarray:
+    """A video frame in [0, 1], float32 (uint8 frames are 0-255)."""
+    a = np.asarray(frame)
+    return a.astype(np.float32) / np.float32(255.0) if a.dtype == np.uint8 else a.astype(np.float32, copy=False)
 
 
 def _above(height, sigma):

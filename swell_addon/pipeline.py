@@ -90,6 +90,9 @@ class SynthResult:
         Wall seconds per stage, summed over frames.
     input : SkeletonResult
         The input's masks, labels and skeletons (to cache for the next run).
+    video : (T, H, W) ndarray of uint8, or None
+        The video's brightness (0-255) moved with the wave as the heights were, when the run had a video: the
+        foam follows it (:func:`swell_addon.foam_and_velocity`).
     """
 
     deformed: np.ndarray
@@ -103,6 +106,7 @@ class SynthResult:
     input: skeleton.SkeletonResult | None = None
     moved_frames: int = 0
     decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
+    video: np.ndarray | None = None
     _heights: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -257,6 +261,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     deformed = heights.copy() if target is not None else heights
     holes = PackedMasks(heights.shape)
     moved = moved_frames = 0
+    video = None if frames is None else np.rint(np.clip(np.asarray(frames), 0.0, 1.0) * 255).astype(np.uint8)
 
     if target is not None:
         target, moved = _wave_to_move(heights, sk, target, land, params)
@@ -269,6 +274,10 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
             out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
             out_skel[moved][i] = f.crest
             moved_frames += f.bent
+            if video is not None:
+                calm = sk.labels[i] == 0
+                level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
+                video[i] = np.rint(np.clip(f.move.carry(video[i], level), 0, 255)).astype(np.uint8)
             for k, v in f.seconds.items():
                 seconds[k] += v
         if moved_frames == 0:
@@ -277,7 +286,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
-        moved_frames=moved_frames,
+        moved_frames=moved_frames, video=video,
     )
     frames = res.frames
     if not lazy_decay and frames.decays_any():
@@ -446,6 +455,8 @@ class BentFrame:
         Whether any row moved.
     seconds : dict of str to float
         ``deform`` and ``holefill`` wall time.
+    move : deform.Move
+        The move itself (to carry another layer of the frame along, :meth:`deform.Move.carry`).
     """
 
     heights: np.ndarray
@@ -457,6 +468,7 @@ class BentFrame:
     water: np.ndarray
     bent: bool
     seconds: dict
+    move: deform.Move | None = None
 
 
 # the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
@@ -512,7 +524,7 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held, fit=plan.crowded)
     seconds = {"deform": (t1 - t0) + (time.perf_counter() - t2), "holefill": t2 - t1}
     return BentFrame(out, mv.hole, mv.shift_mask(mine), crest, background, sources, calm | mv.hole,
-                     bool(mv.active.any()), seconds)
+                     bool(mv.active.any()), seconds, mv)
 
 
 def _bend_all(heights, sk, plan: _Bend, report):

@@ -265,3 +265,36 @@ def test_a_duplicated_image_sequence_grid_gets_frames_of_its_own(sample_grid):
     assert np.abs(second - first).max() > 0.01
     np.testing.assert_array_equal(evaluated_heights(ob, 12), first[11])  # the original plays as before
     np.testing.assert_array_equal(evaluated_heights(copy, 12), second[11])
+
+
+@pytest.mark.parametrize("storage", ["SHAPE_KEYS", "IMAGE_SEQUENCE"])
+def test_with_a_video_the_foam_follows_the_videos_white_water_moved_with_the_wave(sample_grid, tmp_path, storage):
+    from PIL import Image
+
+    from swell_addon import foam_and_velocity, make_sample
+
+    ob = sample_grid
+    s = ob.swell
+    video = make_sample(rows=s.rows, cols=s.cols, frames=s.frames, seed=0).video  # the grid's own sample
+    (tmp_path / "video").mkdir()
+    for i, frame in enumerate(video):
+        Image.fromarray(frame).save(tmp_path / "video" / f"frame_{i + 1:04d}.png")
+    s.video_dir = str(tmp_path / "video")
+    assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
+    heights = _synthesize(ob, storage)
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    data = addon_module("blender.cache").load(ob)
+    moved_video = data["out_video"]
+    assert moved_video.dtype == np.uint8 and moved_video.shape == heights.shape
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    want = [f for f, _ in foam_and_velocity(heights, fps=fps, video=moved_video)]
+    lines = {int(w): data["out_skeleton_lines"][k] for k, w in enumerate(data["out_skeleton_ids"])}
+    for t in (2, 9):
+        foam = point_attribute(ob, s.frame_start + t, "foam", 1).reshape(heights.shape[1:])
+        np.testing.assert_allclose(foam, want[t], atol=1e-5)
+        white = moved_video[t] >= np.percentile(moved_video[t], 99)
+        assert foam[white].mean() > 0.6 and foam[moved_video[t] <= np.median(moved_video[t])].mean() < 0.05
+    crest = max(lines.values(), key=lambda line: np.isfinite(line[9]).sum())[9]
+    rows = np.flatnonzero(np.isfinite(crest))
+    near = np.abs(np.arange(s.cols)[None, :] - crest[rows, None]) <= 3
+    assert foam[rows][near].mean() > 4 * foam.mean()  # on the moved crest

@@ -63,3 +63,43 @@ def test_bad_settings_are_refused_with_the_value(kw):
     heights, _ = _moving_crest(frames=2)
     with pytest.raises(SwellInputError, match=str(list(kw.values())[-1])):
         list(foam_and_velocity(heights, **kw))
+
+
+def test_with_a_video_the_foam_is_where_the_water_is_white():
+    heights, crest = _moving_crest()
+    video = np.full(heights.shape, 0.3, np.float32)
+    rng = np.random.default_rng(0)
+    video += rng.normal(0, 0.02, video.shape).astype(np.float32)
+    patch = (slice(4, 9), slice(70, 76))  # foam where no crest stands: the video decides
+    video[(slice(None),) + patch] = 0.95
+    foam = np.stack([f for f, _ in foam_and_velocity(heights, fps=24.0, video=video)])
+    assert foam[(slice(None),) + patch].min() > 0.9
+    calm = np.ones(heights.shape[1:], bool)
+    calm[patch] = False
+    assert foam[:, calm].mean() < 0.02  # the crest itself, grey in this video, is not foam
+    as_bytes = np.stack([f for f, _ in foam_and_velocity(heights, fps=24.0,
+                                                         video=np.rint(video * 255).astype(np.uint8))])
+    np.testing.assert_allclose(as_bytes, foam, atol=0.05)  # 0-255 frames read as 0-1
+
+
+def test_the_video_moves_with_the_bent_wave_so_its_foam_lands_on_the_curve():
+    from swell_addon import pipeline, target
+    from swell_addon.skeleton import extract
+
+    s = make_sample(rows=96, cols=128, frames=12, seed=1)
+    video = s.video.astype(np.float32) / 255.0
+    sk = extract(s.seq.heights, video=video)
+    crest = sk.primary_skeleton[0]
+    shape = s.seq.heights.shape[1:]
+    strokes = target.formula_strokes("LINE", shape, column=float(np.nanmean(crest)) + 12, amplitude=0,
+                                     row_start=4, row_end=shape[0] - 5)
+    res = pipeline.synthesize(s.seq, pipeline.SwellParams(deform_frames=5), frames=video,
+                              target=target.columns_from_strokes(strokes, shape), skeleton_result=sk)
+    assert res.video.dtype == np.uint8 and res.video.shape == s.seq.heights.shape
+    t = 8
+    line = res.out_skeletons[res.moved][t]
+    rows = np.flatnonzero(np.isfinite(line))
+    brightest = np.argmax(res.video[t][rows].astype(np.float32), axis=1)
+    assert np.median(np.abs(brightest - line[rows])) <= 3  # the white water went with the crest
+    before = np.argmax(video[t][rows], axis=1)
+    assert np.median(np.abs(before - line[rows])) > 6  # (it was elsewhere in the input)
