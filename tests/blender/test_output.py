@@ -202,8 +202,10 @@ def test_usd_export_holds_one_time_sample_per_frame_with_the_result(sample_grid,
         np.testing.assert_allclose(z.reshape(result.shape[1:]), result[i] * ob.swell.height_scale, atol=1e-5)
 
 
-def test_alembic_export_plays_the_same_shot_when_imported(sample_grid, tmp_path):
+@pytest.mark.parametrize("storage", ["SHAPE_KEYS", "IMAGE_SEQUENCE"])
+def test_alembic_export_plays_the_same_shot_when_imported(sample_grid, tmp_path, storage):
     ob = sample_grid
+    ob.swell.storage = storage
     result = synthesized(ob)
     assert bpy.ops.swell.export_heights(directory=str(tmp_path), format="ABC") == {"FINISHED"}
     path = tmp_path / f"{bpy.path.clean_name(ob.name)}.abc"
