@@ -58,10 +58,11 @@ class Prepared:
     frames: int
 
 
-def prepare(context, ob, frames, video=None) -> Prepared:
+def prepare(context, ob, frames, video=None, progress=None) -> Prepared:
     """Write ``frames`` (a sequence of ``(H, W)`` heights in height units) with their foam and velocity (the
     foam following ``video``, the moved video's brightness, when there is one) to a new folder of the grid's
-    cache; the scene is untouched. A failure (a full disk) leaves no folder behind."""
+    cache; the scene is untouched. A failure (a full disk) leaves no folder behind. ``progress(fraction)`` is
+    called after each frame."""
     fps = context.scene.render.fps / (context.scene.render.fps_base or 1.0)
     token = cache.new_id()
     folder = folder_for(ob, token)
@@ -75,6 +76,8 @@ def prepare(context, ob, frames, video=None) -> Prepared:
             layers = (frames[i], foam, velocity)
             write_exr_channels(frame_file(partial, i), {c: np.flipud(np.asarray(v, np.float32))
                                                         for c, v in zip(CHANNELS, layers)})
+            if progress is not None:
+                progress((i + 1) / n)
         os.replace(partial, folder)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)

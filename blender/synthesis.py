@@ -29,14 +29,14 @@ def gather(context, ob):
 RUNNING: set = set()  # cache ids of the grids a modal synthesis is working on
 
 
-def apply_result(context, ob, res, sk_was_cached) -> str:
+def apply_result(context, ob, res, sk_was_cached, progress=None) -> str:
     """Write the result: cache, then the frames. Runs only after the pipeline fully succeeded; returns the
     storage written (``'SHAPE_KEYS'`` or ``'IMAGE_SEQUENCE'``, see :func:`storage.chosen`).
 
     The cache goes first: if it cannot be written (disk full), the scene is still untouched. An image sequence
     is then written to a folder of its own, and shown only at the end. If anything fails later, the
     grid goes back to its previous cache files (a key write that stops half way leaves the keys it wrote: the
-    error says so).
+    error says so). ``progress(fraction)`` follows the writing of an image sequence, frame by frame.
     """
     s = ob.swell
     ids = np.array(sorted(res.out_skeletons), np.int32)
@@ -57,7 +57,7 @@ def apply_result(context, ob, res, sk_was_cached) -> str:
             store_skeleton(ob, res.input)
         if kind == "IMAGE_SEQUENCE":
             # after the cache: a duplicated grid has its own id by now, so its frames are named for it alone
-            images = image_frames.prepare(context, ob, frames, res.video)
+            images = image_frames.prepare(context, ob, frames, res.video, progress)
             image_frames.commit(context, ob, images)
         else:
             storage.write_shape_keys(ob, frames)

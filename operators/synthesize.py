@@ -39,14 +39,19 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
         return self.finish(context, ob, res, inputs, t0)
 
     def finish(self, context, ob, res, inputs, t0):
+        wm = context.window_manager
+        wm.progress_begin(0, 100)  # writing a long image sequence takes a while: the bar shows it
         try:
-            kind = synthesis.apply_result(context, ob, res, inputs[4] is not None)
+            kind = synthesis.apply_result(context, ob, res, inputs[4] is not None,
+                                          lambda f: wm.progress_update(int(100 * f)))
         except OSError as e:
             return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")
         except Exception as e:  # after the cache: the keys may already show part of the new result
             return fail(self, f"{ob.name}: writing the result failed ({type(e).__name__}: {e}); the grid keeps its "
                               "previous cache files, and its shape keys may show part of the new result: run "
                               "Synthesize again")
+        finally:
+            wm.progress_end()
         self.report({"INFO"}, synthesis.summary(res, time.perf_counter() - t0) + storage.auto_note(ob, kind))
         return {"FINISHED"}
 
