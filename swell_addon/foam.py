@@ -20,6 +20,11 @@ from .skeleton import wavelength
 TRAIL = 0.9  # foam kept from one frame to the next where no crest renews it (half gone in ~7 frames)
 FOAM_FROM, FOAM_FULL = 0.35, 0.85  # crest height over its surroundings, as a share of the shot's tallest
 SCALE_FRAMES = 8
+# with a video, the brightness over the water's usual level that counts as the foam's full scale is at least
+# this (the frames in [0, 1]): a render or a clip with no white water in it then has no foam, instead of foam on
+# its lit slopes and glints (Blender Ocean renders lit by a low sun stand up to 0.24 over their median: 8-23% of
+# the sea was foam before; 0.4 still left 0.57 on TMA 144²'s glints); the sample's white crests stand 0.51 over
+VIDEO_CONTRAST = 0.5
 
 
 def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float = TRAIL,
@@ -71,7 +76,7 @@ def foam_and_velocity(frames: Sequence[np.ndarray], *, fps: float, trail: float 
     # the tallest crest (the brightest foam) of up to 8 frames spread over the shot sets the scale: a shot that
     # opens on calm water does not foam on its ripples (or all over, once the swell comes)
     scale = max(max(float(np.percentile(standing(i, np.asarray(frames[i], np.float32)), 99.5)) for i in picks),
-                1e-9)
+                1e-9 if video is None else VIDEO_CONTRAST)
     foam = None
     prev, cur = None, first
     for i in range(n):

@@ -149,3 +149,16 @@ def test_video_mode_crest_lands_near_the_curve_on_renders_without_foam(figures, 
     # crest spacing. (The short-crested JONSWAP render is the exception: bench/RESULTS.md.)
     f = figures[case, "video"]
     assert f["crest_median_cells"] <= 1.5 and f["crest_within_3"] >= 0.55, f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+def test_a_render_with_no_white_water_gives_no_foam_on_its_lit_slopes(ocean_corpus, case):
+    # the corpus's Ocean bakes foam next to nothing (their foam maps stay at 0.09-0.11); their renders are lit
+    # slopes and glints only, 0.13-0.20 over the median at the 99th percentile. Foam from the video brightness covered
+    # 8-23% of these seas before its scale had a floor (VIDEO_CONTRAST)
+    from swell_addon import foam_and_velocity
+
+    heights = np.load(ocean_corpus / case / "heights.npz")["heights"]
+    video = load_video(ocean_corpus / case / "frames")
+    foam = np.stack([f for f, _ in foam_and_velocity(heights, fps=24.0, video=video)])
+    assert foam.max() < 0.5, foam.max()

@@ -103,3 +103,12 @@ def test_the_video_moves_with_the_bent_wave_so_its_foam_lands_on_the_curve():
     assert np.median(np.abs(brightest - line[rows])) <= 3  # the white water went with the crest
     before = np.argmax(video[t][rows], axis=1)
     assert np.median(np.abs(before - line[rows])) > 6  # (it was elsewhere in the input)
+
+
+def test_a_video_with_no_white_water_gives_no_foam():
+    # a lit sea with no foam: brightness follows the slopes (Lambertian), 0.15 either side of its level
+    heights, _ = _moving_crest()
+    slope = np.gradient(heights, axis=2)
+    video = (0.45 + 0.15 * slope / np.abs(slope).max()).astype(np.float32)
+    foam = np.stack([f for f, _ in foam_and_velocity(heights, fps=24.0, video=video)])
+    assert foam.max() < 0.05, foam.max()
