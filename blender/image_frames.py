@@ -100,7 +100,7 @@ def commit(context, ob, prepared: Prepared) -> None:
     try:
         image = _sequence_image(ob, prepared)
         made.append(image)
-        tree = _new_tree(ob, image, frame_start=s.frame_start, frames=prepared.frames, cells=s.rows * s.cols,
+        tree = _new_tree(ob, image, frame_start=s.frame_start, frames=prepared.frames,
                          cols=s.cols, rows=s.rows, scale=s.height_scale)
         made.append(tree)
         if mod is None:
@@ -289,7 +289,7 @@ def _math(tree, kind, operation, *inputs):
     return node.outputs[0]
 
 
-def _build(tree, image, *, frame_start, frames, cells, cols, rows, scale) -> None:
+def _build(tree, image, *, frame_start, frames, cols, rows, scale) -> None:
     """file = clamp(floor(frame) - start + 1, 1, T); pixel = (index mod W, index div W) at its centre; sample
     the frame there; offset z by height (R) · scale; store foam (G) and velocity (z = B · scale)."""
     nodes, links = tree.nodes, tree.links

@@ -35,14 +35,14 @@ def preview_decay(ob, scene) -> bool:
         return False
     images = image_frames.uses_images(ob)
     kb = None if images else grid.frame_key(ob, scene.frame_current)
-    if kb is None and not images:
+    if not images and kb is None:
         return False
     params = decay_params(s)
-    ratio = ratio_at(i, params)
-    frame = decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()}, ratio, params)
+    frame = np.asarray(decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()},
+                                   ratio_at(i, params), params))
     if images:
-        image_frames.write_frame(ob, i, np.asarray(frame))
-        return True
-    grid.write_key_heights(kb, np.asarray(frame), cell_size=s.cell_size, height_scale=s.height_scale)
-    ob.data.update()
+        image_frames.write_frame(ob, i, frame)
+    else:
+        grid.write_key_heights(kb, frame, cell_size=s.cell_size, height_scale=s.height_scale)
+        ob.data.update()
     return True

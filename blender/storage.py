@@ -40,8 +40,7 @@ def write_shape_keys(ob, frames) -> None:
     """Shape keys for ``frames``; an image sequence the grid had comes off it (its files stay for undo)."""
     s = ob.swell
     grid.write_frame_keys(ob, frames, frame_start=s.frame_start, cell_size=s.cell_size, height_scale=s.height_scale)
-    if image_frames.uses_images(ob) or ob.modifiers.get(image_frames.MODIFIER) is not None:
-        image_frames.remove(ob)
+    image_frames.remove(ob)
 
 
 def wants_foam(ob) -> bool:

@@ -213,14 +213,14 @@ def _stream_source(args):
     """The heights and video of ``synth`` read one frame at a time where the input allows: a folder of EXR
     frames or an ``.npy`` (memory-mapped) is streamed; an ``.npz`` or PNG frames are read whole first."""
     from .frames import exr_folder, npy_frames
-    from .heightfield import EXR_SUFFIXES, frame_files, load_heights
+    from .heightfield import EXR_SUFFIXES, PNG_SUFFIXES, frame_files, load_heights
     from .video import video_frames
 
     t0 = time.perf_counter()
     p, land = args.heights, None
     if p.is_dir() and frame_files(p, EXR_SUFFIXES):
         source = exr_folder(p)
-        if frame_files(p, (".png",)):
+        if frame_files(p, PNG_SUFFIXES):
             raise SwellInputError(f"{p}: holds both .exr and .png frames; keep one kind per folder")
     elif p.is_file() and p.suffix.lower() == ".npy":
         source = npy_frames(p)

@@ -16,30 +16,39 @@ import numpy as np
 from .errors import SwellInputError
 
 
-class LazyFrames:
-    """A read-only ``(T, H, W)`` sequence whose frame ``i`` is ``get(i)``, made when asked for and not kept."""
+class _Frames:
+    """What both sequences share: ``len``, ``seq[i]`` (negative ``i`` from the end), ``seq[a:b]`` stacked, and
+    iteration; a subclass reads one frame in ``_frame(i)``."""
 
-    def __init__(self, n: int, frame_shape, dtype, get):
-        self.shape = (int(n),) + tuple(frame_shape)
-        self.dtype = np.dtype(dtype)
-        self._get = get
+    shape: tuple
+    dtype: np.dtype
 
     def __len__(self) -> int:
         return self.shape[0]
 
     def __getitem__(self, i):
         if isinstance(i, slice):
-            return np.stack([self[k] for k in range(*i.indices(len(self)))]) if len(range(*i.indices(len(self)))) \
-                else np.zeros((0,) + self.shape[1:], self.dtype)
+            picks = range(*i.indices(len(self)))
+            return np.stack([self._frame(k) for k in picks]) if len(picks) else np.zeros((0,) + self.shape[1:],
+                                                                                         self.dtype)
         i = int(i)
         if i < 0:
             i += len(self)
         if not 0 <= i < len(self):
             raise IndexError(f"frame {i} of {len(self)}")
-        return self._get(i)
+        return self._frame(i)
 
     def __iter__(self):
-        return (self[i] for i in range(len(self)))
+        return (self._frame(i) for i in range(len(self)))
+
+
+class LazyFrames(_Frames):
+    """A read-only ``(T, H, W)`` sequence whose frame ``i`` is ``get(i)``, made when asked for and not kept."""
+
+    def __init__(self, n: int, frame_shape, dtype, get):
+        self.shape = (int(n),) + tuple(frame_shape)
+        self.dtype = np.dtype(dtype)
+        self._frame = get
 
 
 def exr_folder(folder) -> LazyFrames:
@@ -47,7 +56,7 @@ def exr_folder(folder) -> LazyFrames:
 
     Every file's size is checked when it is read: a frame of another size is an error naming the file.
     """
-    from .heightfield import EXR_SUFFIXES, frame_files, read_exr_height
+    from .heightfield import EXR_SUFFIXES, check_frame_size, frame_files, read_exr_height
 
     folder = Path(folder)
     files = frame_files(folder, EXR_SUFFIXES)
@@ -57,9 +66,7 @@ def exr_folder(folder) -> LazyFrames:
 
     def get(i):
         frame = read_exr_height(files[i])
-        if frame.shape != first.shape:
-            raise SwellInputError(f"{files[i]}: frame {i} is {frame.shape[0]}x{frame.shape[1]}, but {files[0].name} "
-                                  f"is {first.shape[0]}x{first.shape[1]}")
+        check_frame_size(files, i, frame, first.shape)
         if not np.all(np.isfinite(frame)):
             raise SwellInputError(f"{files[i]}: frame {i} holds NaN or infinite heights")
         return frame
@@ -78,7 +85,7 @@ def npy_frames(path) -> np.ndarray:
     return a
 
 
-class DiskFrames:
+class DiskFrames(_Frames):
     """A writable ``(T, H, W)`` sequence kept on disk, one ``.npy`` per frame in a folder of its own (removed by
     :meth:`close`, or when the store is garbage collected); frames never written read as zeros."""
 
@@ -87,20 +94,10 @@ class DiskFrames:
         self.dtype = np.dtype(dtype)
         self._dir = Path(tempfile.mkdtemp(prefix="swell_frames_", dir=folder))
 
-    def __len__(self) -> int:
-        return self.shape[0]
-
     def _path(self, i: int) -> Path:
         return self._dir / f"{i:06d}.npy"
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return np.stack([self[k] for k in range(*i.indices(len(self)))])
-        i = int(i)
-        if i < 0:
-            i += len(self)
-        if not 0 <= i < len(self):
-            raise IndexError(f"frame {i} of {len(self)}")
+    def _frame(self, i: int) -> np.ndarray:
         p = self._path(i)
         return np.load(p) if p.is_file() else np.zeros(self.shape[1:], self.dtype)
 
@@ -109,15 +106,6 @@ class DiskFrames:
         if frame.shape != self.shape[1:]:
             raise ValueError(f"frame of shape {frame.shape}, the store holds {self.shape[1:]}")
         np.save(self._path(int(i)), frame.astype(self.dtype, copy=False))
-
-    def __iter__(self):
-        return (self[i] for i in range(len(self)))
-
-    def copy(self) -> DiskFrames:
-        out = DiskFrames(self.shape, self.dtype, folder=self._dir.parent)
-        for p in self._dir.glob("*.npy"):
-            shutil.copyfile(p, out._dir / p.name)
-        return out
 
     def close(self) -> None:
         shutil.rmtree(self._dir, ignore_errors=True)

@@ -266,13 +266,16 @@ def _stack(folder, files, reader):
     out[0] = first
     for i, f in enumerate(files[1:], start=1):
         frame = reader(f)
-        if frame.shape != first.shape:
-            raise SwellInputError(
-                f"{f}: frame {i} is {frame.shape[0]}x{frame.shape[1]}, but {files[0].name} is "
-                f"{first.shape[0]}x{first.shape[1]}"
-            )
+        check_frame_size(files, i, frame, first.shape)
         out[i] = frame
     return out
+
+
+def check_frame_size(files, i: int, frame: np.ndarray, shape) -> None:
+    """Refuse frame ``i`` of a folder when its size is not the first frame's, naming both files."""
+    if frame.shape != tuple(shape):
+        raise SwellInputError(f"{files[i]}: frame {i} is {frame.shape[0]}x{frame.shape[1]}, but {files[0].name} is "
+                              f"{shape[0]}x{shape[1]}")
 
 
 def read_exr_height(path) -> np.ndarray:

@@ -170,14 +170,18 @@ class DecayedFrames:
         r = self._r
         if r._heights is not None:
             return r._heights[i]
-        ratio = decay_mod.ratio_at(i, r.decay)
-        if ratio >= 1.0:
-            return r.deformed[i]
-        t0 = time.perf_counter()
-        out = decay_mod.decay_frame(r.deformed[i], r.out_labels[i], _frame_skeletons(r.out_skeletons, i), ratio,
-                                    r.decay)
-        r.seconds["decay"] += time.perf_counter() - t0
-        return out
+        return _decayed(r.deformed[i], r.out_labels[i], r.out_skeletons, i, r.decay, r.seconds)
+
+
+def _decayed(height, labels, skeletons, i, params, seconds):
+    """Frame ``i`` (``height`` and its wave ``labels``) after the decay; its time added to ``seconds``."""
+    ratio = decay_mod.ratio_at(i, params)
+    if ratio >= 1.0:
+        return height
+    t0 = time.perf_counter()
+    out = decay_mod.decay_frame(height, labels, _frame_skeletons(skeletons, i), ratio, params)
+    seconds["decay"] += time.perf_counter() - t0
+    return out
 
 
 def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
@@ -357,7 +361,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         else:
             bends = ((i, None) for i in range(n))
         for i, f in bends:
-            height, wave_ids = (source[i], None) if f is None else (f.heights, sk.labels[i])
+            height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
                 wave_ids[wave_ids == moved] = 0
                 wave_ids[f.wave_mask & (wave_ids == 0)] = moved
@@ -365,13 +369,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                 moved_frames += f.bent
                 for k, v in f.seconds.items():
                     seconds[k] += v
-            ratio = decay_mod.ratio_at(i, params.decay)
-            if ratio < 1.0:
-                t0 = time.perf_counter()
-                height = decay_mod.decay_frame(height, sk.labels[i] if wave_ids is None else wave_ids,
-                                               _frame_skeletons(out_skel, i), ratio, params.decay)
-                seconds["decay"] += time.perf_counter() - t0
-            write(i, np.asarray(height, np.float32))
+            write(i, np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32))
             if target is None:
                 report((i + 1) / n, f"frame {i + 1}/{n}")
         if target is not None and moved_frames == 0:

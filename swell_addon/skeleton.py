@@ -658,7 +658,7 @@ def extract(
     params = params or SkeletonParams()
     if video is not None and video.shape != heights.shape:
         raise SwellInputError(f"video frames {video.shape} do not match the height field {heights.shape}")
-    dry = dry_cells(heights, land, params)
+    dry = dry_cells(heights, land, params, lazy=labels_out is not None)
     source = heights if video is None else video
     t = heights.shape[0]
     spacing = wavelength(source, None if dry is None else ~np.asarray(dry[:4]))
@@ -739,24 +739,22 @@ def _shift_columns(mask: np.ndarray, step: int) -> np.ndarray:
     return out
 
 
-def dry_cells(heights: np.ndarray, land: np.ndarray | None, params: SkeletonParams) -> np.ndarray | None:
+def dry_cells(heights: np.ndarray, land: np.ndarray | None, params: SkeletonParams, *, lazy: bool = False
+              ) -> np.ndarray | None:
     """``(T, H, W)`` bool of dry cells (given, or flat plateaus of the heights), or None when all is water.
 
-    For heights that are not an array (frames read as they are needed) the result is a sequence of the same
-    kind, each frame worked out when it is asked for.
+    ``lazy`` (the streaming core): a sequence whose frames are worked out when they are asked for, never None
+    (an all-water frame is all False, which every user of it treats as None).
     """
     t, rows, cols = heights.shape
     _, min_area = params.resolved((rows, cols))
-    if not isinstance(heights, np.ndarray):
+    if lazy:
         given = None if land is None else validate_land(land, heights.shape)
 
         def dry(i):
             flat = plateau(heights[i], min_area=min_area)
             return flat if given is None else flat | (given if given.ndim == 2 else given[i])
 
-        if given is None or not given.any():
-            if not any(dry(i).any() for i in range(t)):
-                return None
         return LazyFrames(t, (rows, cols), bool, dry)
     out = np.zeros(heights.shape, bool)
     if land is not None:
