@@ -26,6 +26,10 @@ MODES = ("absolute", "follow")
 # (the Laplacian's normal equations have 20 on their diagonal; 1 or 5 let JONSWAP's crest drift off the curve)
 CREASE, CREASE_REACH = 0.3, 4
 HOLD_ALPHA, HOLD_WEIGHT = 0.5, 20.0
+# a moved crest's offsets change by at most this many cells from one row to the next: where a crest line jumps
+# between two real crests (a video mask's lit patch spanning both), following it shears the water between into
+# chevrons (Phillips render: spike 2.4x the input's; 0.5-1.0 pulled crests off the curve elsewhere)
+MAX_SHEAR = 1.25
 
 
 def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mode: str = "absolute") -> np.ndarray:
@@ -73,7 +77,7 @@ def first_valid(s):
 
 
 def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0, smooth: float = 3.0,
-                max_slope: float = 0.5) -> np.ndarray:
+                max_slope: float = 0.5, max_shear: float = MAX_SHEAR) -> np.ndarray:
     """Offsets ``D_t = S_t - T_t`` per row (eq. 9), smooth everywhere.
 
     Crest rows the target does not reach take the offset of the nearest row it does, faded to 0 (the crest
@@ -82,7 +86,7 @@ def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 1
     they move rigidly with the nearest crest row, since fading them shears that water into diagonal streaks
     (eq. 10 moves each row on its own). Everything is then smoothed along the rows (Gaussian, ``smooth`` rows),
     so there is never a step and a crest line that jitters from row to row (a choppy sea) does not tear the
-    water into streaks.
+    water into streaks, and held to at most ``max_shear`` cells per row (:func:`lipschitz`).
 
     Returns
     -------
@@ -101,7 +105,30 @@ def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 1
     if not crest.all():
         rows = np.flatnonzero(crest)
         d = np.interp(np.arange(d.size), rows, d[rows])  # linear across gaps, constant past the ends
-    return ndi.gaussian_filter1d(d, smooth, mode="nearest")
+    return lipschitz(ndi.gaussian_filter1d(d, smooth, mode="nearest"), max_shear)
+
+
+def lipschitz(d: np.ndarray, slope: float, *, tol: float = 1e-3, iterations: int = 200) -> np.ndarray:
+    """The offsets closest to ``d`` (least squares) that change by at most ``slope`` from one row to the next.
+
+    Only the rows around a steeper stretch change. The two one-sided limits are each an isotonic regression
+    (``d - slope·j`` may only fall, ``d + slope·j`` only rise), and Dykstra's alternating projections between
+    them converge to the projection onto both.
+    """
+    if d.size < 3 or np.abs(np.diff(d)).max() <= slope + tol:
+        return d
+    from scipy.optimize import isotonic_regression
+
+    ramp = slope * np.arange(d.size)
+    x, p, q = d.astype(np.float64), 0.0, 0.0
+    for _ in range(iterations):
+        y = isotonic_regression(x + p - ramp, increasing=False).x + ramp
+        p = x + p - y
+        x = isotonic_regression(y + q + ramp).x - ramp
+        q = y + q - x
+        if np.abs(np.diff(x)).max() <= slope + tol:
+            break
+    return x
 
 
 def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cubic: bool = True) -> np.ndarray:

@@ -77,3 +77,24 @@ def test_banded_solve_of_pieces_is_the_sparse_solve():
     want = sparse_linalg.spsolve(normal.tocsc(), rhs)
     got = structure.spd_solve(normal, ring, rhs)
     np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())
+
+
+def test_a_crest_line_that_jumps_to_another_crest_is_followed_no_steeper_than_the_shear_limit():
+    # a video mask's lit patch spans two crests: its line jumps 25 cells over 14 rows, the curve is straight
+    crest = np.r_[np.full(60, 100.0), np.linspace(100.0, 125.0, 14), np.full(60, 125.0)]
+    off = deform.row_offsets(crest, np.full(crest.size, 110.0))
+    assert np.abs(np.diff(off)).max() <= deform.MAX_SHEAR + 1e-3
+    # away from the jump every row still reaches the curve exactly
+    assert np.allclose(off[:20], -10.0, atol=1e-6) and np.allclose(off[-20:], 15.0, atol=1e-6)
+
+
+def test_the_shear_limit_is_the_least_squares_fit_and_leaves_gentle_offsets_alone():
+    rng = np.random.default_rng(3)
+    gentle = np.cumsum(rng.uniform(-0.5, 0.5, 80))
+    assert deform.lipschitz(gentle, 1.0) is gentle
+    step = np.r_[np.zeros(20), np.full(20, 8.0)]
+    out = deform.lipschitz(step, 1.0)
+    assert np.abs(np.diff(out)).max() <= 1.0 + 1e-3
+    # the fit is symmetric about the step, a ramp of slope 1 across it, and flat far from it
+    assert np.allclose(out + out[::-1], 8.0, atol=1e-2)
+    assert np.allclose(out[:14], 0.0, atol=1e-2) and np.allclose(out[-14:], 8.0, atol=1e-2)
