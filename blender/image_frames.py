@@ -151,14 +151,18 @@ def read_heights(ob) -> np.ndarray:
     """The heights the grid's image sequence holds, ``(T, H, W)`` in height units (the slider's previews
     included)."""
     s = ob.swell
-    folder = current_folder(ob)
     out = np.empty((s.frames, s.rows, s.cols), np.float32)
     for i in range(s.frames):
-        path = frame_file(folder, i)
-        if not path.is_file():
-            raise SwellInputError(f"{ob.name}: frame file {path} is missing; run Synthesize again")
-        out[i] = np.flipud(read_exr_channel(path, "R"))
+        out[i] = read_frame(ob, i)
     return out
+
+
+def read_frame(ob, i: int) -> np.ndarray:
+    """Frame ``i``'s heights in the grid's image sequence, ``(H, W)`` in height units."""
+    path = frame_file(current_folder(ob), i)
+    if not path.is_file():
+        raise SwellInputError(f"{ob.name}: frame file {path} is missing; run Synthesize again")
+    return np.flipud(read_exr_channel(path, "R"))
 
 
 def write_frame(ob, i: int, height: np.ndarray) -> None:

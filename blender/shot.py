@@ -1,76 +1,119 @@
-"""The shot around the grid: water material, camera, sun and sky (bpy side)."""
+"""The shot around the grid (bpy side): a shoreline camera on the wave, the sea to the horizon, a physical
+sky with a sun that lights the wave's face, the water and sand materials; Cycles on the CPU.
+
+The sea itself is in shot_sea.py, the materials in shot_material.py, the numbers (the camera's pose, the
+ring's mesh) in the core's framing.py.
+"""
 
 import math
 
 import bpy
-from mathutils import Vector
+import numpy as np
+from mathutils import Euler, Matrix, Vector
 
-from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, check_memory
+from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, SwellInputError, camera_pose, check_memory, frame_wave
+from . import cache
 from .frame_data import foam_video, write_frame_data
-from .grid_data import key_heights
-from .image_frames import uses_images
+from .grid import key_name, read_key_heights
+from .grid_data import dry_land, key_heights
+from .image_frames import read_frame, uses_images
+from .shot_material import sand_material, water_material
+from .shot_sea import add_ocean_ring, add_seabed
 
 MATERIAL = "Swell Water"
+LENS, SENSOR = 35.0, 36.0  # a 35 mm lens on a full-frame sensor: a camera operator's shoreline wide shot
+SUN_ELEVATION, SUN_SIDE = 35.0, 60.0  # degrees: behind the camera and this far to its side, lighting the face
+EDGE_BAND = 0.08  # the share of the grid at each edge whose small waves the ocean ring matches
 
 
-def water_material(name):
-    """Principled water turning to white, rough foam where the grid's ``foam`` attribute says (see
-    frame_data.py: on the crests, with a fading trail), so it animates with the shot and needs no Python."""
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    if bpy.app.version < (5, 0, 0):  # always node-based from 5.0 on (the switch is deprecated there)
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
-    foam = nt.nodes.new("ShaderNodeAttribute")
-    foam.attribute_type, foam.attribute_name = "GEOMETRY", "foam"
-    rough = nt.nodes.new("ShaderNodeMapRange")
-    rough.inputs["To Min"].default_value, rough.inputs["To Max"].default_value = 0.08, 0.7
-    mix = nt.nodes.new("ShaderNodeMix")
-    mix.data_type = "RGBA"
-    mix.inputs[6].default_value = (0.02, 0.12, 0.16, 1.0)
-    mix.inputs[7].default_value = (0.9, 0.93, 0.95, 1.0)
-    bsdf.inputs["IOR"].default_value = 1.333
-    nt.links.new(foam.outputs["Fac"], mix.inputs["Factor"])
-    nt.links.new(foam.outputs["Fac"], rough.inputs["Value"])
-    nt.links.new(mix.outputs[2], bsdf.inputs["Base Color"])
-    nt.links.new(rough.outputs["Result"], bsdf.inputs["Roughness"])
-    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    return mat
+def hero_frame(ob) -> int:
+    """The scene frame the shot is framed on: where the bend completes (the wave on the drawn curve)."""
+    s = ob.swell
+    return s.frame_start + min(max(s.deform_frames, 0), max(s.frames - 1, 0))
 
 
-def add_camera(context, grid_ob, width, depth):
+def frame_heights(ob, frame: int) -> np.ndarray:
+    """What the grid shows at a scene frame, ``(H, W)`` in scene units, from either storage (not the evaluated
+    mesh: the artist's own modifiers may change its vertices)."""
+    s = ob.swell
+    i = min(max(frame - s.frame_start, 0), s.frames - 1)
+    if uses_images(ob):
+        return read_frame(ob, i) * np.float32(s.height_scale)
+    kb = ob.data.shape_keys.key_blocks.get(key_name(s.frame_start + i)) if ob.data.shape_keys else None
+    if kb is None:
+        raise SwellInputError(f"{ob.name}: shape key {key_name(s.frame_start + i)} is missing; run Synthesize "
+                              "again")
+    return read_key_heights(kb, s.rows, s.cols)
+
+
+def moved_crest(ob, frame: int, later: int):
+    """The moved wave's crest line at two scene frames, each ``(H,)`` columns (or None, None)."""
+    data = cache.load(ob)
+    if not ob.swell.baked or "moved" not in data or "out_skeleton_lines" not in data:
+        return None, None
+    ids = list(np.asarray(data["out_skeleton_ids"]))
+    moved = int(np.asarray(data["moved"]))
+    if moved not in ids:
+        return None, None
+    lines = np.asarray(data["out_skeleton_lines"])[ids.index(moved)]
+    first = ob.swell.frame_start
+    pick = [lines[min(max(f - first, 0), lines.shape[0] - 1)] for f in (frame, later)]
+    return pick[0], pick[1]
+
+
+def small_wave_std(height: np.ndarray) -> float:
+    """The robust spread of the heights near the grid's edges (what the ring must continue)."""
+    rows, cols = height.shape
+    br, bc = max(1, int(rows * EDGE_BAND)), max(1, int(cols * EDGE_BAND))
+    band = np.concatenate([height[:br].ravel(), height[-br:].ravel(), height[:, :bc].ravel(),
+                           height[:, -bc:].ravel()])
+    return 1.4826 * float(np.median(np.abs(band - np.median(band))))
+
+
+def add_camera(context, grid_ob, framing):
     scene = context.scene
     cam = bpy.data.objects.get("Swell Camera")
     if cam is None:
         cam = bpy.data.objects.new("Swell Camera", bpy.data.cameras.new("Swell Camera"))
         scene.collection.objects.link(cam)
-    mw = grid_ob.matrix_world
-    # looking along +x (the wave's travel) from behind it, low over the water
-    centre = mw @ Vector((width * 0.55, depth * 0.5, 0.0))
-    cam.location = centre + Vector((-0.75 * width, -0.15 * depth, 0.18 * width))
-    direction = centre - cam.location
-    cam.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
-    cam.data.lens = 30
+    cam.data.lens, cam.data.sensor_width, cam.data.sensor_fit = LENS, SENSOR, "HORIZONTAL"
+    cam.data.clip_end = 20000.0  # the sea reaches the horizon
+    aspect = scene.render.resolution_x * scene.render.pixel_aspect_x / max(
+        scene.render.resolution_y * scene.render.pixel_aspect_y, 1e-9)
+    location, rotation, _ = camera_pose(framing, lens=LENS, sensor=SENSOR, aspect=aspect)
+    cam.matrix_world = grid_ob.matrix_world @ Matrix.Translation(location) @ Euler(rotation).to_matrix().to_4x4()
     scene.camera = cam
+    return cam
 
 
-def add_sun(context):
+def sun_direction(grid_ob, travel: int) -> Vector:
+    """Towards the sun, in world space: behind the camera (which looks against the wave's travel), to its side."""
+    e, a = math.radians(SUN_ELEVATION), math.radians(SUN_SIDE)
+    local = Vector((travel * math.cos(a) * math.cos(e), math.sin(a) * math.cos(e), math.sin(e)))
+    return (grid_ob.matrix_world.to_3x3() @ local).normalized()
+
+
+def add_sun(context, direction: Vector):
     sun = bpy.data.objects.get("Swell Sun")
     if sun is None:
         sun = bpy.data.objects.new("Swell Sun", bpy.data.lights.new("Swell Sun", "SUN"))
         context.scene.collection.objects.link(sun)
-    sun.data.energy = 3.0
-    sun.rotation_euler = (math.radians(50), math.radians(10), math.radians(-30))
+    sun.data.energy = 4.0
+    sun.data.angle = math.radians(1.5)  # a little wider than the real sun: fewer fireflies in the glitter
+    sun.rotation_euler = direction.to_track_quat("Z", "Y").to_euler()  # a sun lamp shines along its -Z
 
 
 WORLD = "swell_world"  # custom property: a world the add-on made
 
 
-def add_sky(context) -> bool:
-    """A plain sky on a world of the add-on's own, made the scene's world. A world the add-on did not make is
-    not changed: it gets a fake user, so it stays in the file for the artist to switch back to (True then)."""
+SKY = {"altitude": 2.0, "air_density": 1.0, "dust_density": 0.2, "aerosol_density": 0.2, "ozone_density": 3.0}
+SKY_STRENGTH = 0.4
+
+
+def add_sky(context, sun: Vector) -> bool:
+    """A physical sky (Nishita; 5.x: multiple scattering) with its sun where the sun lamp is, on a world of the
+    add-on's own, made the scene's world. A world the add-on did not make is not changed: it gets a fake
+    user, so it stays in the file for the artist to switch back to (True then)."""
     scene = context.scene
     previous = scene.world
     kept = previous is not None and not previous.get(WORLD)
@@ -82,15 +125,61 @@ def add_sky(context) -> bool:
     scene.world = world
     if bpy.app.version < (5, 0, 0):
         world.use_nodes = True
-    bg = world.node_tree.nodes.get("Background")
-    if bg is not None:
-        bg.inputs["Color"].default_value = (0.45, 0.6, 0.8, 1.0)
-        bg.inputs["Strength"].default_value = 0.8
+    nt = world.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputWorld")
+    bg = nt.nodes.new("ShaderNodeBackground")
+    sky = nt.nodes.new("ShaderNodeTexSky")
+    kinds = [item.identifier for item in sky.bl_rna.properties["sky_type"].enum_items]
+    sky.sky_type = "NISHITA" if "NISHITA" in kinds else "MULTIPLE_SCATTERING"
+    sky.sun_disc = False  # the sun lamp is the sun: the same light in Cycles and EEVEE
+    sky.sun_elevation = math.asin(max(min(sun.z, 1.0), -1.0))
+    sky.sun_rotation = math.atan2(sun.y, sun.x) - math.pi / 2  # the sky's sun is at +y for rotation 0
+    for key, value in SKY.items():
+        if hasattr(sky, key):  # dust is "aerosol" from 5.0 on
+            setattr(sky, key, value)
+    bg.inputs["Strength"].default_value = SKY_STRENGTH
+    nt.links.new(sky.outputs["Color"], bg.inputs["Color"])
+    nt.links.new(bg.outputs["Background"], out.inputs["Surface"])
     return kept
 
 
+LAND = "swell_land"  # point attribute: 1 on cells the data flags as dry land (sand in the water material)
+
+
+def mark_land(ob) -> None:
+    """The grid's ``swell_land`` attribute from its data's dry land (cells dry in most frames); none without."""
+    attrs = ob.data.attributes
+    if attrs.get(LAND) is not None:
+        attrs.remove(attrs[LAND])
+    land = dry_land(ob)
+    if land is None:
+        return
+    if land.ndim == 3:
+        land = land.mean(axis=0) > 0.5
+    attrs.new(LAND, "FLOAT", "POINT").data.foreach_set("value", land.astype(np.float32).ravel())
+
+
+def render_settings(scene) -> None:
+    """Cycles on the CPU, a few dozen samples with the denoiser; EEVEE set to refract like Cycles."""
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device, c.samples, c.use_denoising = "CPU", 32, True
+    c.caustics_reflective = c.caustics_refractive = False  # the water lets shadow rays through instead
+    c.max_bounces, c.diffuse_bounces, c.glossy_bounces, c.transmission_bounces = 8, 2, 4, 8
+    c.volume_bounces, c.transparent_max_bounces = 0, 8
+    if hasattr(scene.eevee, "use_raytracing"):
+        scene.eevee.use_raytracing = True
+    for look in ("AgX - Medium High Contrast", "Medium High Contrast"):  # the name lost its prefix in 5.0
+        try:
+            scene.view_settings.look = look
+            break
+        except TypeError:
+            continue
+
+
 def setup_shot(context, ob) -> bool:
-    """Water material with foam on the crests, a low coastal camera, a sun, a sky; Cycles on the CPU.
+    """The whole shot (module doc) for the grid ``ob``; Cycles on the CPU.
 
     Returns whether the scene had a world of the artist's (kept unchanged, with a fake user)."""
     s = ob.swell
@@ -98,17 +187,26 @@ def setup_shot(context, ob) -> bool:
     if not uses_images(ob):  # an image sequence carries its own foam and velocity
         # first: if the keys cannot be read, nothing has changed
         write_frame_data(context, ob, key_heights(ob), foam_video(ob))
-    mat = water_material(f"{ob.name} {MATERIAL}")
+    mark_land(ob)
+    water = water_material(f"{ob.name} {MATERIAL}")
     if ob.data.materials:
-        ob.data.materials[0] = mat
+        ob.data.materials[0] = water
     else:
-        ob.data.materials.append(mat)
-    width, depth = (s.cols - 1) * s.cell_size, (s.rows - 1) * s.cell_size
-    add_camera(context, ob, width, depth)
-    add_sun(context)
-    kept = add_sky(context)
-    scene = context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.samples = 32
-    scene.cycles.device = "CPU"
+        ob.data.materials.append(water)
+    hero = hero_frame(ob)
+    height = frame_heights(ob, hero)
+    line, later = moved_crest(ob, hero, hero + 4)
+    framing = frame_wave(height, s.cell_size, line, later)
+    cam = add_camera(context, ob, framing)
+    sun = sun_direction(ob, framing.travel)
+    add_sun(context, sun)
+    kept = add_sky(context, sun)
+    relief = float(np.ptp(height))
+    add_ocean_ring(context, ob, level=framing.level, top=float(height.max()) + max(20.0, 10.0 * relief),
+                   travel=framing.travel, small_wave_std=small_wave_std(height), material=water)
+    shore = (ob.matrix_world.inverted() @ cam.matrix_world.translation).x
+    depth = framing.level - max(2.5, 1.5 * (framing.level - framing.trough) + 1.0)
+    add_seabed(context, ob, shore_x=shore, travel=framing.travel, depth=depth,
+               material=sand_material(f"{ob.name} Swell Sand"))
+    render_settings(context.scene)
     return kept

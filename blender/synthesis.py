@@ -52,7 +52,7 @@ def apply_result(context, ob, res, sk_was_cached, progress=None) -> str:
     try:
         # no decayed copy is kept: the frames hold the result, and the slider decays the cached undecayed ones
         cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
-                    out_skeleton_lines=lines, out_video=res.video)
+                    out_skeleton_lines=lines, out_video=res.video, moved=np.int32(res.moved))
         if not sk_was_cached:
             store_skeleton(ob, res.input)
         if kind == "IMAGE_SEQUENCE":

@@ -11,6 +11,7 @@ from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
 from .deform import MODES, move_wave, row_offsets, shape_sequence, wave_region  # noqa: E402
 from .errors import SwellCancelled, SwellInputError  # noqa: E402
 from .foam import foam_and_velocity  # noqa: E402
+from .framing import Framing, camera_pose, frame_wave, ring_mesh, vertical_fov  # noqa: E402
 from .heightfield import (  # noqa: E402
     HeightSequence,
     ensure_writable_dir,
@@ -40,12 +41,14 @@ from .video import load_video  # noqa: E402
 
 __all__ = [
     "BYTES_PER_CELL", "FRAME_DATA_BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
-    "DecayParams", "FillParams", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
+    "DecayParams", "FillParams", "Framing", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
-    "check_memory", "columns_from_strokes", "decay_frame", "default", "default_margin", "ensure_writable_dir",
-    "extract", "foam_and_velocity", "help_text",
+    "camera_pose", "check_memory", "columns_from_strokes", "decay_frame", "default", "default_margin",
+    "ensure_writable_dir",
+    "extract", "foam_and_velocity", "frame_wave", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
-    "read_exr_channel", "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "write_exr_channels",
+    "read_exr_channel", "ring_mesh", "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "vertical_fov",
+    "write_exr_channels",
     "__version__",
 ]
