@@ -22,7 +22,7 @@ from .shot_sea import add_ocean_ring, add_seabed
 
 MATERIAL = "Swell Water"
 LENS, SENSOR = 35.0, 36.0  # a 35 mm lens on a full-frame sensor: a camera operator's shoreline wide shot
-SUN_ELEVATION, SUN_SIDE = 35.0, 60.0  # degrees: behind the camera and this far to its side, lighting the face
+SUN_ELEVATION, SUN_SIDE = 45.0, 60.0  # degrees: behind the camera and this far to its side, lighting the face
 EDGE_BAND = 0.08  # the share of the grid at each edge whose small waves the ocean ring matches
 
 
@@ -107,7 +107,7 @@ WORLD = "swell_world"  # custom property: a world the add-on made
 
 
 SKY = {"altitude": 2.0, "air_density": 1.0, "dust_density": 0.2, "aerosol_density": 0.2, "ozone_density": 3.0}
-SKY_STRENGTH = 0.4
+SKY_STRENGTH = 0.25
 
 
 def add_sky(context, sun: Vector) -> bool:
@@ -170,12 +170,10 @@ def render_settings(scene) -> None:
     c.volume_bounces, c.transparent_max_bounces = 0, 8
     if hasattr(scene.eevee, "use_raytracing"):
         scene.eevee.use_raytracing = True
-    for look in ("AgX - Medium High Contrast", "Medium High Contrast"):  # the name lost its prefix in 5.0
-        try:
-            scene.view_settings.look = look
-            break
-        except TypeError:
-            continue
+    try:
+        scene.view_settings.look = "AgX - Punchy"  # saturated, as a photographer grades a sea
+    except TypeError:  # a studio's own colour config without AgX's looks: its default stays
+        pass
 
 
 def setup_shot(context, ob) -> bool:

@@ -1,5 +1,13 @@
 """make demo: sample → skeleton → built-in target (a bend of the crest) → synthesize with decay → shape keys →
-demo/swell_demo.blend → Cycles renders before/after → demo/contact_sheet.png."""
+Set Up Shot → demo/swell_demo.blend → Cycles renders: the bent wave (frame 21) and the decayed one (48) at
+960×540, a strip of six frames (demo/contact_sheet.png), and the wave as captured with the same camera
+(demo/before.png: the input's frame 21, rendered after the .blend is saved).
+
+    python tools/demo.py [--docs]
+
+``--docs`` renders the README's pictures instead, at 1280×720 (docs/shot.jpg, docs/before_after.jpg,
+docs/contact_sheet.jpg).
+"""
 
 import atexit
 import glob
@@ -22,9 +30,13 @@ def step(msg):
     print(f"[{time.perf_counter() - T0:6.1f} s] {msg}", flush=True)
 
 
+HERO, DECAYED, STRIP = 21, 48, (1, 11, 21, 30, 39, 48)
+
+
 def main():
     import bpy
 
+    docs = "--docs" in sys.argv
     if TEMP_USER:  # registered after bpy's own exit handler, so it runs first
         atexit.register(shutil.rmtree, TEMP_USER, ignore_errors=True)
 
@@ -43,36 +55,78 @@ def main():
     bpy.ops.swell.extract_skeleton()
     s = ob.swell
     s.target_source, s.formula, s.formula_column, s.formula_amplitude = "FORMULA", "ARC", 0.5, 0.07
-    s.deform_frames = 20
+    s.deform_frames = HERO - 1
     s.decay_ratio, s.decay_start, s.decay_end = 0.25, 30, 48
     step("synthesizing (deform, hole fill, decay) and writing shape keys")
     bpy.ops.swell.synthesize()
-    step("setting up the shot")
-    bpy.ops.swell.setup_shot()
     scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 320, 180
-    scene.cycles.samples = 8
+    scene.render.resolution_x, scene.render.resolution_y = (1280, 720) if docs else (960, 540)
+    step("setting up the shot (camera on the bent crest, sea to the horizon, sky, water)")
+    bpy.ops.swell.setup_shot()
+    scene.cycles.samples = 24 if docs else 16
     bpy.ops.wm.save_as_mainfile(filepath=str(OUT / "swell_demo.blend"), compress=True)
-    shots = []
-    for f in (1, 16, 30, 48):
-        step(f"rendering frame {f}")
-        scene.frame_set(f)
-        scene.render.filepath = str(OUT / f"frame_{f:04d}.png")
-        bpy.ops.render.render(write_still=True)
-        shots.append(scene.render.filepath)
-    contact_sheet(shots, OUT / "contact_sheet.png")
-    (OUT / "swell_demo.png").write_bytes(Path(shots[-1]).read_bytes())
-    step(f"done: {OUT / 'swell_demo.blend'}, {OUT / 'contact_sheet.png'}")
+    big = {f: render(scene, f, OUT / f"frame_{f:04d}.png") for f in (HERO, DECAYED)}
+    strip = [render(scene, f, OUT / f"strip_{f:04d}.png", scale=50) for f in STRIP]
+    contact_sheet(strip, OUT / "contact_sheet.png", columns=3)
+    (OUT / "swell_demo.png").write_bytes(big[HERO].read_bytes())
+    step("the wave as captured, same camera (the input's frames on the grid; not saved)")
+    show_input(bpy.context, ob)
+    before = render(scene, HERO, OUT / "before.png")
+    if docs:
+        write_docs(big, before, strip)
+    step(f"done: {OUT / 'swell_demo.blend'}, {OUT / 'swell_demo.png'}, {OUT / 'contact_sheet.png'}")
 
 
-def contact_sheet(paths, out):
+def render(scene, frame, path, *, scale=100):
+    import bpy
+
+    step(f"rendering frame {frame} ({scene.render.resolution_x * scale // 100}x"
+         f"{scene.render.resolution_y * scale // 100})")
+    scene.render.resolution_percentage = scale
+    scene.frame_set(frame)
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    scene.render.resolution_percentage = 100
+    return Path(path)
+
+
+def show_input(context, ob):
+    """Put the sample's own heights (and their foam) back on the grid: the "before" picture."""
+    addon = sys.modules["bl_ext.user_default.coastal_swell.blender"]
+    from importlib import import_module
+
+    grid_data = import_module(addon.__name__ + ".grid_data")
+    storage = import_module(addon.__name__ + ".storage")
+    frame_data = import_module(addon.__name__ + ".frame_data")
+    heights = grid_data.source_heights(ob)
+    storage.write_shape_keys(ob, heights)
+    frame_data.write_frame_data(context, ob, heights, None)
+
+
+def write_docs(big, before, strip):
+    from PIL import Image
+
+    DOCS = ROOT / "docs"
+    Image.open(big[HERO]).convert("RGB").save(DOCS / "shot.jpg", quality=88, optimize=True)
+    trio = [Image.open(p).convert("RGB").resize((640, 360), Image.LANCZOS) for p in (before, big[HERO],
+                                                                                      big[DECAYED])]
+    sheet = Image.new("RGB", (640 * 3, 360))
+    for k, im in enumerate(trio):
+        sheet.paste(im, (640 * k, 0))
+    sheet.save(DOCS / "before_after.jpg", quality=85, optimize=True)
+    Image.open(OUT / "contact_sheet.png").convert("RGB").save(DOCS / "contact_sheet.jpg", quality=85,
+                                                              optimize=True)
+
+
+def contact_sheet(paths, out, *, columns=2):
     from PIL import Image
 
     ims = [Image.open(p).convert("RGB") for p in paths]
     w, h = ims[0].size
-    sheet = Image.new("RGB", (w * 2, h * 2))
+    rows = -(-len(ims) // columns)
+    sheet = Image.new("RGB", (w * columns, h * rows))
     for k, im in enumerate(ims):
-        sheet.paste(im, ((k % 2) * w, (k // 2) * h))
+        sheet.paste(im, ((k % columns) * w, (k // columns) * h))
     sheet.save(out)
 
 
