@@ -15,6 +15,7 @@ SAND = (0.58, 0.5, 0.38, 1.0)
 # 0.06/m: clear coastal water), and a faint green-blue scatter
 ABSORPTION, ABSORPTION_COLOUR = 0.5, (0.1, 0.84, 0.88, 1.0)
 SCATTER, SCATTER_COLOUR = 0.15, (0.5, 0.9, 0.85, 1.0)
+DEEP_WATER = (0.015, 0.12, 0.13, 1.0)  # EEVEE's opaque water: the colour Cycles' volume gives over the seabed
 
 
 def _fresh(name):
@@ -71,21 +72,37 @@ def _mix(nt, factor, a, b):
     return mix.outputs[0]
 
 
-def water_material(name):
-    """The water (see module doc), made or remade under ``name``."""
-    mat, nt = _fresh(name)
-    link = nt.links.new
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    water = _principled(nt, (1.0, 1.0, 1.0, 1.0), 0.03, **{"IOR": 1.333, "Transmission Weight": 1.0})
+def _water_surface(nt, water, clear_shadows: bool):
+    """``water`` (a BSDF socket) with the foam and the sand mixed in; ``clear_shadows``: shadow rays pass."""
     foam = _principled(nt, (0.9, 0.92, 0.93, 1.0), 0.6)
     surface = _mix(nt, _foam_cover(nt, _attribute(nt, "foam")), water, foam)
+    if clear_shadows:
+        path = nt.nodes.new("ShaderNodeLightPath")
+        clear = nt.nodes.new("ShaderNodeBsdfTransparent").outputs[0]
+        surface = _mix(nt, path.outputs["Is Shadow Ray"], surface, clear)
+    return _mix(nt, _attribute(nt, "swell_land"), surface, _principled(nt, SAND, 0.9))
+
+
+def _output(nt, target):
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    out.target = target
+    return out
+
+
+def water_material(name):
+    """The water (see module doc), made or remade under ``name``.
+
+    Cycles gets the transmission into the absorbing volume. EEVEE fills a material's volume over the object's
+    whole bounding box, which for an open surface is a fog over the water up to the crest tops, so it gets its
+    own output instead: the same surface, opaque, with the deep water's colour as its base.
+    """
+    mat, nt = _fresh(name)
+    link = nt.links.new
+    cycles = _output(nt, "CYCLES")
+    water = _principled(nt, (1.0, 1.0, 1.0, 1.0), 0.03, **{"IOR": 1.333, "Transmission Weight": 1.0})
     # shadow rays pass the water, so sun and sky reach its volume and the seabed (a path tracer finds the
     # light refracted in only as caustics, far too noisily for a few dozen samples)
-    path = nt.nodes.new("ShaderNodeLightPath")
-    clear = nt.nodes.new("ShaderNodeBsdfTransparent").outputs[0]
-    surface = _mix(nt, path.outputs["Is Shadow Ray"], surface, clear)
-    surface = _mix(nt, _attribute(nt, "swell_land"), surface, _principled(nt, SAND, 0.9))
-    link(surface, out.inputs["Surface"])
+    link(_water_surface(nt, water, clear_shadows=True), cycles.inputs["Surface"])
     absorb = nt.nodes.new("ShaderNodeVolumeAbsorption")
     absorb.inputs["Color"].default_value, absorb.inputs["Density"].default_value = ABSORPTION_COLOUR, ABSORPTION
     scatter = nt.nodes.new("ShaderNodeVolumeScatter")
@@ -94,9 +111,10 @@ def water_material(name):
     volume = nt.nodes.new("ShaderNodeAddShader")
     link(absorb.outputs[0], volume.inputs[0])
     link(scatter.outputs[0], volume.inputs[1])
-    link(volume.outputs[0], out.inputs["Volume"])
-    if hasattr(mat, "use_raytrace_refraction"):  # EEVEE (4.2+): refraction through the surface, as Cycles
-        mat.use_raytrace_refraction = True
+    link(volume.outputs[0], cycles.inputs["Volume"])
+    eevee = _output(nt, "EEVEE")
+    deep = _principled(nt, DEEP_WATER, 0.03, IOR=1.333)
+    link(_water_surface(nt, deep, clear_shadows=False), eevee.inputs["Surface"])
     return mat
 
 
