@@ -149,6 +149,13 @@ def bench_blender(frames_long: int = 100) -> dict:
     bpy.context.scene.frame_set(81)
     bpy.context.active_object.evaluated_get(bpy.context.evaluated_depsgraph_get())
     setup_added = _rss() - rss
+    sea = [o for o in bpy.data.objects if o.get("swell_shot") == ob.name]
+    with_sea = _frame_change_ms(bpy, range(30, 40))
+    for o in sea:
+        o.hide_viewport = True  # out of the depsgraph: a frame change evaluates the grid alone
+    without_sea = _frame_change_ms(bpy, range(40, 50))
+    for o in sea:
+        o.hide_viewport = False
     t0 = time.perf_counter()
     assert bpy.ops.swell.synthesize() == {"FINISHED"}  # again, now keeping the shot's foam and velocity too
     t_shot_with_foam = time.perf_counter() - t0
@@ -162,12 +169,26 @@ def bench_blender(frames_long: int = 100) -> dict:
         "slider_round_trip_ms": round(1000 * t_slider, 2),
         "setup_shot_s": round(t_setup, 2),
         "shot_end_to_end_with_foam_s": round(t_shot_with_foam, 2),
+        # one scene frame change after Set Up Shot (grid, its foam and velocity, the ocean ring and its seam)
+        "frame_change_ms_with_sea": with_sea,
+        "frame_change_ms_without_sea": without_sea,
         # resident memory Set Up Shot added (the foam and velocity holder, evaluated), over the sequence's bytes
         "setup_shot_rss_added_over_sequence_bytes": round(setup_added / seq_bytes, 2),
         # what the timed shot added to the process's peak resident memory, over the sequence's bytes
         "process_peak_rss_added_over_sequence_bytes": round(peak / seq_bytes, 2),
         "memory_over_sequence_bytes": memory,
     }
+
+
+def _frame_change_ms(bpy, frames) -> float:
+    """Milliseconds per scene frame change, the depsgraph evaluated (what playback and a render's sync pay)."""
+    scene = bpy.context.scene
+    frames = list(frames)
+    t0 = time.perf_counter()
+    for f in frames:
+        scene.frame_set(f)
+        bpy.context.evaluated_depsgraph_get()
+    return ms(time.perf_counter() - t0, len(frames))
 
 
 def _memory_pass(bpy, frames: int, seq_bytes: int) -> dict:

@@ -18,7 +18,7 @@ from .grid import key_name, read_key_heights
 from .grid_data import dry_land, key_heights
 from .image_frames import read_frame, uses_images
 from .shot_material import sand_material, water_material
-from .shot_sea import add_ocean_ring, add_seabed
+from .shot_sea import add_ocean_ring, add_seabed, new_owned, owned
 
 MATERIAL = "Swell Water"
 LENS, SENSOR = 35.0, 36.0  # a 35 mm lens on a full-frame sensor: a camera operator's shoreline wide shot
@@ -72,10 +72,9 @@ def small_wave_std(height: np.ndarray) -> float:
 
 def add_camera(context, grid_ob, framing):
     scene = context.scene
-    cam = bpy.data.objects.get("Swell Camera")
-    if cam is None:
-        cam = bpy.data.objects.new("Swell Camera", bpy.data.cameras.new("Swell Camera"))
-        scene.collection.objects.link(cam)
+    cam = owned("scene", "Camera")
+    if cam is None or cam.type != "CAMERA":  # never the artist's camera, whatever its name
+        cam = new_owned(context, "Swell Camera", bpy.data.cameras.new("Swell Camera"), "scene", "Camera")
     cam.data.lens, cam.data.sensor_width, cam.data.sensor_fit = LENS, SENSOR, "HORIZONTAL"
     cam.data.clip_end = 20000.0  # the sea reaches the horizon
     aspect = scene.render.resolution_x * scene.render.pixel_aspect_x / max(
@@ -94,10 +93,9 @@ def sun_direction(grid_ob, travel: int) -> Vector:
 
 
 def add_sun(context, direction: Vector):
-    sun = bpy.data.objects.get("Swell Sun")
-    if sun is None:
-        sun = bpy.data.objects.new("Swell Sun", bpy.data.lights.new("Swell Sun", "SUN"))
-        context.scene.collection.objects.link(sun)
+    sun = owned("scene", "Sun")
+    if sun is None or sun.type != "LIGHT" or sun.data.type != "SUN":
+        sun = new_owned(context, "Swell Sun", bpy.data.lights.new("Swell Sun", "SUN"), "scene", "Sun")
     sun.data.energy = 4.0
     sun.data.angle = math.radians(1.5)  # a little wider than the real sun: fewer fireflies in the glitter
     sun.rotation_euler = direction.to_track_quat("Z", "Y").to_euler()  # a sun lamp shines along its -Z
@@ -182,8 +180,12 @@ def setup_shot(context, ob) -> bool:
     Returns whether the scene had a world of the artist's (kept unchanged, with a fake user)."""
     s = ob.swell
     check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
+    # everything read first: if the frames cannot be read, nothing has changed
+    hero = hero_frame(ob)
+    height = frame_heights(ob, hero)
+    line, later = moved_crest(ob, hero, hero + 4)
+    framing = frame_wave(height, s.cell_size, line, later)
     if not uses_images(ob):  # an image sequence carries its own foam and velocity
-        # first: if the keys cannot be read, nothing has changed
         write_frame_data(context, ob, key_heights(ob), foam_video(ob))
     mark_land(ob)
     water = water_material(f"{ob.name} {MATERIAL}")
@@ -191,10 +193,6 @@ def setup_shot(context, ob) -> bool:
         ob.data.materials[0] = water
     else:
         ob.data.materials.append(water)
-    hero = hero_frame(ob)
-    height = frame_heights(ob, hero)
-    line, later = moved_crest(ob, hero, hero + 4)
-    framing = frame_wave(height, s.cell_size, line, later)
     cam = add_camera(context, ob, framing)
     sun = sun_direction(ob, framing.travel)
     add_sun(context, sun)

@@ -20,20 +20,28 @@ SEAM = 12.0  # metres over which the ring goes from the grid's edge to the open 
 OCEAN_FADE = 150.0  # metres past which the ring's waves fade out (finer than its far vertices)
 
 
-def shot_object(context, grid_ob, role: str, data):
-    """The add-on's ``"<grid> <role>"`` object for this grid, now with ``data`` (its old mesh is freed). An
-    object the add-on did not make is never reused, whatever its name: a new one is made beside it."""
-    ob = next((o for o in bpy.data.objects if o.get(OWNER) == grid_ob.name and o.get(ROLE) == role
-               and o.type == "MESH"), None)
-    if ob is not None:
-        old = ob.data
-        ob.data = data
-        if old.users == 0:
-            bpy.data.meshes.remove(old)
-        return ob
-    ob = bpy.data.objects.new(f"{grid_ob.name} {role}", data)
-    ob[OWNER], ob[ROLE] = grid_ob.name, role
+def owned(owner: str, role: str):
+    """The object the add-on made as ``role`` for ``owner`` (a grid's name, or ``"scene"``), or None."""
+    return next((o for o in bpy.data.objects if o.get(OWNER) == owner and o.get(ROLE) == role), None)
+
+
+def new_owned(context, name: str, data, owner: str, role: str):
+    ob = bpy.data.objects.new(name, data)
+    ob[OWNER], ob[ROLE] = owner, role
     context.scene.collection.objects.link(ob)
+    return ob
+
+
+def shot_object(context, grid_ob, role: str, data):
+    """The add-on's ``"<grid> <role>"`` mesh object for this grid, now with ``data`` (its old mesh is freed).
+    An object the add-on did not make is never reused, whatever its name: a new one is made beside it."""
+    ob = owned(grid_ob.name, role)
+    if ob is None or ob.type != "MESH":
+        return new_owned(context, f"{grid_ob.name} {role}", data, grid_ob.name, role)
+    old = ob.data
+    ob.data = data
+    if old.users == 0:
+        bpy.data.meshes.remove(old)
     return ob
 
 

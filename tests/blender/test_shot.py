@@ -83,13 +83,15 @@ def test_the_sea_reaches_the_horizon_on_the_upper_third_under_a_brighter_sky(sho
 def test_foam_in_the_render_lies_on_the_crest(shot, tmp_path):
     ob = shot
     with_foam = _render(tmp_path, "foam", HERO)[..., :3]
-    (foam,) = [n for n in ob.data.materials[0].node_tree.nodes
-               if n.bl_idname == "ShaderNodeAttribute" and n.attribute_name == "foam"]
-    foam.attribute_name = "no foam"  # the same shot with foam 0 everywhere
+    foam = [n for n in ob.data.materials[0].node_tree.nodes
+            if n.bl_idname == "ShaderNodeAttribute" and n.attribute_name == "foam"]
+    for node in foam:
+        node.attribute_name = "no foam"  # the same shot with foam 0 everywhere
     try:
         without = _render(tmp_path, "no_foam", HERO)[..., :3]
     finally:
-        foam.attribute_name = "foam"
+        for node in foam:
+            node.attribute_name = "foam"
     # whiter with foam than without, beyond the path tracer's noise (a 3x3 median of each render)
     lift = ndi.median_filter(with_foam, size=(3, 3, 1)) - ndi.median_filter(without, size=(3, 3, 1))
     foam_px = lift.min(axis=-1) > 0.1
@@ -150,13 +152,19 @@ def test_the_ocean_meets_the_grid_at_its_edge_and_continues_its_small_waves(shot
 
 def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(sample_grid):
     ob = sample_grid
+    scene = bpy.context.scene
     theirs = bpy.data.objects.new(f"{ob.name} Seabed", bpy.data.meshes.new("theirs"))
-    bpy.context.scene.collection.objects.link(theirs)
+    camera = bpy.data.objects.new("Swell Camera", bpy.data.cameras.new("their camera"))
+    for o in (theirs, camera):
+        scene.collection.objects.link(o)
+    camera.location = (1.0, 2.0, 3.0)
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     owned = [o for o in bpy.data.objects if o.get("swell_shot") == ob.name]
     assert sorted(o.name.split(" ")[-1].split(".")[0] for o in owned) == ["Ocean", "Seabed"]
     assert theirs.get("swell_shot") is None and len(theirs.data.vertices) == 0
+    cameras = [o for o in bpy.data.objects if o.type == "CAMERA"]
+    assert len(cameras) == 2 and scene.camera is not camera and tuple(camera.location) == (1.0, 2.0, 3.0)
     assert len([m for m in bpy.data.meshes if m.name.startswith(f"{ob.name} Ocean")]) == 1  # old ring freed
 
 
