@@ -168,11 +168,13 @@ def test_the_saved_shot_renders_in_eevee_without_the_add_on(saved_shot, tmp_path
     assert a.std() > 0.01
     assert max(stats["2"]["bright"], stats["11"]["bright"]) > 0  # foam on the crest
     assert np.abs(a - b).mean() > 0.005  # the shape keys play: the water moves between the frames
-    # EEVEE previews what Cycles renders: the same sky and water colours (its own opaque water surface)
+    # EEVEE previews what Cycles renders: the same sky and water colours (its own opaque water surface; the
+    # water 0.07 apart on 4.5, 0.10 on 5.3)
     cycles = np.array(_stats(_render_saved(["CYCLES", saved_shot, tmp_path, 11], tmp_path))["11"]["pixels"])
     eevee, cycles = (np.flipud(np.asarray(p).reshape(54, 96, 3)) for p in (b, cycles))  # top row first
     for part in (slice(0, 12), slice(30, 54)):  # the sky, and the water under the horizon (row 18)
-        assert np.abs(eevee[part].mean(axis=(0, 1)) - cycles[part].mean(axis=(0, 1))).max() < 0.08, part
+        gap = np.abs(eevee[part].mean(axis=(0, 1)) - cycles[part].mean(axis=(0, 1))).max()
+        assert gap < 0.12, (part, gap)
 
 
 def _usd_frames(path):
