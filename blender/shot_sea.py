@@ -139,12 +139,58 @@ def _clamped(tree, value, low, high):
     return node.outputs[0]
 
 
+def _cell(tree, value, cell_size):
+    """The grid line nearest a coordinate, as an integer."""
+    scaled = _node(tree, "ShaderNodeMath", operation="DIVIDE")
+    tree.links.new(value, scaled.inputs[0])
+    scaled.inputs[1].default_value = cell_size
+    whole = _node(tree, "FunctionNodeFloatToInt", rounding_mode="ROUND")
+    tree.links.new(scaled.outputs[0], whole.inputs[0])
+    return whole.outputs[0]
+
+
+def _edge_height(tree, grid, edge, s, top: float, level: float):
+    """The grid's evaluated position at the footprint point ``edge``: by index, the edge vertex there (the ring's
+    lines run along the grid's, so it is one), or by a ray straight down where the artist's modifiers changed
+    the grid's vertices (their count differs: the index would point elsewhere)."""
+    link = tree.links.new
+    xyz = _node(tree, "ShaderNodeSeparateXYZ")
+    link(edge, xyz.inputs[0])
+    index = _node(tree, "FunctionNodeIntegerMath", operation="MULTIPLY_ADD")
+    link(_cell(tree, xyz.outputs[1], s.cell_size), index.inputs[0])
+    index.inputs[1].default_value = s.cols
+    link(_cell(tree, xyz.outputs[0], s.cell_size), index.inputs[2])
+    sample = _node(tree, "GeometryNodeSampleIndex", data_type="FLOAT_VECTOR", domain="POINT")
+    link(grid, sample.inputs["Geometry"])
+    link(_node(tree, "GeometryNodeInputPosition").outputs[0], sample.inputs["Value"])
+    link(index.outputs[0], sample.inputs["Index"])
+    above = _node(tree, "ShaderNodeCombineXYZ")
+    link(xyz.outputs[0], above.inputs[0])
+    link(xyz.outputs[1], above.inputs[1])
+    above.inputs[2].default_value = top
+    ray = _node(tree, "GeometryNodeRaycast")
+    link(grid, ray.inputs["Target Geometry"])
+    link(above.outputs[0], ray.inputs["Source Position"])
+    ray.inputs["Ray Direction"].default_value = (0.0, 0.0, -1.0)
+    ray.inputs["Ray Length"].default_value = 4.0 * (top - level) + 1e3
+    count = _node(tree, "GeometryNodeAttributeDomainSize", component="MESH")
+    link(grid, count.inputs[0])
+    same = _node(tree, "FunctionNodeCompare", data_type="INT", operation="EQUAL")
+    link(count.outputs["Point Count"], same.inputs[2])
+    same.inputs[3].default_value = s.rows * s.cols
+    pick = _node(tree, "GeometryNodeSwitch", input_type="VECTOR")
+    link(same.outputs[0], pick.inputs["Switch"])
+    link(ray.outputs["Hit Position"], pick.inputs["False"])
+    link(sample.outputs[0], pick.inputs["True"])
+    return pick.outputs[0]
+
+
 def seam_tree(grid_ob, level: float, top: float):
     """Geometry Nodes: each ring point's height goes smoothly (over :data:`SEAM` metres) from the grid's
-    evaluated height at the nearest point of its edge (a ray straight down onto the grid there) to the open sea
-    (``level`` plus the Ocean's waves, faded out far away where the ring's vertices are too sparse for them).
-    At the edge itself the ring takes the grid's own vertex heights, every frame. The rays start at ``top``,
-    above any height of the grid's, and only a little: a float32 hit height far up would lose its millimetres."""
+    evaluated height at the nearest point of its edge to the open sea (``level`` plus the Ocean's waves, faded
+    out far away where the ring's vertices are too sparse for them). At the edge itself the ring takes the
+    grid's own vertex heights, every frame. ``top`` is above every height of the grid's, and only a little (a
+    float32 hit height far up would lose its millimetres): where the fallback ray starts."""
     s = grid_ob.swell
     name = f"{grid_ob.name} Swell Seam"
     old = bpy.data.node_groups.get(name)
@@ -161,24 +207,19 @@ def seam_tree(grid_ob, level: float, top: float):
     pos = _node(tree, "GeometryNodeInputPosition").outputs[0]
     xyz = _node(tree, "ShaderNodeSeparateXYZ")
     link(pos, xyz.inputs[0])
-    # the nearest point of the grid's footprint (a rectangle from the origin), a hair inside so the ray hits
+    # the nearest point of the grid's footprint (a rectangle from the origin), a hair inside for the ray
     inset = 1e-4 * s.cell_size
     width, depth = (s.cols - 1) * s.cell_size, (s.rows - 1) * s.cell_size
     edge = _node(tree, "ShaderNodeCombineXYZ")
     link(_clamped(tree, xyz.outputs[0], inset, width - inset), edge.inputs[0])
     link(_clamped(tree, xyz.outputs[1], inset, depth - inset), edge.inputs[1])
-    edge.inputs[2].default_value = top
-    ray = _node(tree, "GeometryNodeRaycast")
-    link(grid.outputs["Geometry"], ray.inputs["Target Geometry"])
-    link(edge.outputs[0], ray.inputs["Source Position"])
-    ray.inputs["Ray Direction"].default_value = (0.0, 0.0, -1.0)
-    ray.inputs["Ray Length"].default_value = 4.0 * (top - level) + 1e3
+    at_edge = _edge_height(tree, grid.outputs["Geometry"], edge.outputs[0], s, top, level)
     span = _vector_math(tree, "DISTANCE", _vector_math(tree, "MULTIPLY", edge.outputs[0], (1.0, 1.0, 0.0)),
                         _vector_math(tree, "MULTIPLY", pos, (1.0, 1.0, 0.0)))
     to_sea = _smooth_ramp(tree, span, 0.0, SEAM)
     waves = _smooth_ramp(tree, span, OCEAN_FADE, 4.0 * OCEAN_FADE, down=True)
     hit = _node(tree, "ShaderNodeSeparateXYZ")
-    link(ray.outputs["Hit Position"], hit.inputs[0])
+    link(at_edge, hit.inputs[0])
     sea = _node(tree, "ShaderNodeMath", operation="MULTIPLY_ADD")
     link(xyz.outputs[2], sea.inputs[0])
     link(waves, sea.inputs[1])

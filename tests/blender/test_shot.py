@@ -129,18 +129,24 @@ def test_the_camera_frames_the_moved_crest(shot):
     assert 0.2 * SIZE[0] <= mid <= 0.8 * SIZE[0]
 
 
+def _ring_at_grid_edge(ob, ring, frame, grid):
+    """The ring's evaluated heights at the grid's edge vertices, and those vertices' own heights."""
+    s = ob.swell
+    edge = np.concatenate([grid[0], grid[-1], grid[:, 0], grid[:, -1]])
+    sea = evaluated_co(ring, frame)
+    key = lambda xy: np.rint(xy / (s.cell_size / 4)).astype(np.int64)  # noqa: E731
+    at = {tuple(k): z for k, z in zip(key(sea[:, :2]), sea[:, 2])}
+    return np.array([at[tuple(k)] for k in key(edge[:, :2])]), edge[:, 2], sea
+
+
 def test_the_ocean_meets_the_grid_at_its_edge_and_continues_its_small_waves(shot):
     ob = shot
     s = ob.swell
     ring = bpy.data.objects[f"{ob.name} Ocean"]
     for frame in (2, HERO, 12):
         grid = evaluated_co(ob, frame).reshape(s.rows, s.cols, 3)
-        edge = np.concatenate([grid[0], grid[-1], grid[:, 0], grid[:, -1]])
-        sea = evaluated_co(ring, frame)
-        key = lambda xy: np.rint(xy / (s.cell_size / 4)).astype(np.int64)  # noqa: E731
-        at = {tuple(k): z for k, z in zip(key(sea[:, :2]), sea[:, 2])}
-        meet = np.array([at[tuple(k)] for k in key(edge[:, :2])])
-        np.testing.assert_allclose(meet, edge[:, 2], atol=1e-3)  # no step at the seam, every frame
+        meet, edge, sea = _ring_at_grid_edge(ob, ring, frame, grid)
+        np.testing.assert_allclose(meet, edge, atol=1e-3)  # no step at the seam, every frame
     d = np.hypot(np.maximum(np.maximum(-sea[:, 0], sea[:, 0] - (s.cols - 1) * s.cell_size), 0),
                  np.maximum(np.maximum(-sea[:, 1], sea[:, 1] - (s.rows - 1) * s.cell_size), 0))
     open_sea = sea[(d > 15) & (d < 60), 2]
@@ -148,6 +154,18 @@ def test_the_ocean_meets_the_grid_at_its_edge_and_continues_its_small_waves(shot
     band = addon_module("blender.shot").small_wave_std(grid[..., 2])
     assert 0.5 * band <= spread <= 2.0 * band, (spread, band)  # its waves as tall as the grid's near its edge
     assert abs(np.median(open_sea) - np.median(grid[..., 2])) < 0.25 * np.ptp(grid[..., 2])  # and at its level
+
+
+def test_the_ocean_still_meets_a_grid_the_artist_subdivided(shot):
+    # the seam finds each edge vertex by its index; on a grid with more vertices it casts a ray down instead
+    ob = shot
+    s = ob.swell
+    ring = bpy.data.objects[f"{ob.name} Ocean"]
+    grid = evaluated_co(ob, HERO).reshape(s.rows, s.cols, 3)
+    subdivide = ob.modifiers.new("their subdivision", "SUBSURF")
+    subdivide.subdivision_type, subdivide.levels = "SIMPLE", 1  # keeps the edge vertices where they were
+    meet, edge, _ = _ring_at_grid_edge(ob, ring, HERO, grid)
+    np.testing.assert_allclose(meet, edge, atol=1e-3)
 
 
 def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(sample_grid):
