@@ -18,8 +18,15 @@ SCATTER, SCATTER_COLOUR = 0.15, (0.5, 0.9, 0.85, 1.0)
 DEEP_WATER = (0.015, 0.12, 0.13, 1.0)  # EEVEE's opaque water: the colour Cycles' volume gives over the seabed
 
 
+OWNER = "swell_shot_material"  # custom property: the name the add-on made this material under
+
+
 def _fresh(name):
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    """The add-on's material ``name``, emptied (an artist's material of that name is never touched)."""
+    mat = next((m for m in bpy.data.materials if m.get(OWNER) == name), None)
+    if mat is None:
+        mat = bpy.data.materials.new(name)
+        mat[OWNER] = name
     if bpy.app.version < (5, 0, 0):  # always node-based from 5.0 on (the switch is deprecated there)
         mat.use_nodes = True
     mat.node_tree.nodes.clear()

@@ -176,6 +176,8 @@ def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(
     for o in (theirs, camera):
         scene.collection.objects.link(o)
     camera.location = (1.0, 2.0, 3.0)
+    their_material = bpy.data.materials.new(f"{ob.name} Swell Water")
+    their_material.diffuse_color = (1.0, 0.0, 0.0, 1.0)
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     owned = [o for o in bpy.data.objects if o.get("swell_shot") == ob.name]
@@ -183,6 +185,9 @@ def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(
     assert theirs.get("swell_shot") is None and len(theirs.data.vertices) == 0
     cameras = [o for o in bpy.data.objects if o.type == "CAMERA"]
     assert len(cameras) == 2 and scene.camera is not camera and tuple(camera.location) == (1.0, 2.0, 3.0)
+    assert ob.data.materials[0] is not their_material and tuple(their_material.diffuse_color) == (1, 0, 0, 1)
+    assert their_material.node_tree is None or not any(n.bl_idname == "ShaderNodeVolumeAbsorption"
+                                                       for n in their_material.node_tree.nodes)
     assert len([m for m in bpy.data.meshes if m.name.startswith(f"{ob.name} Ocean")]) == 1  # old ring freed
 
 
