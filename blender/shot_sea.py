@@ -176,8 +176,9 @@ def _edge_height(tree, grid, edge, s, top: float, level: float):
     count = _node(tree, "GeometryNodeAttributeDomainSize", component="MESH")
     link(grid, count.inputs[0])
     same = _node(tree, "FunctionNodeCompare", data_type="INT", operation="EQUAL")
-    link(count.outputs["Point Count"], same.inputs[2])
-    same.inputs[3].default_value = s.rows * s.cols
+    a, b = [socket for socket in same.inputs if socket.enabled][:2]  # 4.x keeps every type's inputs, 5.x two
+    link(count.outputs["Point Count"], a)
+    b.default_value = s.rows * s.cols
     pick = _node(tree, "GeometryNodeSwitch", input_type="VECTOR")
     link(same.outputs[0], pick.inputs["Switch"])
     link(ray.outputs["Hit Position"], pick.inputs["False"])
