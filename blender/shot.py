@@ -174,10 +174,11 @@ def render_settings(scene) -> None:
         pass
 
 
-def setup_shot(context, ob) -> bool:
-    """The whole shot (module doc) for the grid ``ob``; Cycles on the CPU.
+def setup_shot(context, ob, progress=None) -> bool:
+    """The whole shot (module doc) for the grid ``ob``; Cycles on the CPU. ``progress(fraction)`` follows it.
 
     Returns whether the scene had a world of the artist's (kept unchanged, with a fake user)."""
+    progress = progress or (lambda fraction: None)
     s = ob.swell
     check_memory((s.frames, s.rows, s.cols), bytes_per_cell=FRAME_DATA_BYTES_PER_CELL, what="shot's foam")
     # everything read first: if the frames cannot be read, nothing has changed
@@ -185,8 +186,10 @@ def setup_shot(context, ob) -> bool:
     height = frame_heights(ob, hero)
     line, later = moved_crest(ob, hero, hero + 4)
     framing = frame_wave(height, s.cell_size, line, later)
+    progress(0.1)
     if not uses_images(ob):  # an image sequence carries its own foam and velocity
         write_frame_data(context, ob, key_heights(ob), foam_video(ob))
+    progress(0.6)
     mark_land(ob)
     water = water_material(f"{ob.name} {MATERIAL}")
     if ob.data.materials:
@@ -197,6 +200,7 @@ def setup_shot(context, ob) -> bool:
     sun = sun_direction(ob, framing.travel)
     add_sun(context, sun)
     kept = add_sky(context, sun)
+    progress(0.7)
     relief = float(np.ptp(height))
     add_ocean_ring(context, ob, level=framing.level, top=float(height.max()) + max(20.0, 10.0 * relief),
                    travel=framing.travel, small_wave_std=small_wave_std(height), material=water)
@@ -205,4 +209,5 @@ def setup_shot(context, ob) -> bool:
     add_seabed(context, ob, shore_x=shore, travel=framing.travel, depth=depth,
                material=sand_material(f"{ob.name} Swell Sand"))
     render_settings(context.scene)
+    progress(1.0)
     return kept
