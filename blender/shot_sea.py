@@ -45,6 +45,13 @@ def shot_object(context, grid_ob, role: str, data):
     return ob
 
 
+def follow(ob, grid_ob) -> None:
+    """Parent ``ob`` to the grid with grid-local coordinates, so it goes where the artist moves the grid."""
+    ob.parent = grid_ob
+    ob.matrix_parent_inverse.identity()
+    ob.matrix_basis.identity()
+
+
 def mesh_from(name: str, co: np.ndarray, quads: np.ndarray) -> bpy.types.Mesh:
     me = bpy.data.meshes.new(name)
     me.vertices.add(len(co))
@@ -67,7 +74,7 @@ def add_ocean_ring(context, grid_ob, *, level: float, top: float, travel: int, s
     s = grid_ob.swell
     co, quads = ring_mesh(s.rows, s.cols, s.cell_size)
     ring = shot_object(context, grid_ob, "Ocean", mesh_from(f"{grid_ob.name} Ocean", co, quads))
-    ring.matrix_world = grid_ob.matrix_world
+    follow(ring, grid_ob)
     ring.modifiers.clear()
     ring.data.materials.append(material)
     ocean = ring.modifiers.new("Ocean", "OCEAN")
@@ -251,6 +258,6 @@ def add_seabed(context, grid_ob, *, shore_x: float, travel: int, depth: float, m
     co = np.array([(x, y, depth - slope * travel * (shore_x - x)) for y in ys for x in (near, far)], np.float32)
     quad = np.array([[0, 1, 3, 2]] if travel < 0 else [[0, 2, 3, 1]], np.int32)  # normal up either way
     bed = shot_object(context, grid_ob, "Seabed", mesh_from(f"{grid_ob.name} Seabed", co, quad))
-    bed.matrix_world = grid_ob.matrix_world
+    follow(bed, grid_ob)
     bed.data.materials.append(material)
     return bed

@@ -168,6 +168,18 @@ def test_the_ocean_still_meets_a_grid_the_artist_subdivided(shot):
     np.testing.assert_allclose(meet, edge, atol=1e-3)
 
 
+def test_the_sea_goes_where_the_grid_is_moved(shot):
+    ob = shot
+    s = ob.swell
+    ring = bpy.data.objects[f"{ob.name} Ocean"]
+    ob.location = (5.0, -3.0, 0.5)
+    ob.rotation_euler = (0.0, 0.0, 0.3)
+    grid = evaluated_co(ob, HERO).reshape(s.rows, s.cols, 3)
+    meet, edge, _ = _ring_at_grid_edge(ob, ring, HERO, grid)  # grid-local both: the ring is the grid's child
+    np.testing.assert_allclose(meet, edge, atol=1e-3)
+    assert (ring.matrix_world.translation - ob.matrix_world.translation).length < 1e-6
+
+
 def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(sample_grid):
     ob = sample_grid
     scene = bpy.context.scene
