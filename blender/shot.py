@@ -205,8 +205,8 @@ def setup_shot(context, ob, progress=None) -> bool:
     add_ocean_ring(context, ob, level=framing.level, top=float(height.max()) + max(20.0, 10.0 * relief),
                    travel=framing.travel, small_wave_std=small_wave_std(height), material=water)
     shore = (ob.matrix_world.inverted() @ cam.matrix_world.translation).x
-    depth = framing.level - max(2.5, 1.5 * (framing.level - framing.trough) + 1.0)
-    add_seabed(context, ob, shore_x=shore, travel=framing.travel, depth=depth,
+    floor = framing.level - max(2.5, 1.5 * (framing.level - framing.trough) + 1.0)  # below every trough
+    add_seabed(context, ob, shore_x=shore, travel=framing.travel, floor=floor,
                material=sand_material(f"{ob.name} Swell Sand"))
     render_settings(context.scene)
     progress(1.0)

@@ -98,7 +98,8 @@ def add_ocean_ring(context, grid_ob, *, level: float, top: float, travel: int, s
 
 
 def _scale_to(context, ring, std: float) -> float:
-    """The Ocean's wave scale that makes its heights' robust std ``std`` near the grid (measured once)."""
+    """The Ocean's wave scale that makes its heights' robust std ``std`` (measured once, over every ring point:
+    the Ocean's statistics are the same everywhere)."""
     depsgraph = context.evaluated_depsgraph_get()
     ev = ring.evaluated_get(depsgraph)
     me = ev.to_mesh()
@@ -247,15 +248,15 @@ def seam_tree(grid_ob, level: float, top: float):
     return tree
 
 
-def add_seabed(context, grid_ob, *, shore_x: float, travel: int, depth: float, material, slope: float = 0.04,
+def add_seabed(context, grid_ob, *, shore_x: float, travel: int, floor: float, material, slope: float = 0.04,
                reach: float = 6000.0):
-    """A plane ``depth`` metres under the open sea's level at the camera (``shore_x``), sloping down seawards
-    (against ``travel``) by ``slope``; ``depth`` is given relative to the grid's origin."""
+    """A plane at height ``floor`` (grid-local) where the camera stands (``shore_x``), sloping down seawards
+    (against ``travel``) by ``slope``, out to ``reach`` metres."""
     s = grid_ob.swell
-    width = (s.rows - 1) * s.cell_size
+    middle = (s.rows - 1) * s.cell_size / 2
     near, far = shore_x + travel * 40.0, shore_x - travel * reach
-    ys = (width / 2 - reach, width / 2 + reach)
-    co = np.array([(x, y, depth - slope * travel * (shore_x - x)) for y in ys for x in (near, far)], np.float32)
+    ys = (middle - reach, middle + reach)
+    co = np.array([(x, y, floor - slope * travel * (shore_x - x)) for y in ys for x in (near, far)], np.float32)
     quad = np.array([[0, 1, 3, 2]] if travel < 0 else [[0, 2, 3, 1]], np.int32)  # normal up either way
     bed = shot_object(context, grid_ob, "Seabed", mesh_from(f"{grid_ob.name} Seabed", co, quad))
     follow(bed, grid_ob)
