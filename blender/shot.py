@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Euler, Matrix, Vector
 
-from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, SwellInputError, camera_pose, check_memory, frame_wave
+from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, SwellInputError, camera_pose, check_memory, frame_wave, robust_std
 from . import cache
 from .frame_data import foam_video, write_frame_data
 from .grid import key_name, read_key_heights
@@ -67,7 +67,7 @@ def small_wave_std(height: np.ndarray) -> float:
     br, bc = max(1, int(rows * EDGE_BAND)), max(1, int(cols * EDGE_BAND))
     band = np.concatenate([height[:br].ravel(), height[-br:].ravel(), height[:, :bc].ravel(),
                            height[:, -bc:].ravel()])
-    return 1.4826 * float(np.median(np.abs(band - np.median(band))))
+    return robust_std(band)
 
 
 def add_camera(context, grid_ob, framing):

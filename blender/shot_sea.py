@@ -12,7 +12,7 @@ import math
 import bpy
 import numpy as np
 
-from ..swell_addon import ring_mesh
+from ..swell_addon import ring_mesh, robust_std
 
 OWNER = "swell_shot"  # custom property: an object the add-on made for the grid it names
 ROLE = "swell_shot_role"  # and which one ("Ocean", "Seabed")
@@ -108,8 +108,7 @@ def _scale_to(context, ring, std: float) -> float:
         me.vertices.foreach_get("co", z)
     finally:
         ev.to_mesh_clear()
-    z = z[2::3]
-    spread = 1.4826 * float(np.median(np.abs(z - np.median(z))))
+    spread = robust_std(z[2::3])
     return float(np.clip(std / spread, 0.01, 10.0)) if spread > 1e-9 else 1.0
 
 

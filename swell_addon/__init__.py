@@ -11,7 +11,7 @@ from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
 from .deform import MODES, move_wave, row_offsets, shape_sequence, wave_region  # noqa: E402
 from .errors import SwellCancelled, SwellInputError  # noqa: E402
 from .foam import foam_and_velocity  # noqa: E402
-from .framing import Framing, camera_pose, frame_wave, ring_mesh, vertical_fov  # noqa: E402
+from .framing import Framing, camera_pose, frame_wave, ring_mesh, robust_std, vertical_fov  # noqa: E402
 from .heightfield import (  # noqa: E402
     HeightSequence,
     ensure_writable_dir,
@@ -48,7 +48,8 @@ __all__ = [
     "extract", "foam_and_velocity", "frame_wave", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
-    "read_exr_channel", "ring_mesh", "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "vertical_fov",
+    "read_exr_channel", "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize",
+    "vertical_fov",
     "write_exr_channels",
     "__version__",
 ]

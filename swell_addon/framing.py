@@ -24,6 +24,13 @@ def _outward(first: float, far: float, growth: float) -> np.ndarray:
     return out[: int(np.searchsorted(out, far)) + 1]
 
 
+def robust_std(values) -> float:
+    """The spread of ``values`` (any shape) as a normal distribution's std, from the median absolute deviation:
+    a sea's few tall crests or a flat beach do not weigh on it."""
+    v = np.asarray(values, np.float64).ravel()
+    return 1.4826 * float(np.median(np.abs(v - np.median(v))))
+
+
 def ring_mesh(rows: int, cols: int, cell_size: float, *, far: float = FAR, growth: float = RING_GROWTH):
     """A flat sea around a ``rows × cols`` grid, with a hole exactly the grid's size.
 
@@ -75,6 +82,8 @@ class Framing:
         The frame's median height: the open sea's level.
     trough : float
         The frame's lowest height.
+    length : float
+        The crest's length across the rows it crosses, metres (0 when unknown).
     """
 
     x: float
@@ -83,6 +92,7 @@ class Framing:
     amplitude: float
     level: float
     trough: float
+    length: float = 0.0
 
 
 def frame_wave(height: np.ndarray, cell_size: float, line=None, later_line=None) -> Framing:
@@ -115,8 +125,9 @@ def frame_wave(height: np.ndarray, cell_size: float, line=None, later_line=None)
         both = ok & np.isfinite(later_line)
         if both.any() and float(np.median(later_line[both] - line[both])) < 0:
             travel = -1
+    length = float(np.ptp(rows[ok])) * cell_size
     return Framing(x=col * cell_size, y=row * cell_size, travel=travel, amplitude=amplitude, level=level,
-                   trough=float(h.min()))
+                   trough=float(h.min()), length=length)
 
 
 def vertical_fov(lens: float, sensor: float, aspect: float) -> float:
@@ -130,6 +141,11 @@ def camera_pose(framing: Framing, *, lens: float = 35.0, sensor: float = 36.0, a
     ``oblique`` degrees off its travel (so the crest runs across the frame at a slant and its bend shows), at
     the height of a low drone, with the horizon on the upper third line.
 
+    Twenty crest heights away, or a quarter of the crest's length when that is farther: a low, long swell
+    (a coastal run's 0.4 m crests 200 m long) seen from 8 m is a flat sheet; from a quarter of its length the
+    frame holds the crest, the water ahead of it and the next crests. The camera is a quarter of its distance
+    up, so the crest is seen from 14° above as the distance grows.
+
     Returns
     -------
     location : tuple of 3 float
@@ -140,8 +156,8 @@ def camera_pose(framing: Framing, *, lens: float = 35.0, sensor: float = 36.0, a
         Radians below the horizontal the camera looks.
     """
     a = framing.amplitude
-    distance = max(20.0 * a, 8.0)
-    height = framing.level + max(5.0 * a, 1.7)
+    distance = max(20.0 * a, 0.25 * framing.length, 8.0)
+    height = framing.level + max(0.25 * distance, 1.7)
     # the horizon sits tan(pitch)/tan(fov/2) above the frame's centre: a third of the half-height is the line
     pitch = math.atan(math.tan(vertical_fov(lens, sensor, aspect) / 2.0) / 3.0)
     phi = math.radians(oblique)

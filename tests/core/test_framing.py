@@ -5,7 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from swell_addon import Framing, SwellInputError, camera_pose, frame_wave, grid_coords, ring_mesh, vertical_fov
+from swell_addon import (
+    Framing,
+    SwellInputError,
+    camera_pose,
+    frame_wave,
+    grid_coords,
+    ring_mesh,
+    robust_std,
+    vertical_fov,
+)
 
 
 def test_the_ring_meets_every_grid_edge_vertex_and_leaves_the_grid_open():
@@ -68,3 +77,44 @@ def test_the_wave_framed_is_the_moved_crest_and_its_travel_comes_from_its_later_
     assert f.travel == -1 and f.amplitude == pytest.approx(1.0, abs=0.05)
     tallest = frame_wave(h, 0.5)  # no moved crest known: each row's highest cell
     assert tallest.x == pytest.approx(10 * 0.5) and tallest.travel == 1
+
+
+def _project(point, location, rotation, lens, sensor):
+    """Where a grid-local point lands on a camera's sensor, in sensor widths from the centre (x right, y up)."""
+    from scipy.spatial.transform import Rotation
+
+    cam = Rotation.from_euler("xyz", rotation).as_matrix()  # Blender's XYZ Euler: the camera looks along -Z
+    local = cam.T @ (np.asarray(point) - np.asarray(location))
+    return np.array([local[0], local[1]]) / -local[2] * lens / sensor
+
+
+def test_a_long_low_swell_is_framed_from_far_and_high_enough_to_show_its_crest():
+    # a coastal run's crest: 0.4 m high, 216 m long (144 rows of 1.5 m); from 8 m and 1.7 m up it was a flat sheet
+    f = Framing(x=120.0, y=108.0, travel=1, amplitude=0.4, level=0.0, trough=-0.5, length=216.0)
+    location, rotation, _ = camera_pose(f, lens=35.0, sensor=36.0, aspect=16 / 9)
+    reach = math.hypot(location[0] - f.x, location[1] - f.y)
+    down = math.degrees(math.atan2(location[2] - f.level - f.amplitude, reach))
+    assert 10.0 <= down <= 20.0  # the crest seen from above its own height, as from a drone, not edge-on
+    ends = [_project((f.x, f.y + s * f.length / 2, f.level + f.amplitude), location, rotation, 35.0, 36.0)
+            for s in (-1, 1)]
+    assert min(e[0] for e in ends) < -0.5 and max(e[0] for e in ends) > 0.5  # the crest runs across the frame
+    short = camera_pose(Framing(x=120.0, y=108.0, travel=1, amplitude=0.4, level=0.0, trough=-0.5), lens=35.0,
+                        sensor=36.0, aspect=16 / 9)[0]
+    assert math.hypot(short[0] - f.x, short[1] - f.y) == pytest.approx(8.0)  # a crest of unknown length: as before
+
+
+def test_the_framed_crest_knows_its_length():
+    h = np.zeros((40, 60), np.float32)
+    h[5:31, 20] = 1.0
+    line = np.full(40, np.nan)
+    line[5:31] = 20.0
+    assert frame_wave(h, 0.5, line).length == pytest.approx(25 * 0.5)
+
+
+def test_the_robust_spread_of_a_sea_ignores_its_few_tall_crests_and_its_flat_beach():
+    rng = np.random.default_rng(3)
+    sea = rng.normal(0.0, 0.2, 20000)
+    assert robust_std(sea) == pytest.approx(0.2, rel=0.03)
+    sea[:400] = 3.0  # 2% crests
+    sea[400:2000] = 0.0  # 8% beach at the level
+    assert robust_std(sea) == pytest.approx(0.2, rel=0.15)
