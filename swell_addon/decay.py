@@ -154,7 +154,10 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     if not ids:
         return None
     rows, cols = height.shape
+    lines = {w: _line_cells(skeletons[w], cols) for w in ids}
     ys, xs = np.nonzero(labels)
+    ys = np.concatenate([ys] + [r for r, _ in lines.values()])
+    xs = np.concatenate([xs] + [c for _, c in lines.values()])
     # the weight reaches grow + ring cells from a wave (and the smoothing of its edge a little further); the base
     # split needs 3 sigma_base more of untouched water for the Gaussian not to see the box's edge
     pad = int(np.ceil(params.grow + params.ring + SOFT_SMOOTH + 3 * params.sigma_base)) + 2
@@ -168,7 +171,12 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     level = base.copy()
     cgrid = np.arange(c0, c1, dtype=np.float32)[None, :]
     for w in ids:
+        # the wave is its mask and its crest line: on a dying or breaking crest the mask keeps only patches of
+        # a crest the line still follows (coastal run: a fifth of its rows), and the rest stood up undecayed
         core = lab == w
+        lr, lc = lines[w]
+        inside = (lr >= r0) & (lr < r1) & (lc >= c0) & (lc < c1)
+        core[lr[inside] - r0, lc[inside] - c0] = True
         wbox = bbox(core, params.grow + params.ring + 2)
         if wbox is None:
             continue
@@ -211,6 +219,12 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     # trough in front of the crest rises as the crest falls (no dark line is left behind)
     new_base = base - weight * (base - level) * np.float32(1.0 - ratio)
     return DecayParts(box, base, detail, weight, level, new_base.astype(np.float32), new_detail)
+
+
+def _line_cells(line, cols: int):
+    """``(rows, cols)`` int arrays of the cells a crest line (column per row, NaN where absent) passes."""
+    rows = np.flatnonzero(np.isfinite(line))
+    return rows, np.clip(np.rint(np.asarray(line)[rows]).astype(np.int64), 0, cols - 1)
 
 
 def _ring_level(base, ring, across, smooth: float = 4.0):

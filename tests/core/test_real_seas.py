@@ -68,6 +68,7 @@ def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     assert f["crest_median_cells"] <= 1.5 and f["crest_within_3"] >= 0.9, f
     assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
+    assert f["decay_crest_prominence"] <= 0.2, f  # the crest stands no more above its sides than a fifth
     # the sea's own texture comes through the full decay (a known texture laid on the frame)
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
 
@@ -181,6 +182,20 @@ def test_a_wave_decays_without_a_crease_where_its_ring_runs_off_the_grid():
     changed = np.abs(flat - height) > 1e-4
     spike = np.percentile(np.abs(ndi.laplace(flat))[changed], 99.9) / np.percentile(np.abs(ndi.laplace(height)), 99.9)
     assert spike <= 2.0, spike
+
+
+def test_a_crest_whose_mask_has_broken_into_patches_decays_along_its_whole_line():
+    from swell_addon import decay
+
+    rows, cols = 80, 60
+    c = np.arange(cols)[None, :]
+    crest = np.full(rows, 30.0)
+    height = np.repeat(np.exp(-(((c - 30.0) / 3.0) ** 2)), rows, axis=0).astype(np.float32)
+    labels = np.zeros((rows, cols), np.int32)
+    labels[35:45, 28:33] = 1  # a dying crest: the mask holds one patch, the tracked line the whole crest
+    flat = decay.decay_frame(height, labels, {1: crest}, 0.0, decay.DecayParams(ratio=0.0))
+    standing = flat[:, 30] - 0.5 * (flat[:, 22] + flat[:, 38])
+    assert np.all(standing <= 0.2 * (height[0, 30] - height[0, 22])), standing.max()
 
 
 def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
