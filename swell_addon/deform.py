@@ -131,7 +131,59 @@ def lipschitz(d: np.ndarray, slope: float, *, tol: float = 1e-3, iterations: int
     return x
 
 
-def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cubic: bool = True) -> np.ndarray:
+def lean_stretch(skeleton: np.ndarray, offsets: np.ndarray, *, smooth: float = 6.0, limit: float = 2.0) -> np.ndarray:
+    """How much wider, along its row, each row of the moved wave must be to keep its profile across the crest.
+
+    A row offset keeps the profile along the row; turned to a new lean, a crest whose profile is ``w`` across
+    it spans ``w·sqrt(1 + lean²)`` of a row, so a crest set at a slant (an S-bend of the curve) came out
+    narrower across itself, and steeper (TMA 256² render: 1.3 cells a row, spikes 2.3× the input's). The
+    factor is ``sqrt((1 + T'²) / (1 + S'²))`` of the target's and the source crest's leans (cells per row,
+    smoothed over ``smooth`` rows), within ``[1 / limit, limit]``, and smoothed again.
+
+    Returns
+    -------
+    (H,) ndarray of float64
+    """
+    s = np.asarray(skeleton, np.float64)
+    ok = np.isfinite(s)
+    if ok.sum() < 3:
+        return np.ones(s.size)
+    rows = np.arange(s.size)
+    # the leans smoothed, not the lines: a smoothed line loses its slope at the grid's first and last rows
+    ls = ndi.gaussian_filter1d(np.gradient(np.interp(rows, rows[ok], s[ok])), smooth, mode="nearest")
+    lt = ls - ndi.gaussian_filter1d(np.gradient(np.asarray(offsets, np.float64)), smooth, mode="nearest")
+    g = np.clip(np.sqrt((1.0 + lt * lt) / (1.0 + ls * ls)), 1.0, limit)
+    # past the crest's ends the rows move rigidly with its end rows (row_offsets), widened as they are: a step
+    # back to 1 there tore the water across
+    return ndi.gaussian_filter1d(g, smooth, mode="nearest")
+
+
+def _source_columns(cols: int, offsets: np.ndarray, warp=None) -> np.ndarray:
+    """Where each output cell of a window samples its row: ``c + offsets[j]``, and with ``warp = (centre,
+    stretch, reach)`` (per-row crest column in the window's columns, per-row factor, cells) the row widened by
+    ``stretch`` about its crest out to half the reach, the factor easing (smoothstep) to 1 at ``reach`` cells,
+    a plain shift beyond.
+
+    The source distance ``m(x)`` of an output distance ``x`` from the crest has ``m' = 1/g + (1 - 1/g)·s``, with
+    ``s`` the smoothstep from ``|x| = reach/2`` to ``reach``; it is C2, so the warp adds no crease of its own.
+    """
+    c = np.arange(cols, dtype=np.float32)[None, :]
+    src = c + offsets.astype(np.float32)[:, None]
+    if warp is None:
+        return src
+    centre, stretch, reach = warp
+    inv = (1.0 / np.asarray(stretch, np.float32))[:, None]
+    x = c - np.asarray(centre, np.float32)[:, None]
+    a = np.abs(x)
+    ease = np.float32(0.5 * reach)  # the smoothstep's span, from half the reach to the reach
+    t = np.clip((a - ease) / ease, 0.0, 1.0)
+    eased = np.where(a < reach, ease * (t ** 3 - 0.5 * t ** 4), a - np.float32(reach) + 0.5 * ease)
+    m = np.sign(x) * (a * inv + (1.0 - inv) * eased)
+    return src + (m - x)
+
+
+def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cubic: bool = True,
+               warp=None) -> np.ndarray:
     """Sample ``field`` at ``(j, c + offsets[j])``: row ``j`` moves by ``-offsets[j]``.
 
     Cubic convolution (Keys, a = -0.5) keeps the water's fine detail through a sub-cell shift, where linear
@@ -143,13 +195,15 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     offsets : (H,) ndarray of float
     fill : float
         Value for samples that fall off the grid.
+    warp : tuple, optional
+        ``(centre, stretch, reach)``: each row also widened about its crest (:func:`_source_columns`).
 
     Returns
     -------
     (H, W) ndarray of float32
     """
     rows, cols = field.shape
-    src = np.arange(cols, dtype=np.float32)[None, :] + offsets.astype(np.float32)[:, None]
+    src = _source_columns(cols, offsets, warp)
     left = np.floor(src)
     u = src - left
     left = left.astype(np.int32)
@@ -260,6 +314,8 @@ class Move:
         The row offsets.
     window : tuple of slice
         The part of the frame that can change.
+    warp : tuple or None
+        ``(centre, stretch, reach)`` over the whole frame's rows and columns (see :func:`shift_rows`).
     """
 
     shifted: np.ndarray
@@ -270,6 +326,15 @@ class Move:
     active: np.ndarray
     offsets: np.ndarray
     window: tuple = (slice(None), slice(None))
+    warp: tuple | None = None
+
+    def _warp(self):
+        """The warp in the window's rows and columns."""
+        if self.warp is None:
+            return None
+        rows, cols = self.window
+        centre, stretch, reach = self.warp
+        return centre[rows] - (cols.start or 0), stretch[rows], reach
 
     def carry(self, field: np.ndarray, hole_value: float) -> np.ndarray:
         """Another layer of the frame (the video's brightness, ``(H, W)``) moved as the wave was: the shifted
@@ -279,7 +344,7 @@ class Move:
         base = np.where(self.hole, np.float32(hole_value), field)
         rows, _ = self.window
         shifted = field.copy()
-        shifted[self.window] = shift_rows(field[self.window], self.offsets[rows], cubic=False)
+        shifted[self.window] = shift_rows(field[self.window], self.offsets[rows], cubic=False, warp=self._warp())
         out = base + self.alpha * (shifted - base)
         return np.where(self.active[:, None], out, field).astype(np.float32)
 
@@ -287,7 +352,8 @@ class Move:
         """Where the cells of ``mask`` (inside the moving region) are after the move."""
         out = mask.copy()
         rows, cols = self.window
-        moved = shift_rows(mask[self.window].astype(np.float32), self.offsets[rows], cubic=False) >= 0.5
+        moved = shift_rows(mask[self.window].astype(np.float32), self.offsets[rows], cubic=False,
+                           warp=self._warp()) >= 0.5
         act = self.active[rows]
         out[self.window] = np.where(act[:, None], moved, mask[self.window])
         return out
@@ -412,7 +478,7 @@ def _fade_before_the_grid_ends(offsets, c0, c1, cols, soft):
 
 
 def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, soft: float = 8.0,
-              eps: float = 1e-3) -> Move:
+              eps: float = 1e-3, warp=None) -> Move:
     """Move the wave region of one frame by its row offsets (eq. 10), with a feathered edge.
 
     The region's edge fades over ``soft`` cells, so where the moved wave meets the water around it the two
@@ -425,6 +491,9 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
         Cells that belong to the moving wave.
     offsets : (H,) ndarray of float
         ``D_t`` per row.
+    warp : tuple, optional
+        ``(centre, stretch, reach)``: the moved crest's column per row (NaN-free), :func:`lean_stretch`'s
+        factors and the reach in cells; the wave is also widened about its crest (see :func:`shift_rows`).
 
     Returns
     -------
@@ -436,6 +505,8 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
         return Move(height, np.zeros(region.shape, np.float32), none, none.copy(), region.copy(), active, offsets)
     # only the region's box, widened by the largest offset, can change: shift that window, not the frame
     pad = int(np.ceil(np.abs(offsets).max())) + 3
+    if warp is not None:  # widened, a row reaches up to three quarters of the reach farther
+        pad += int(np.ceil(0.75 * warp[2] * float(np.max(np.abs(1.0 - 1.0 / np.asarray(warp[1]))))))
     r0, r1, c0, c1 = bbox(region, 0)
     c0, c1 = max(c0 - pad, 0), min(c1 + pad, region.shape[1])
     # a row of water above and below the region, unless the frame ends there: the feather takes a window's
@@ -443,16 +514,17 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     # opacity there and ended in a tear across the sea as high as the wave
     r0, r1 = max(r0 - 1, 0), min(r1 + 1, region.shape[0])
     win = (slice(r0, r1), slice(c0, c1))
+    local = None if warp is None else (np.asarray(warp[0])[r0:r1] - c0, np.asarray(warp[1])[r0:r1], warp[2])
     shifted = height.copy()
-    shifted[win] = shift_rows(height[win], offsets[r0:r1])
+    shifted[win] = shift_rows(height[win], offsets[r0:r1], warp=local)
     alpha = np.zeros(region.shape, np.float32)
-    alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False), 0.0, 1.0)
+    alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False, warp=local), 0.0, 1.0)
     alpha[win] *= _fade_before_the_grid_ends(offsets[r0:r1], c0, c1, region.shape[1], soft)
     alpha[~active] = 0.0
     full = alpha >= 1.0 - 1e-4
     hole = region & ~full & active[:, None]
     ignore = region & full
-    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win)
+    return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win, warp)
 
 
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests

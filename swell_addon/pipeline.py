@@ -473,6 +473,7 @@ class BentFrame:
 # are: on a crowded sea the crest can lie in the fade, and fitting it moved its height maximum (JONSWAP: 71% of
 # the curve's rows within 3 cells when the bend completes, 66% with 2 columns held, 70% with 4)
 KEEP_CREST = 4
+LEAN_REACH = 0.25  # × crest spacing: how far either side of the moved crest its profile across it is kept
 
 
 @dataclass
@@ -486,6 +487,7 @@ class _Bend:
     soft: float
     params: SwellParams
     crowded: bool = False
+    reach: float = 0.0  # cells either side of the crest that keep its profile across it (0: no widening)
 
 
 def _plan_bend(heights, sk, moved, target, params) -> _Bend:
@@ -497,7 +499,7 @@ def _plan_bend(heights, sk, moved, target, params) -> _Bend:
     # so the fade's curvature fit (5-6 ms a frame) runs only on a crowded sea
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
-    return _Bend(moved, own, shapes, margin, soft, params, crowded)
+    return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing)
 
 
 def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
@@ -509,7 +511,12 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine)
     offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
     crest = plan.own[i] - offsets
-    mv = deform.move_wave(height, region, offsets, soft=plan.soft)
+    warp = None
+    if plan.reach > 0 and np.isfinite(plan.own[i]).sum() >= 3:
+        rows = np.arange(crest.size)
+        ok = np.isfinite(crest)
+        warp = (np.interp(rows, rows[ok], crest[ok]), deform.lean_stretch(plan.own[i], offsets), plan.reach)
+    mv = deform.move_wave(height, region, offsets, soft=plan.soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
     # the fill synthesises the water behind the wave; the moved wave is then laid over it

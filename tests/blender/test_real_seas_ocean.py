@@ -77,11 +77,12 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
 def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
     # the mean bound holds on every render but TMA 144²'s (1.62: its dying crest's wide cross-fade carries the
     # sea's relief onto water that was flat there); the fill was 1.3-1.7x as rough as the hole's water before
-    # its texture was matched to the sea's grain. Spikes: 1.2-1.6x, but 2.2x on JONSWAP and 2.3x on TMA 256²
-    # (Phillips' 2.4x, where the crest line jumped between two crests, went with the shear limit; RESULTS.md)
+    # its texture was matched to the sea's grain. Spikes: 1.2-1.7x, but 2.05x on JONSWAP (its moved crest laid
+    # over a crest of the water behind, RESULTS.md); Phillips' 2.4x, where the crest line jumped between two
+    # crests, went with the shear limit, and TMA 256²'s 2.3x, a crest turned to a slant, with the lean stretch
     f = figures[case, "video"]
     assert f["lap_mean_max"] <= (1.7 if case == "tma_144_chop15" else 1.5), f
-    assert f["lap_spike_max"] <= (2.5 if case in ("jonswap_256_chop15", "tma_256_chop05") else 2.0), f
+    assert f["lap_spike_max"] <= (2.2 if case == "jonswap_256_chop15" else 2.0), f
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)

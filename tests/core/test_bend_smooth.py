@@ -1,6 +1,7 @@
 """The bend on a crowded sea: no crease where the moved wave cross-fades into water at another level."""
 
 import numpy as np
+import pytest
 from scipy import ndimage as ndi
 from scipy.sparse import linalg as sparse_linalg
 
@@ -98,3 +99,37 @@ def test_the_shear_limit_is_the_least_squares_fit_and_leaves_gentle_offsets_alon
     # the fit is symmetric about the step, a ramp of slope 1 across it, and flat far from it
     assert np.allclose(out + out[::-1], 8.0, atol=1e-2)
     assert np.allclose(out[:14], 0.0, atol=1e-2) and np.allclose(out[-14:], 8.0, atol=1e-2)
+
+
+def _slanted_crest(warped: bool):
+    """A straight crest (Gaussian profile 3 cells wide) moved onto a 45° lean; the Laplacian's peak on the
+    moved crest's middle rows over the source crest's."""
+    from scipy import ndimage as ndi
+
+    rows, cols = 40, 120
+    c = np.arange(cols)[None, :]
+    height = np.repeat(np.exp(-(((c - 30.0) / 3.0) ** 2)), rows, axis=0).astype(np.float32)
+    source = np.full(rows, 30.0)
+    target = 40.0 + np.arange(rows, dtype=np.float64)  # one cell a row
+    offsets = source - target
+    warp = (target, deform.lean_stretch(source, offsets), 8.0) if warped else None
+    mv = deform.move_wave(height, np.ones((rows, cols), bool), offsets, soft=1.0, warp=warp)
+    peak = np.abs(ndi.laplace(mv.shifted.astype(np.float64)))[10:30].max()
+    return peak / np.abs(ndi.laplace(height.astype(np.float64))).max()
+
+
+def test_a_crest_set_at_a_slant_keeps_its_profile_across_itself():
+    # shifting rows keeps the profile along each row, so at 45° the crest is 1/sqrt(2) as wide across
+    # itself and twice as sharp; widened about the crest, it is as sharp as it was
+    assert _slanted_crest(False) == pytest.approx(2.0, rel=0.1)
+    assert _slanted_crest(True) == pytest.approx(1.0, abs=0.15)
+
+
+def test_the_lean_stretch_widens_only_where_the_crest_turns_and_never_narrows():
+    s = np.full(60, 30.0)
+    d = np.zeros(60)
+    d[30:] = -np.arange(30, dtype=np.float64)  # the lower half turned to one cell a row
+    g = deform.lean_stretch(s, d)
+    assert g[:15] == pytest.approx(1.0, abs=0.01) and g[50:] == pytest.approx(np.sqrt(2.0), abs=0.02)
+    assert np.all(np.abs(np.diff(g)) < 0.1)  # eased from row to row: no step to tear the water across
+    assert g.min() >= 1.0 and deform.lean_stretch(30.0 + np.arange(60.0), np.arange(60.0)).min() >= 1.0
