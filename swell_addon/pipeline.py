@@ -474,6 +474,7 @@ class BentFrame:
 # the curve's rows within 3 cells when the bend completes, 66% with 2 columns held, 70% with 4)
 KEEP_CREST = 4
 LEAN_REACH = 0.25  # × crest spacing: how far either side of the moved crest its profile across it is kept
+MIN_STRETCH = 0.01  # a crest turned so little that its rows would widen by less than this stays unwidened
 
 
 @dataclass
@@ -515,7 +516,9 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     if plan.reach > 0 and np.isfinite(plan.own[i]).sum() >= 3:
         rows = np.arange(crest.size)
         ok = np.isfinite(crest)
-        warp = (np.interp(rows, rows[ok], crest[ok]), deform.lean_stretch(plan.own[i], offsets), plan.reach)
+        stretch = deform.lean_stretch(plan.own[i], offsets)
+        if stretch.max() > 1.0 + MIN_STRETCH:  # (2-3 ms a frame at 288×352; a 1% wider row is not seen)
+            warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
     mv = deform.move_wave(height, region, offsets, soft=plan.soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
