@@ -138,7 +138,8 @@ def lean_stretch(skeleton: np.ndarray, offsets: np.ndarray, *, smooth: float = 6
     it spans ``w·sqrt(1 + lean²)`` of a row, so a crest set at a slant (an S-bend of the curve) came out
     narrower across itself, and steeper (TMA 256² render: 1.3 cells a row, spikes 2.3× the input's). The
     factor is ``sqrt((1 + T'²) / (1 + S'²))`` of the target's and the source crest's leans (cells per row,
-    smoothed over ``smooth`` rows), within ``[1 / limit, limit]``, and smoothed again.
+    smoothed over ``smooth`` rows), within ``[1, limit]`` (a crest turned upright is not narrowed: on the held
+    crest cells that sharpened it, JONSWAP 256² spike 1.95× → 2.35×), and smoothed again.
 
     Returns
     -------
