@@ -176,6 +176,7 @@ def _source_columns(cols: int, offsets: np.ndarray, warp=None) -> np.ndarray:
     inv = (1.0 / np.asarray(stretch, np.float32))[:, None]
     x = c - np.asarray(centre, np.float32)[:, None]
     a = np.abs(x)
+    reach = max(float(reach), 1.0)
     ease = np.float32(0.5 * reach)  # the smoothstep's span, from half the reach to the reach
     t = np.clip((a - ease) / ease, 0.0, 1.0)
     eased = np.where(a < reach, ease * (t ** 3 - 0.5 * t ** 4), a - np.float32(reach) + 0.5 * ease)
