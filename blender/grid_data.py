@@ -29,16 +29,22 @@ def dry_land(ob):
 def key_heights(ob) -> np.ndarray:
     """What the grid's ``swell_####`` shape keys show, ``(T, H, W)`` in height units (the result once baked)."""
     s = ob.swell
+    out = np.empty((s.frames, s.rows, s.cols), np.float32)
+    for i in range(s.frames):
+        out[i] = key_frame(ob, i)
+    return out
+
+
+def key_frame(ob, i: int) -> np.ndarray:
+    """What the grid's shape key of frame ``i`` (0-based) shows, ``(H, W)`` in height units."""
+    s = ob.swell
     key = ob.data.shape_keys
     if key is None:
         raise SwellInputError(f"{ob.name}: no shape keys and no cache; load the height field again")
-    out = np.empty((s.frames, s.rows, s.cols), np.float32)
-    for i in range(s.frames):
-        kb = key.key_blocks.get(grid.key_name(s.frame_start + i))
-        if kb is None:
-            raise SwellInputError(f"{ob.name}: shape key {grid.key_name(s.frame_start + i)} is missing")
-        out[i] = grid.read_key_heights(kb, s.rows, s.cols) / np.float32(s.height_scale or 1.0)
-    return out
+    kb = key.key_blocks.get(grid.key_name(s.frame_start + i))
+    if kb is None:
+        raise SwellInputError(f"{ob.name}: shape key {grid.key_name(s.frame_start + i)} is missing")
+    return grid.read_key_heights(kb, s.rows, s.cols) / np.float32(s.height_scale or 1.0)
 
 
 def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float, video=None,

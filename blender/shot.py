@@ -11,14 +11,14 @@ import bpy
 import numpy as np
 from mathutils import Euler, Matrix, Vector
 
-from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, SwellInputError, camera_pose, check_memory, frame_wave, robust_std
+from ..swell_addon import FRAME_DATA_BYTES_PER_CELL, camera_pose, check_memory, frame_wave, robust_std
 from . import cache
 from .frame_data import foam_video, write_frame_data
-from .grid import key_name, read_key_heights
 from .grid_data import dry_land, key_heights
-from .image_frames import read_frame, uses_images
+from .image_frames import uses_images
 from .shot_material import sand_material, water_material
 from .shot_sea import add_ocean_ring, add_seabed, new_owned, owned
+from .storage import stored_frame
 
 MATERIAL = "Swell Water"
 LENS, SENSOR = 35.0, 36.0  # a 35 mm lens on a full-frame sensor: a camera operator's shoreline wide shot
@@ -36,14 +36,7 @@ def frame_heights(ob, frame: int) -> np.ndarray:
     """What the grid shows at a scene frame, ``(H, W)`` in scene units, from either storage (not the evaluated
     mesh: the artist's own modifiers may change its vertices)."""
     s = ob.swell
-    i = min(max(frame - s.frame_start, 0), s.frames - 1)
-    if uses_images(ob):
-        return read_frame(ob, i) * np.float32(s.height_scale)
-    kb = ob.data.shape_keys.key_blocks.get(key_name(s.frame_start + i)) if ob.data.shape_keys else None
-    if kb is None:
-        raise SwellInputError(f"{ob.name}: shape key {key_name(s.frame_start + i)} is missing; run Synthesize "
-                              "again")
-    return read_key_heights(kb, s.rows, s.cols)
+    return stored_frame(ob, min(max(frame - s.frame_start, 0), s.frames - 1)) * np.float32(s.height_scale)
 
 
 def moved_crest(ob, frame: int, later: int):
@@ -145,12 +138,12 @@ def add_sky(context, sun: Vector) -> bool:
 LAND = "swell_land"  # point attribute: 1 on cells the data flags as dry land (sand in the water material)
 
 
-def mark_land(ob) -> None:
-    """The grid's ``swell_land`` attribute from its data's dry land (cells dry in most frames); none without."""
+def mark_land(ob, land) -> None:
+    """The grid's ``swell_land`` attribute from its data's dry land ``land`` (:func:`dry_land`; cells dry in most
+    frames); none without."""
     attrs = ob.data.attributes
     if attrs.get(LAND) is not None:
         attrs.remove(attrs[LAND])
-    land = dry_land(ob)
     if land is None:
         return
     if land.ndim == 3:
@@ -186,11 +179,12 @@ def setup_shot(context, ob, progress=None) -> bool:
     height = frame_heights(ob, hero)
     line, later = moved_crest(ob, hero, hero + 4)
     framing = frame_wave(height, s.cell_size, line, later)
+    land = dry_land(ob)
     progress(0.1)
     if not uses_images(ob):  # an image sequence carries its own foam and velocity
         write_frame_data(context, ob, key_heights(ob), foam_video(ob))
     progress(0.6)
-    mark_land(ob)
+    mark_land(ob, land)
     water = water_material(f"{ob.name} {MATERIAL}")
     if ob.data.materials:
         ob.data.materials[0] = water

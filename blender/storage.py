@@ -36,6 +36,13 @@ def stored_heights(ob):
     return image_frames.read_heights(ob) if image_frames.uses_images(ob) else key_heights(ob)
 
 
+def stored_frame(ob, i: int):
+    """Frame ``i`` (0-based) of what the grid shows, ``(H, W)`` in height units."""
+    from .grid_data import key_frame
+
+    return image_frames.read_frame(ob, i) if image_frames.uses_images(ob) else key_frame(ob, i)
+
+
 def write_shape_keys(ob, frames) -> None:
     """Shape keys for ``frames``; an image sequence the grid had comes off it (its files stay for undo)."""
     s = ob.swell
