@@ -200,12 +200,11 @@ def seam_tree(grid_ob, level: float, top: float):
     grid's own vertex heights, every frame. ``top`` is above every height of the grid's, and only a little (a
     float32 hit height far up would lose its millimetres): where the fallback ray starts."""
     s = grid_ob.swell
-    name = f"{grid_ob.name} Swell Seam"
-    old = bpy.data.node_groups.get(name)
-    if old is not None and old.get(OWNER) == grid_ob.name:
+    # found by its owner, as the objects are: renamed, it is still replaced; an artist's group of that name stays
+    for old in [g for g in bpy.data.node_groups if g.get(OWNER) == grid_ob.name and g.get(ROLE) == "Seam"]:
         bpy.data.node_groups.remove(old)
-    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    tree[OWNER] = grid_ob.name
+    tree = bpy.data.node_groups.new(f"{grid_ob.name} Swell Seam", "GeometryNodeTree")
+    tree[OWNER], tree[ROLE] = grid_ob.name, "Seam"
     tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     link = tree.links.new

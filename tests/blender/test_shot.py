@@ -190,7 +190,9 @@ def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(
     camera.location = (1.0, 2.0, 3.0)
     their_material = bpy.data.materials.new(f"{ob.name} Swell Water")
     their_material.diffuse_color = (1.0, 0.0, 0.0, 1.0)
+    their_group = bpy.data.node_groups.new(f"{ob.name} Swell Seam", "GeometryNodeTree")
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    bpy.data.node_groups[[g.get("swell_shot") for g in bpy.data.node_groups].index(ob.name)].name = "renamed"
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
     owned = [o for o in bpy.data.objects if o.get("swell_shot") == ob.name]
     assert sorted(o.name.split(" ")[-1].split(".")[0] for o in owned) == ["Ocean", "Seabed"]
@@ -201,6 +203,9 @@ def test_setting_up_again_rebuilds_the_sea_and_leaves_the_artists_objects_alone(
     assert their_material.node_tree is None or not any(n.bl_idname == "ShaderNodeVolumeAbsorption"
                                                        for n in their_material.node_tree.nodes)
     assert len([m for m in bpy.data.meshes if m.name.startswith(f"{ob.name} Ocean")]) == 1  # old ring freed
+    seams = [g for g in bpy.data.node_groups if g.get("swell_shot") == ob.name]
+    assert len(seams) == 1 and seams[0] is not their_group  # the renamed seam replaced, the artist's group kept
+    assert their_group.name == f"{ob.name} Swell Seam" and len(their_group.nodes) == 0
 
 
 def test_dry_land_in_the_data_is_sand_in_the_shot(empty_scene, tmp_path):
