@@ -513,12 +513,10 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
     crest = plan.own[i] - offsets
     warp = None
-    if plan.reach > 0 and np.isfinite(plan.own[i]).sum() >= 3:
-        rows = np.arange(crest.size)
-        ok = np.isfinite(crest)
-        stretch = deform.lean_stretch(plan.own[i], offsets)
-        if stretch.max() > 1.0 + MIN_STRETCH:  # (2-3 ms a frame at 288×352; a 1% wider row is not seen)
-            warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
+    stretch = deform.lean_stretch(plan.own[i], offsets)  # all 1 where the crest has under 3 rows
+    if plan.reach > 0 and stretch.max() > 1.0 + MIN_STRETCH:  # (2-3 ms a frame at 288×352; 1% wider is not seen)
+        rows, ok = np.arange(crest.size), np.isfinite(crest)
+        warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
     mv = deform.move_wave(height, region, offsets, soft=plan.soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
