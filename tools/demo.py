@@ -108,26 +108,24 @@ def write_docs(big, before, strip):
 
     DOCS = ROOT / "docs"
     Image.open(big[HERO]).convert("RGB").save(DOCS / "shot.jpg", quality=88, optimize=True)
-    trio = [Image.open(p).convert("RGB").resize((640, 360), Image.LANCZOS) for p in (before, big[HERO],
-                                                                                      big[DECAYED])]
-    sheet = Image.new("RGB", (640 * 3, 360))
-    for k, im in enumerate(trio):
-        sheet.paste(im, (640 * k, 0))
-    sheet.save(DOCS / "before_after.jpg", quality=85, optimize=True)
-    Image.open(OUT / "contact_sheet.png").convert("RGB").save(DOCS / "contact_sheet.jpg", quality=85,
-                                                              optimize=True)
+    contact_sheet((before, big[HERO], big[DECAYED]), DOCS / "before_after.jpg", columns=3, size=(640, 360),
+                  quality=85, optimize=True)
+    contact_sheet(strip, DOCS / "contact_sheet.jpg", columns=3, quality=85, optimize=True)
 
 
-def contact_sheet(paths, out, *, columns=2):
+def contact_sheet(paths, out, *, columns=2, size=None, **save):
+    """The pictures in ``columns``, each resized to ``size`` when given; ``save`` goes to PIL's save."""
     from PIL import Image
 
     ims = [Image.open(p).convert("RGB") for p in paths]
+    if size is not None:
+        ims = [im.resize(size, Image.LANCZOS) for im in ims]
     w, h = ims[0].size
     rows = -(-len(ims) // columns)
     sheet = Image.new("RGB", (w * columns, h * rows))
     for k, im in enumerate(ims):
         sheet.paste(im, ((k % columns) * w, (k // columns) * h))
-    sheet.save(out)
+    sheet.save(out, **save)
 
 
 if __name__ == "__main__":
