@@ -20,6 +20,7 @@ from .errors import SwellInputError
 from .holefill import FillParams
 from .params import default, help_text
 from .pipeline import SwellParams
+from .reconstruct import ReconstructParams
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,6 +35,19 @@ def _size(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"size must look like 288x352, got {text!r}") from None
     return rows, cols
+
+
+def _light(text):
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        az, el = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"light must look like 270,35 (azimuth,elevation) or auto, got {text!r}") \
+            from None
+    if not 0.0 < el <= 90.0:
+        raise argparse.ArgumentTypeError(f"light elevation must be in (0, 90] degrees, got {el:g}")
+    return az, el
 
 
 def _help(cls, name: str) -> str:
@@ -56,6 +70,18 @@ def build_parser():
     k.add_argument("--frames", type=Path, help="folder of gray video frames (foam bright)")
     k.add_argument("--out", required=True, type=Path)
     k.add_argument("--json", action="store_true", help="print timings as JSON on the last line")
+
+    r = sub.add_parser("reconstruct", help="height fields from a top-down video of the sea (shape from shading)")
+    r.add_argument("--video", required=True, type=Path,
+                   help="folder of gray or colour frames (PNG/JPEG/TIFF: sRGB; EXR: linear), seen from straight above")
+    r.add_argument("--cell-size", required=True, type=float, help="metres per pixel of the frames")
+    r.add_argument("--fps", required=True, type=float, help="frames per second of the video")
+    r.add_argument("--light", type=_light, default=None,
+                   help="AZ,EL in degrees: sun azimuth in the image from +column towards image up, elevation; "
+                        "or auto (default): the azimuth from the video, the elevation taken as 45")
+    r.add_argument("--wave-height", type=float, help=_help(ReconstructParams, "wave_height"))
+    r.add_argument("--out", required=True, type=Path, help="an .npz: heights, foam, cell_size, fps")
+    r.add_argument("--json", action="store_true")
 
     y = sub.add_parser("synth", help="the whole pipeline")
     y.add_argument("--heights", required=True, type=Path)
@@ -82,7 +108,8 @@ def build_parser():
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return {"sample": cmd_sample, "skeleton": cmd_skeleton, "synth": cmd_synth}[args.command](args)
+        commands = {"sample": cmd_sample, "skeleton": cmd_skeleton, "synth": cmd_synth, "reconstruct": cmd_reconstruct}
+        return commands[args.command](args)
     except SwellInputError as e:
         sys.stderr.write(f"error: {e}\n")
         return 2
@@ -258,6 +285,35 @@ def cmd_synth_to_folder(args, strokes) -> int:
         if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > len(source):
             old.unlink()  # a longer earlier run's frames: this folder holds this run's shot
     return _report_synth(args, source.shape, res, t_load)
+
+
+def cmd_reconstruct(args) -> int:
+    from .reconstruct import read_video, reconstruct
+
+    _check_out(args.out)
+    for name, value in (("--cell-size", args.cell_size), ("--fps", args.fps)):
+        if not (np.isfinite(value) and value > 0):
+            raise SwellInputError(f"{name} must be > 0, got {value:g}")
+    params = ReconstructParams(light=args.light, wave_height=args.wave_height).validate()
+    t0 = time.perf_counter()
+    video = read_video(args.video)
+    t_load = time.perf_counter() - t0
+    rec = reconstruct(video, cell_size=args.cell_size, params=params)
+    _save(args.out, heights=rec.heights, foam=rec.foam, cell_size=np.float32(args.cell_size),
+          fps=np.float32(args.fps), light=np.array(rec.light, np.float32))
+    seconds = {"load": t_load, "reconstruct": rec.seconds["reconstruct"]}
+    seconds["total"] = time.perf_counter() - t0
+    az, el = rec.light
+    if args.json:
+        print(json.dumps({"frames": int(video.shape[0]), "shape": [int(v) for v in video.shape],
+                          "seconds": {k: round(v, 6) for k, v in seconds.items()},
+                          "light": [round(az, 2), round(el, 2)],
+                          "light_estimated": rec.light_estimated, "sign_cue": rec.sign_cue, "scale": rec.scale}))
+        return 0
+    print(f"wrote {args.out} ({video.shape[0]} frames, {video.shape[1]}x{video.shape[2]})")
+    for line in rec.notes():
+        print(line)
+    return 0
 
 
 def _print_json(args, shape, seconds, **extra):

@@ -10,7 +10,9 @@ a gray video: a diffuse sea lit by a low sun, the modifier's own foam white. It 
 ``OUT_DIR/<case>/heights.npz`` (``heights`` (T, H, W) float32 m, ``cell_size``, ``fps``, ``settings``),
 ``OUT_DIR/<case>/frames/frame_0001.png`` … (8-bit gray, image row 0 = grid row 0) and ``foam.npy``.
 The cases cover three spectra, two choppiness settings and two resolutions (the modifier's ``resolution``
-12 → 144², 16 → 256² cells). Everything is seeded: the same wheel gives the same files.
+12 → 144², 16 → 256² cells). The case ``coastal_anuga`` renders the committed coastal run the same way (no foam),
+with its heights and dry land copied beside the frames. Everything is seeded: the same wheel gives the same
+files.
 """
 
 from __future__ import annotations
@@ -168,7 +170,29 @@ def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path) 
         path.unlink()
 
 
+# another model's sea rendered the same way: the coastal run (tests/corpus/coastal_anuga.npz, from
+# tools/coastal_anuga.py), for the video reconstruction's tests: non-linear shoaling waves, whose fronts are
+# steeper than their backs, and a dry beach
+RENDERED = {"coastal_anuga": Path(__file__).resolve().parents[1] / "tests" / "corpus" / "coastal_anuga.npz"}
+
+
+def render_case(case: str, root: Path) -> Path:
+    """Top-down renders of a sea made by another program (``RENDERED``), with its heights beside them."""
+    out = root / case
+    t0 = time.time()
+    z = np.load(RENDERED[case])
+    heights, cell = z["heights"].astype(np.float32), float(z["cell_size"])
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "heights.npz", heights=heights, cell_size=np.float32(cell), fps=z["fps"],
+                        land=z["land"])
+    render_video(heights, np.zeros_like(heights), cell, out)
+    print(f"{case}: {heights.shape} cells of {cell:.3f} m rendered, {time.time() - t0:.0f} s")
+    return out
+
+
 def make_case(case: str, root: Path) -> Path:
+    if case in RENDERED:
+        return render_case(case, root)
     out = root / case
     bake_dir = out / "bake"
     t0 = time.time()
@@ -193,10 +217,10 @@ def make_case(case: str, root: Path) -> Path:
 
 def main(argv) -> int:
     root = Path(argv[0])
-    cases = argv[1:] or list(CASES)
+    cases = argv[1:] or [*CASES, *RENDERED]
     for case in cases:
-        if case not in CASES:
-            print(f"unknown case {case!r}; known: {', '.join(CASES)}", file=sys.stderr)
+        if case not in CASES and case not in RENDERED:
+            print(f"unknown case {case!r}; known: {', '.join([*CASES, *RENDERED])}", file=sys.stderr)
             return 2
         make_case(case, root)
     return 0
