@@ -35,7 +35,7 @@ from scipy import ndimage as ndi
 from .errors import SwellCancelled, SwellInputError
 
 MIN_FRAMES = 2  # the flow needs a pair
-MIN_CONTRAST = 0.01  # a frame whose brightness spreads less than this (robust std over median) shows no waves
+MIN_CONTRAST = 0.002  # a frame whose brightness spreads less than this (robust std over median) shows no waves
 AUTO_ELEVATION = 45.0  # the sun's elevation assumed by ``light=None`` (the azimuth is estimated)
 # a slope skewness along the travel this far from 0 settles the sign (linear Ocean bakes: |skew| <= 0.06 in the
 # truth, <= 0.13 in their linear solves; the shoaling coastal run: -3.4, and -2.1 in its linear solve)
@@ -415,19 +415,21 @@ def reconstruct(video: np.ndarray, *, cell_size: float, params: ReconstructParam
     prev = None
     for i in range(t):
         prior = None
-        # the flow is worth its 40 ms a frame where shading sees nothing (foam, glints) or a blend is asked for
+        # the flow is worth its 40 ms a frame where shading sees nothing (foam, glints) or a blend is asked for;
+        # it is measured on the pair before, whose water the foam does not hide (waves move steadily)
         if prev is not None and (params.temporal > 0 or bool(np.any(bright_cells(video[i], el)))):
-            prior = carry(prev, flow_between(video[i], video[i - 1]))
+            pair = (i - 1, i - 2) if i >= 2 else (i, i - 1)
+            prior = carry(prev, flow_between(video[pair[0]], video[pair[1]]))
         h, foam[i] = shape_from_shading(video[i], d, el, cell=cell_size, params=params, prior=prior)
         if prior is not None and params.temporal > 0:
             h = (h + params.temporal * prior) / (1.0 + params.temporal)
         heights[i] = prev = h
         if progress is not None and progress((i + 1) / t, f"reconstruct {i + 1}/{t}") is False:
             raise SwellCancelled("reconstruction cancelled")
+    heights -= heights.mean(axis=(1, 2), keepdims=True)
     scale = "matte"
     if params.wave_height is not None:
         heights *= np.float32(params.wave_height / max(4.0 * float(heights.std()), 1e-12))
         scale = "wave_height"
-    heights -= heights.mean(axis=(1, 2), keepdims=True)
     return Reconstruction(heights, foam, (float(az), float(el)), estimated, cue, scale,
                           {"reconstruct": time.perf_counter() - t0})

@@ -243,3 +243,38 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures["decay_texture_kept"], figures["decay_texture_corr"] = texture_kept(
         lambda h: decay.decay_frame(h, only, skel, 0.0, p), res.deformed[t], only > 0)
     return figures
+
+
+def slope_correlation(truth: np.ndarray, rec: np.ndarray, azimuth: float, cell: float, water=None) -> float:
+    """Mean over frames of the correlation of the true and reconstructed slope along the sun's direction."""
+    from swell_addon.reconstruct import sun_direction
+
+    d = sun_direction(azimuth)
+    water = np.ones(truth.shape[1:], bool) if water is None else water
+
+    def along(h):
+        gy, gx = np.gradient(h.astype(np.float64), cell)
+        return (d[0] * gx + d[1] * gy)[water]
+
+    return float(np.mean([np.corrcoef(along(a), along(b))[0, 1] for a, b in zip(truth, rec)]))
+
+
+def crest_rows_on_truth(rec: np.ndarray, truth: np.ndarray, land=None, *, within: float = 3.0) -> float:
+    """Share of the crest rows of the skeletons extracted from ``rec`` that lie within ``within`` cells of a crest
+    line extracted (the same way) from ``truth`` in the same frame and row."""
+    from swell_addon import skeleton
+
+    got, want = skeleton.extract(rec, land=land), skeleton.extract(truth, land=land)
+    t, rows, _ = truth.shape
+    true_cols = np.full((t, rows, max(len(want.skeletons), 1)), np.nan)
+    for k, lines in enumerate(want.skeletons.values()):
+        true_cols[:, :, k] = lines
+    hits = total = 0
+    for lines in got.skeletons.values():
+        ok = np.isfinite(lines)
+        with np.errstate(invalid="ignore"):
+            near = np.nanmin(np.abs(true_cols - lines[..., None]), axis=2, initial=np.inf,
+                             where=np.isfinite(true_cols))
+        hits += int(np.sum(near[ok] <= within))
+        total += int(ok.sum())
+    return hits / total if total else 0.0

@@ -20,6 +20,7 @@ class VIEW3D_PT_swell(bpy.types.Panel):
         col.label(text="1. Load", icon="MOD_OCEAN")
         col.operator("swell.load_sample", icon="FILE_NEW")
         col.operator("swell.import_height_fields", icon="IMPORT")
+        col.operator("swell.import_video", icon="FILE_MOVIE")
         ob = swell_grid(context)
         if ob is None:
             layout.label(text="Select a swell grid, or load one", icon="INFO")

@@ -1,0 +1,78 @@
+from pathlib import Path
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from ..blender.grid_data import make_grid
+from ..blender.storage import STORAGE_ITEMS
+from ..swell_addon import IMPORT_BYTES_PER_CELL, HeightSequence, SwellInputError, check_memory
+from ..swell_addon.reconstruct import ReconstructParams, read_video, reconstruct
+from .common import fail
+
+
+class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
+    """Reconstruct height fields from a top-down video of the sea (shape from shading) and make the animated
+    grid; the video stays the grid's mask video"""
+
+    bl_idname = "swell.import_video"
+    bl_label = "Import Video"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.png;*.jpg;*.jpeg;*.tif;*.tiff;*.exr", options={"HIDDEN"})
+    cell_size: FloatProperty(name="Cell Size", default=0.5, min=1e-4, unit="LENGTH",
+                             description="Ground distance of one pixel of the frames")
+    fps: FloatProperty(name="FPS", default=24.0, min=0.01, description="Frames per second of the video")
+    light: EnumProperty(name="Sun", default="AUTO", items=(
+        ("AUTO", "Estimate", "Azimuth from the video (elevation taken as 45°; which side by the foam or the "
+                             "steeper wave fronts)"),
+        ("GIVEN", "Given", "The sun's azimuth and elevation below")))
+    azimuth: FloatProperty(name="Azimuth", default=0.0, soft_min=0.0, soft_max=360.0,
+                           description="Sun azimuth in degrees, in the image from +column (right) towards up")
+    elevation: FloatProperty(name="Elevation", default=45.0, min=0.1, max=90.0,
+                             description="Sun elevation in degrees above the horizon")
+    wave_height: FloatProperty(name="Wave Height", default=0.0, min=0.0, unit="LENGTH",
+                               description="Significant wave height (4 std of the heights); 0 takes the scale from "
+                                           "the shading (matte water lit by the sun alone)")
+    frame_start: IntProperty(name="Frame Start", default=1, description="Scene frame of the first video frame")
+    storage: EnumProperty(name="Storage", items=STORAGE_ITEMS, default="AUTO",
+                          description="Where the grid keeps its frames (the grid's Storage setting)")
+
+    def draw(self, context):
+        col = self.layout.column()
+        for name in ("cell_size", "fps", "light"):
+            col.prop(self, name)
+        sub = col.column()
+        sub.enabled = self.light == "GIVEN"
+        sub.prop(self, "azimuth")
+        sub.prop(self, "elevation")
+        for name in ("wave_height", "frame_start", "storage"):
+            col.prop(self, name)
+
+    def execute(self, context):
+        folder = Path(self.filepath)
+        if folder.suffix:  # a frame picked: its folder is the video
+            folder = folder.parent
+        params = ReconstructParams(light=(self.azimuth, self.elevation) if self.light == "GIVEN" else None,
+                                   wave_height=self.wave_height or None)
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        try:
+            params.validate()
+            video = read_video(folder)
+            check_memory(video.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
+            rec = reconstruct(video, cell_size=self.cell_size, params=params,
+                              progress=lambda f, _msg: wm.progress_update(0.9 * f))
+            seq = HeightSequence(rec.heights, cell_size=self.cell_size, fps=self.fps, source=str(folder))
+            ob = make_grid(context, seq, name=folder.name or "Swell Video", frame_start=self.frame_start,
+                           height_scale=1.0, storage=self.storage)
+            ob.swell.video_dir = bpy.path.relpath(str(folder)) if bpy.data.filepath else str(folder)
+        except (SwellInputError, MemoryError) as e:
+            return fail(self, e, subject=str(folder))
+        finally:
+            wm.progress_end()
+        az, el = rec.light
+        notes = " ".join(rec.notes())
+        self.report({"INFO"}, f"Reconstructed {video.shape[0]} frames of {video.shape[1]}x{video.shape[2]}, sun at "
+                              f"azimuth {az:.0f}°, elevation {el:.0f}°. {notes}".strip())
+        return {"FINISHED"}
