@@ -8,7 +8,7 @@ from blender_helpers import evaluated_heights
 from swell_addon.heightfield import save_npz
 from swell_addon.samples import make_sample
 
-OPERATORS = ("load_sample", "import_height_fields", "extract_skeleton", "draw_target", "synthesize",
+OPERATORS = ("load_sample", "import_height_fields", "import_video", "extract_skeleton", "draw_target", "synthesize",
              "export_heights", "setup_shot")
 
 
