@@ -13,7 +13,7 @@ with ``d`` the unit vector towards the sun in the image. Per frame:
 3. **Foam and glints** (brighter than a matte surface lit by that sun can be) carry no slope: their cells are
    filled in the solve by the surface itself (a few Gerchberg-Papoulis passes) and flagged as ``foam``.
 4. **Temporal refinement.** Where a frame has foam, the optical flow from the frame before
-   (``skimage.registration``'s iterative Lucas-Kanade, on frames halved) carries that frame's surface onto this
+   (``skimage.registration``'s iterative Lucas-Kanade, on frames shrunk three times) carries that frame's surface onto this
    one, and the carried surface stands in under the foam. A blend of the two everywhere (``temporal``) evens
    out per-frame noise but blurs: on the Ocean renders it cost 1-4% of the crest rows, so it is off by default.
 
@@ -273,18 +273,23 @@ def shape_from_shading(frame: np.ndarray, d: np.ndarray, elevation: float, *, ce
     return h, amount
 
 
+FLOW_SHRINK = 3  # the flow is measured on frames this many times smaller: a swell moves smoothly
+
+
 def flow_between(reference: np.ndarray, moving: np.ndarray) -> np.ndarray:
-    """Optical flow ``(2, H, W)`` (rows, columns) with ``reference(x) ~ moving(x + flow)``, from frames halved."""
+    """Optical flow ``(2, H, W)`` (rows, columns) with ``reference(x) ~ moving(x + flow)``, measured on frames
+    shrunk ``FLOW_SHRINK`` times (iterative Lucas-Kanade, ``skimage.registration.optical_flow_ilk``)."""
     from skimage.registration import optical_flow_ilk
 
     rows, cols = reference.shape
-    r2, c2 = rows // 2 * 2, cols // 2 * 2
+    f = FLOW_SHRINK
+    r2, c2 = rows // f * f, cols // f * f
 
-    def half(a):
-        return a[:r2, :c2].reshape(r2 // 2, 2, c2 // 2, 2).mean(axis=(1, 3))
+    def shrink(a):
+        return a[:r2, :c2].reshape(r2 // f, f, c2 // f, f).mean(axis=(1, 3))
 
-    small = optical_flow_ilk(half(reference), half(moving), radius=5, num_warp=3)
-    return np.stack([ndi.zoom(2.0 * f, (rows / f.shape[0], cols / f.shape[1]), order=1) for f in small])
+    small = optical_flow_ilk(shrink(reference), shrink(moving), radius=4, num_warp=2)
+    return np.stack([ndi.zoom(f * v, (rows / v.shape[0], cols / v.shape[1]), order=1) for v in small])
 
 
 def carry(surface: np.ndarray, flow: np.ndarray) -> np.ndarray:
