@@ -12,9 +12,10 @@ with ``d`` the unit vector towards the sun in the image. Per frame:
    flat water's brightness re-estimated from the model's mean.
 3. **Foam and glints** (brighter than a matte surface lit by that sun can be) carry no slope: their cells are
    filled in the solve by the surface itself (a few Gerchberg-Papoulis passes) and flagged as ``foam``.
-4. **Temporal refinement.** Where a frame has foam, the optical flow from the frame before
-   (``skimage.registration``'s iterative Lucas-Kanade, on frames shrunk three times) carries that frame's surface onto this
-   one, and the carried surface stands in under the foam. A blend of the two everywhere (``temporal``) evens
+4. **Temporal refinement.** Where a frame has foam, the optical flow of the pair of frames before it
+   (``skimage.registration``'s iterative Lucas-Kanade, on frames shrunk three times; the foam would hide the
+   water it needs) carries the previous frame's surface onto this one, and the carried surface stands in under
+   the foam (slope error there 2-4 times lower than the fill alone). A blend of the two everywhere (``temporal``) evens
    out per-frame noise but blurs: on the Ocean renders it cost 1-4% of the crest rows, so it is off by default.
 
 Shading does not give the vertical scale: ``wave_height`` (significant wave height, 4 standard deviations of the
