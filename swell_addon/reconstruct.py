@@ -421,7 +421,7 @@ def reconstruct(video: np.ndarray, *, cell_size: float, params: ReconstructParam
     prev = None
     for i in range(t):
         prior = None
-        # the flow is worth its 40 ms a frame where shading sees nothing (foam, glints) or a blend is asked for;
+        # the flow is worth its ~25 ms a frame where shading sees nothing (foam, glints) or a blend is asked for;
         # it is measured on the pair before, whose water the foam does not hide (waves move steadily)
         if prev is not None and (params.temporal > 0 or bool(np.any(bright_cells(video[i], el)))):
             pair = (i - 1, i - 2) if i >= 2 else (i, i - 1)
