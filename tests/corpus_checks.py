@@ -278,3 +278,17 @@ def crest_rows_on_truth(rec: np.ndarray, truth: np.ndarray, land=None, *, within
         hits += int(np.sum(near[ok] <= within))
         total += int(ok.sum())
     return hits / total if total else 0.0
+
+
+def ensure_corpus(folder: Path, cases) -> Path:
+    """Make the corpus cases ``folder`` lacks with tools/ocean_corpus.py, in a process of its own (the Ocean bake
+    is a job that outlives the operator), and return ``folder``."""
+    import subprocess
+    import sys
+
+    missing = [c for c in cases if not (folder / c / "frames").is_dir()]
+    if missing:
+        r = subprocess.run([sys.executable, str(ROOT / "tools" / "ocean_corpus.py"), str(folder), *missing],
+                           capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, r.stderr[-2000:]
+    return folder

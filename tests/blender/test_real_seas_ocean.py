@@ -4,24 +4,16 @@ The seas and their top-down Cycles renders are made by tools/ocean_corpus.py in 
 is a job that outlives the operator) into build/corpus/, once; see tests/corpus_checks.py for the figures.
 """
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
-from corpus_checks import OCEAN_CASES, ROOT, load_video, run_case
+from corpus_checks import OCEAN_CASES, ROOT, ensure_corpus, load_video, run_case
 
 CORPUS = ROOT / "build" / "corpus"
 
 
 @pytest.fixture(scope="session")
 def ocean_corpus():
-    missing = [c for c in OCEAN_CASES if not (CORPUS / c / "heights.npz").exists()]
-    if missing:
-        r = subprocess.run([sys.executable, str(ROOT / "tools" / "ocean_corpus.py"), str(CORPUS), *missing],
-                           capture_output=True, text=True, timeout=900)
-        assert r.returncode == 0, r.stderr[-2000:]
-    return CORPUS
+    return ensure_corpus(CORPUS, OCEAN_CASES)
 
 
 @pytest.fixture(scope="session")

@@ -2,14 +2,11 @@
 heights that were rendered: Blender Ocean bakes and ANUGA's coastal run (tools/ocean_corpus.py), and the
 Import Video operator on one of them."""
 
-import subprocess
-import sys
-
 import bpy
 import numpy as np
 import pytest
 from blender_helpers import evaluated_heights
-from corpus_checks import OCEAN_CASES, ROOT, crest_rows_on_truth, slope_correlation
+from corpus_checks import OCEAN_CASES, ROOT, crest_rows_on_truth, ensure_corpus, slope_correlation
 
 from swell_addon import reconstruct as rc
 
@@ -21,12 +18,7 @@ FOAMY = {"tma_144_chop15"}  # 47% of its sea under the bake's foam: no slope to 
 
 @pytest.fixture(scope="session")
 def renders():
-    missing = [c for c in CASES if not (CORPUS / c / "frames").is_dir()]
-    if missing:
-        r = subprocess.run([sys.executable, str(ROOT / "tools" / "ocean_corpus.py"), str(CORPUS), *missing],
-                           capture_output=True, text=True, timeout=900)
-        assert r.returncode == 0, r.stderr[-2000:]
-    return CORPUS
+    return ensure_corpus(CORPUS, CASES)
 
 
 def _case(renders, case):
