@@ -6,8 +6,15 @@ from bpy_extras.io_utils import ImportHelper
 
 from ..blender.grid_data import make_grid
 from ..blender.storage import STORAGE_ITEMS
-from ..swell_addon import IMPORT_BYTES_PER_CELL, HeightSequence, SwellInputError, check_memory
-from ..swell_addon.reconstruct import ReconstructParams, read_video, reconstruct
+from ..swell_addon import (
+    IMPORT_BYTES_PER_CELL,
+    HeightSequence,
+    ReconstructParams,
+    SwellInputError,
+    check_memory,
+    read_video,
+    reconstruct_video,
+)
 from .common import fail
 
 
@@ -61,7 +68,7 @@ class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
             params.validate()
             video = read_video(folder)
             check_memory(video.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
-            rec = reconstruct(video, cell_size=self.cell_size, params=params,
+            rec = reconstruct_video(video, cell_size=self.cell_size, params=params,
                               progress=lambda f, _msg: wm.progress_update(0.9 * f))
             seq = HeightSequence(rec.heights, cell_size=self.cell_size, fps=self.fps, source=str(folder))
             ob = make_grid(context, seq, name=folder.name or "Swell Video", frame_start=self.frame_start,

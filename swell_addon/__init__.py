@@ -34,6 +34,8 @@ from .memory import (  # noqa: E402
 )
 from .params import default, help_text  # noqa: E402
 from .pipeline import SwellParams, SynthResult, default_margin, nearest_wave, synthesize  # noqa: E402
+from .reconstruct import Reconstruction, ReconstructParams, read_video  # noqa: E402
+from .reconstruct import reconstruct as reconstruct_video  # noqa: E402  (the name ``reconstruct`` is the module)
 from .samples import make_sample  # noqa: E402
 from .skeleton import SkeletonParams, SkeletonResult, extract  # noqa: E402
 from .target import columns_from_strokes, formula_strokes, load_target_json  # noqa: E402
@@ -41,14 +43,16 @@ from .video import load_video  # noqa: E402
 
 __all__ = [
     "BYTES_PER_CELL", "FRAME_DATA_BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
-    "DecayParams", "FillParams", "Framing", "HeightSequence", "SkeletonParams", "SkeletonResult", "SwellCancelled",
+    "DecayParams", "FillParams", "Framing", "HeightSequence", "ReconstructParams", "Reconstruction",
+    "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
     "camera_pose", "check_memory", "columns_from_strokes", "decay_frame", "default", "default_margin",
     "ensure_writable_dir",
     "extract", "foam_and_velocity", "frame_wave", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
-    "read_exr_channel", "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize",
+    "read_exr_channel", "read_video", "reconstruct_video",
+    "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize",
     "vertical_fov",
     "write_exr_channels",
     "__version__",

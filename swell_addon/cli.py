@@ -45,9 +45,7 @@ def _light(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"light must look like 270,35 (azimuth,elevation) or auto, got {text!r}") \
             from None
-    if not 0.0 < el <= 90.0:
-        raise argparse.ArgumentTypeError(f"light elevation must be in (0, 90] degrees, got {el:g}")
-    return az, el
+    return az, el  # its range is the core's to check (ReconstructParams.validate)
 
 
 def _help(cls, name: str) -> str:

@@ -34,6 +34,7 @@ from numpy.fft import fftfreq, irfft2, rfft2, rfftfreq
 from scipy import ndimage as ndi
 
 from .errors import SwellCancelled, SwellInputError
+from .framing import robust_std
 
 MIN_FRAMES = 2  # the flow needs a pair
 MIN_CONTRAST = 0.002  # a frame whose brightness spreads less than this (robust std over median) shows no waves
@@ -181,8 +182,7 @@ def read_linear(path: Path) -> np.ndarray:
 def check_contrast(video: np.ndarray, files=None) -> None:
     """Refuse a frame whose brightness hardly varies: it shows no waves to reconstruct."""
     for i, frame in enumerate(video):
-        mid = float(np.median(frame))
-        spread = 1.4826 * float(np.median(np.abs(frame - mid))) / max(mid, 1e-12)
+        spread = robust_std(frame) / max(float(np.median(frame)), 1e-12)
         if spread < MIN_CONTRAST:
             name = files[i] if files is not None else f"frame {i}"
             raise SwellInputError(f"{name}: frame {i} has no contrast (brightness spread {spread:.2%} of its median); "
@@ -230,8 +230,7 @@ def _foam_start(j: np.ndarray, elevation: float) -> float:
     """The brightness (over the median) above which a cell is foam or a glint: beyond both the matte limit and
     six robust spreads over the median."""
     mid = float(np.median(j))
-    spread = 1.4826 * float(np.median(np.abs(j - mid)))
-    return max(matte_limit(elevation) * mid, mid + 6.0 * spread)
+    return max(matte_limit(elevation) * mid, mid + 6.0 * robust_std(j))
 
 
 def bright_cells(frame: np.ndarray, elevation: float) -> np.ndarray:
@@ -248,14 +247,15 @@ def foam_cells(frame: np.ndarray, elevation: float) -> tuple[np.ndarray, np.ndar
 
 
 def shape_from_shading(frame: np.ndarray, d: np.ndarray, elevation: float, *, cell: float, params,
-                       prior: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                       prior: np.ndarray | None = None, foam=None) -> tuple[np.ndarray, np.ndarray]:
     """One frame's surface in metres (matte scale) and its foam, from its brightness.
 
-    ``prior`` (the previous frame's surface carried along the flow) stands in for the foam cells.
+    ``prior`` (the previous frame's surface carried along the flow) stands in for the foam cells; ``foam``, the
+    frame's :func:`foam_cells` when the caller has them already.
     """
     tan_el = np.tan(np.radians(elevation))
     img = frame.astype(np.float64)
-    foam, amount = foam_cells(img, elevation)
+    foam, amount = foam_cells(img, elevation) if foam is None else foam
     water = ~foam
     flat = float(np.mean(img[water])) if water.any() else float(np.mean(img))
     j = img / max(flat, 1e-6)
@@ -423,10 +423,11 @@ def reconstruct(video: np.ndarray, *, cell_size: float, params: ReconstructParam
         prior = None
         # the flow is worth its ~25 ms a frame where shading sees nothing (foam, glints) or a blend is asked for;
         # it is measured on the pair before, whose water the foam does not hide (waves move steadily)
-        if prev is not None and (params.temporal > 0 or bool(np.any(bright_cells(video[i], el)))):
+        cells = foam_cells(video[i], el)
+        if prev is not None and (params.temporal > 0 or bool(cells[0].any())):
             pair = (i - 1, i - 2) if i >= 2 else (i, i - 1)
             prior = carry(prev, flow_between(video[pair[0]], video[pair[1]]))
-        h, foam[i] = shape_from_shading(video[i], d, el, cell=cell_size, params=params, prior=prior)
+        h, foam[i] = shape_from_shading(video[i], d, el, cell=cell_size, params=params, prior=prior, foam=cells)
         if prior is not None and params.temporal > 0:
             h = (h + params.temporal * prior) / (1.0 + params.temporal)
         heights[i] = prev = h

@@ -171,9 +171,7 @@ def test_bad_videos_are_refused_with_the_file_and_the_problem(coastal, tmp_path,
     msg = _refused(capsys, "--video", str(flat), *base)
     assert "no contrast" in msg and "f_000.png" in msg
     for light in ("90,95", "90,0"):
-        with pytest.raises(SystemExit) as e:
-            cli.main(["reconstruct", "--video", str(sizes), "--light", light, *base])
-        assert e.value.code == 2 and "elevation" in capsys.readouterr().err
+        assert "elevation" in _refused(capsys, "--video", str(sizes), "--light", light, *base)
     assert "--cell-size" in _refused(capsys, "--video", str(one), "--cell-size", "0", "--fps", "2",
                                      "--out", str(tmp_path / "o.npz"))
 
