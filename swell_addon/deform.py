@@ -233,12 +233,25 @@ def _keys_weights(u):
     )
 
 
-def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | None = None) -> np.ndarray:
+def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | None = None,
+                crest: np.ndarray | None = None, reach: int = 0) -> np.ndarray:
     """The cells that move with the wave: its mask grown by ``margin`` cells (the wave's skirt).
 
     With ``others`` (the other waves' masks), the skirt stops half way to them: on a sea crowded with crests a
-    full skirt reaches the next crest, which would then be carried along and torn from its own place.
+    full skirt reaches the next crest, which would then be carried along and torn from its own place. With
+    ``crest`` (its crest line, a column per row), the cells within ``reach`` columns of it move too, up to the
+    other waves' masks.
     """
+    region = _skirt(label_mask, margin, others)
+    if crest is not None and reach > 0:
+        band = near_line(crest, label_mask.shape, reach)
+        if others is not None:
+            band &= ~grow(others, 1)
+        region |= band
+    return region
+
+
+def _skirt(label_mask, margin, others):
     region = grow(label_mask, margin)
     if others is None:
         return region

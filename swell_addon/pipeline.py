@@ -509,7 +509,11 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     t0 = time.perf_counter()
     params, wave = plan.params, plan.wave
     mine = labels == wave
-    region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine)
+    # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
+    # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
+    # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
+    region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine, crest=plan.own[i],
+                                reach=int(np.ceil(1.5 * plan.soft)) + KEEP_CREST)
     offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
     crest = plan.own[i] - offsets
     warp = None

@@ -104,6 +104,11 @@ def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float =
     return float(np.median(d)), float(np.mean(d <= 3.0))
 
 
+def on_a_crest(frame: np.ndarray, line: np.ndarray) -> bool:
+    """Whether a crest line (a column per row) lies within 3 cells of a height maximum on at least half its rows."""
+    return bool(np.isfinite(line).any()) and crest_distance(frame, line)[1] >= 0.5
+
+
 def roughness(inp: np.ndarray, out: np.ndarray) -> tuple[float, float]:
     """Over the cells a run changed in one frame: mean |Laplacian| of the output over the input's on the same
     cells, and the output's 99.9th-percentile |Laplacian| there over the input frame's own 99.9th percentile.
@@ -212,6 +217,11 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))
     figures["crest_within_3"] = float(np.mean([d[1] for d in dist]))
     figures["crest_at_end_of_bend"] = list(dist[0])  # frame N, where the curve is first reached
+    # the same over the frames where the wave still has a crest in the input: its tracked crest line lies on
+    # a height maximum of the input on at least half its rows (a dying crest of a video's lit patch does not)
+    live = [d for t, d in zip(range(frames, n), dist) if on_a_crest(heights[t], sk.skeletons[wave][t])]
+    figures["crest_while_alive"] = ([float(np.median([d[0] for d in live])), float(np.mean([d[1] for d in live]))]
+                                    if live else [float("inf"), 0.0]) + [len(live)]
     # the same on the rows where the moved crest still is: a crest of a short-crested sea shortens and dies
     own, alive = [], 0
     for t in range(frames, n):
