@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage as ndi
 from scipy.sparse import linalg as sparse_linalg
 
-from swell_addon import deform, structure
+from swell_addon import deform, pipeline, skeleton, structure
 
 
 def _fade_scene(rows=60, cols=100):
@@ -133,3 +133,34 @@ def test_the_lean_stretch_widens_only_where_the_crest_turns_and_never_narrows():
     assert g[:15] == pytest.approx(1.0, abs=0.01) and g[50:] == pytest.approx(np.sqrt(2.0), abs=0.02)
     assert np.all(np.abs(np.diff(g)) < 0.1)  # eased from row to row: no step to tear the water across
     assert g.min() >= 1.0 and deform.lean_stretch(30.0 + np.arange(60.0), np.arange(60.0)).min() >= 1.0
+
+
+def _lit_slope_sea(frames=3, rows=60, cols=100, spacing=24.0):
+    """A crowded swell, crests at columns 30, 54 and 78, whose masks hold only each crest's left (sun-lit)
+    face, from the trough up to the crest: what a video of a sea without foam gives."""
+    rng = np.random.default_rng(3)
+    c = np.arange(cols)[None, :]
+    swell = np.cos(2 * np.pi * (c - 30) / spacing) * np.ones((rows, 1))
+    heights = np.stack([swell + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+                        for _ in range(frames)]).astype(np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    lines = {}
+    for w, crest in enumerate((30, 54, 78), start=1):
+        labels[:, :, crest - 11 : crest + 1] = w
+        lines[w] = np.full((frames, rows), float(crest))
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=spacing)
+
+
+def test_a_crest_at_the_edge_of_its_mask_moves_in_full():
+    heights, sk = _lit_slope_sea()
+    target = np.full(heights.shape[1], 33.0)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=1), target=target, skeleton_result=sk)
+    assert res.moved == 1
+    for t in (1, 2):
+        out = res.heights[t]
+        near = out[:, 27:40]
+        peak = 27 + near.argmax(axis=1)
+        # the crest is at the curve and as high as it was: not half cross-faded into the water it left
+        # (in the fade, it came out a cell short of the curve and 5% low, its front blended with the old water)
+        assert np.all(np.abs(peak - 33) <= 1) and np.median(peak) == 33, peak
+        assert np.median(out[:, 33]) >= 0.98 * np.median(heights[t, :, 30]), out[:, 33]
