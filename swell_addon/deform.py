@@ -243,11 +243,16 @@ def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | Non
     other waves' masks.
     """
     region = _skirt(label_mask, margin, others)
-    if crest is not None and reach > 0:
-        band = near_line(crest, label_mask.shape, reach)
-        if others is not None:
-            band &= ~grow(others, 1)
-        region |= band
+    if crest is None or reach <= 0:
+        return region
+    band = near_line(crest, label_mask.shape, reach)
+    box = bbox(band, 2)
+    if box is None:
+        return region
+    r0, r1, c0, c1 = box
+    sub = (slice(r0, r1), slice(c0, c1))
+    theirs = others[sub] if others is not None else np.zeros(band[sub].shape, bool)
+    region[sub] |= band[sub] & ~ndi.binary_dilation(theirs)
     return region
 
 
