@@ -294,6 +294,10 @@ def _crest_profile(detail, across, mask, reach: int = 3, along: float | None = N
     lo = np.minimum(np.floor(pos).astype(np.int64), bins - 2)
     u = pos - lo
     r = rows[near] if along is not None else np.zeros(int(near.sum()), np.int64)
+    # and eased out over the reach's outer half: a profile that still had relief a cell before the reach and
+    # fell to 0 within that cell left a crease either side of the flattened crest (TMA 256² render: 2.2x spike)
+    t = np.clip((np.abs(across[near]) - 0.5 * reach) / (0.5 * reach), 0.0, 1.0)
+    taper = 1.0 - t * t * (3.0 - 2.0 * t)
     out = np.zeros_like(detail)
-    out[near] = ((1 - u) * profile[r, lo] + u * profile[r, lo + 1]).astype(np.float32)
+    out[near] = (taper * ((1 - u) * profile[r, lo] + u * profile[r, lo + 1])).astype(np.float32)
     return out

@@ -264,6 +264,22 @@ def test_a_flattened_crest_leaves_no_ridge_where_its_tip_sharpens_along_it():
         assert ridge <= 0.05, (band, ridge)
 
 
+def test_a_flattened_broad_crest_leaves_no_crease_where_its_profile_ends():
+    from swell_addon import decay
+
+    rows, cols = 100, 90
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(5)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    # a crest broad enough that its detail (eq. 14) still has relief where the decay's profile reach ends
+    height = (np.exp(-(((c - 45.0) / 5.0) ** 2)) + texture).astype(np.float32)
+    labels = (np.abs(c - 45) <= 4).repeat(rows, axis=0).astype(np.int32)
+    flat = decay.decay_frame(height, labels, {1: np.full(rows, 45.0)}, 0.0, decay.DecayParams(ratio=0.0))
+    crease = np.abs(ndi.laplace(flat.astype(np.float64)))[10:90].max()
+    # cut off within one cell, the profile left a line either side of the crest at 4x the sea's curvature
+    assert crease <= 2.5 * np.percentile(np.abs(ndi.laplace(texture)), 99.9), crease
+
+
 def test_a_moved_region_that_ends_inside_the_frame_fades_out_at_its_ends():
     from swell_addon.deform import move_wave
 
