@@ -11,7 +11,9 @@ share over only the rows where the moved crest still is, and in how many frames 
 roughness over the changed cells (worst frame's mean |Laplacian| ratio and 99.9th-percentile spike ratio),
 and a full decay of the moved wave (roughness, prominence left over a ring 16–20 cells out and across the
 crest itself, detail kept, and how much of a known texture laid on the sea comes through it: std ratio and
-correlation).
+correlation), the frames the moved crest still lies on a crest of the input (``crest_while_alive``: median,
+share within 3, frames), and the worst pop after the bend (``frame_step_after_bend``: the output's
+99.9th-percentile change from one frame to the next over the input's).
 """
 
 from __future__ import annotations

@@ -104,6 +104,12 @@ def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float =
     return float(np.median(d)), float(np.mean(d <= 3.0))
 
 
+def frame_step(inp: np.ndarray, out: np.ndarray) -> float:
+    """Two consecutive frames: the output's 99.9th-percentile |change| over the input's."""
+    return float(np.percentile(np.abs(out[1] - out[0]), 99.9) / max(np.percentile(np.abs(inp[1] - inp[0]), 99.9),
+                                                                      1e-12))
+
+
 def on_a_crest(frame: np.ndarray, line: np.ndarray) -> bool:
     """Whether a crest line (a column per row) lies within 3 cells of a height maximum on at least half its rows."""
     return bool(np.isfinite(line).any()) and crest_distance(frame, line)[1] >= 0.5
@@ -233,6 +239,10 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
                   for t in range(frames, n))
     figures["crest_within_3_own_rows"] = float(sum(own) / covered) if covered else 0.0
     figures["moved_crest_frames_after_bend"] = [alive, n - frames]
+    # a pop: the output's frame-to-frame change over the input's (99.9th percentiles), once the bend is done
+    # (during it the wave is meant to move faster than the water does)
+    figures["frame_step_after_bend"] = float(max((frame_step(heights[t : t + 2], res.heights[t : t + 2])
+                                                  for t in range(frames, n - 1)), default=float("nan")))
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))
