@@ -257,6 +257,7 @@ def wave_region(label_mask: np.ndarray, *, margin: int, others: np.ndarray | Non
 
 
 def _skirt(label_mask, margin, others):
+    """The mask grown by ``margin``, cut half way to the ``others`` masks (None: not cut)."""
     region = grow(label_mask, margin)
     if others is None:
         return region

@@ -269,7 +269,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
 
     if target is not None:
         target, moved = _wave_to_move(heights, sk, target, land, params)
-        plan = _plan_bend(heights, sk, moved, target, params)
+        plan = _plan_bend(heights, sk, moved, target, params, land=land)
         for i, f in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.6 * f, m)):
             if f is None:
                 continue
@@ -355,7 +355,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         moved = moved_frames = 0
         if target is not None:
             target, moved = _wave_to_move(source, sk, target, land, params)
-            plan = _plan_bend(source, sk, moved, target, params)
+            plan = _plan_bend(source, sk, moved, target, params, land=land)
             out_skel[moved] = sk.skeletons[moved].copy()
             bends = _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m))
         else:
@@ -489,9 +489,10 @@ class _Bend:
     params: SwellParams
     crowded: bool = False
     reach: float = 0.0  # cells either side of the crest that keep its profile across it (0: no widening)
+    dry: object = None  # (T, H, W) bool frames read one at a time (skeleton.dry_cells), or None: all water
 
 
-def _plan_bend(heights, sk, moved, target, params) -> _Bend:
+def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     own = sk.skeletons[moved]
     shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
@@ -500,7 +501,8 @@ def _plan_bend(heights, sk, moved, target, params) -> _Bend:
     # so the fade's curvature fit (5-6 ms a frame) runs only on a crowded sea
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
-    return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing)
+    dry = skeleton.dry_cells(heights, land, params.skeleton, lazy=True)
+    return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry)
 
 
 def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
@@ -514,6 +516,11 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
     region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine, crest=plan.own[i],
                                 reach=int(np.ceil(1.5 * plan.soft)) + KEEP_CREST)
+    dry = None if plan.dry is None else np.asarray(plan.dry[i])
+    if dry is not None and dry.any():
+        region &= ~dry  # the beach is never carried along with the wave
+    else:
+        dry = None
     offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
     crest = plan.own[i] - offsets
     warp = None
@@ -532,6 +539,8 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, offsets), sigma=params.fill.seam)
     held = deform.near_line(crest, height.shape, KEEP_CREST) if plan.crowded else None
     out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held, fit=plan.crowded)
+    if dry is not None:  # nor is the moved wave laid over it
+        out = np.where(dry, height, out)
     seconds = {"deform": (t1 - t0) + (time.perf_counter() - t2), "holefill": t2 - t1}
     return BentFrame(out, mv.hole, mv.shift_mask(mine), crest, background, sources, calm | mv.hole,
                      bool(mv.active.any()), seconds, mv)

@@ -243,6 +243,8 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     # (during it the wave is meant to move faster than the water does)
     figures["frame_step_after_bend"] = float(max((frame_step(heights[t : t + 2], res.heights[t : t + 2])
                                                   for t in range(frames, n - 1)), default=float("nan")))
+    dry = skeleton.dry_cells(heights, land, skeleton.SkeletonParams())
+    figures["dry_cells_changed"] = 0 if dry is None else int((np.abs(res.heights - heights) > 0)[dry].sum())
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))

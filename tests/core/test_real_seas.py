@@ -264,6 +264,12 @@ def test_a_flattened_crest_leaves_no_ridge_where_its_tip_sharpens_along_it():
         assert ridge <= 0.05, (band, ridge)
 
 
+def test_a_bend_never_changes_the_dry_beach(coastal_run):
+    # the beach is neither carried along with the wave nor covered by it (before: 540 dry cells changed, by up
+    # to 8 mm; 888, by up to 18 mm, once the cells along the crest line moved in full)
+    assert coastal_run["dry_cells_changed"] == 0, coastal_run
+
+
 def test_a_flattened_broad_crest_leaves_no_crease_where_its_profile_ends():
     from swell_addon import decay
 
