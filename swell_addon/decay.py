@@ -18,6 +18,7 @@ from scipy import ndimage as ndi
 
 from .errors import SwellInputError
 from .morph import bbox
+from .skeleton import SkeletonParams, plateau
 
 SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
 SOFT_SMOOTH = 2  # cells: the decay weight is averaged over a box this many cells either side
@@ -143,6 +144,11 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
         return height
     out = height.copy()
     out[parts.box] = parts.new_base + parts.new_detail
+    # a dry beach (a flat plateau) stays as it is: the wave's fade reached it (coastal run: 1410 dry cells of
+    # its last frame changed, by up to 25 mm)
+    dry = plateau(height[parts.box], min_area=SkeletonParams().resolved(height.shape)[1])
+    if dry.any():
+        out[parts.box][dry] = height[parts.box][dry]
     return out
 
 

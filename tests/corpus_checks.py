@@ -257,6 +257,10 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     p = decay.DecayParams(ratio=0.0)
     flat = decay.decay_frame(res.deformed[t], only, {wave: res.out_skeletons[wave][t]}, 0.0, p)
     rough_d = roughness(res.deformed[t], flat)
+    if dry is not None:  # every wave of the frame flattened, the ones beside the beach too
+        lines = {w: s[t] for w, s in res.out_skeletons.items()}
+        every = decay.decay_frame(res.deformed[t], res.out_labels[t], lines, 0.0, p)
+        figures["dry_cells_changed_by_decay"] = int((np.abs(every - res.deformed[t]) > 0)[dry[t]].sum())
     figures["decay_lap_mean"], figures["decay_lap_spike"] = rough_d
     figures["decay_prominence"], figures["decay_detail"] = decay_figures(res.deformed[t], flat, only > 0)
     reach = max(3.0, (sk.spacing or 24.0) / 4.0)  # a quarter of the crest spacing: the crest's own faces

@@ -270,6 +270,11 @@ def test_a_bend_never_changes_the_dry_beach(coastal_run):
     assert coastal_run["dry_cells_changed"] == 0, coastal_run
 
 
+def test_a_full_decay_never_changes_the_dry_beach(coastal_run):
+    # the decay's fade reached the beach beside the waves (1410 dry cells of the last frame, by up to 25 mm)
+    assert coastal_run["dry_cells_changed_by_decay"] == 0, coastal_run
+
+
 def test_a_flattened_broad_crest_leaves_no_crease_where_its_profile_ends():
     from swell_addon import decay
 
