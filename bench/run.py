@@ -38,6 +38,20 @@ def ms(seconds, frames):
     return round(1000.0 * seconds / max(frames, 1), 3)
 
 
+class serial:
+    """``with serial():`` every stage on the calling thread (``SWELL_THREADS=0``), as a plain implementation runs."""
+
+    def __enter__(self):
+        self._was = os.environ.get("SWELL_THREADS")
+        os.environ["SWELL_THREADS"] = "0"
+
+    def __exit__(self, *exc):
+        if self._was is None:
+            del os.environ["SWELL_THREADS"]
+        else:
+            os.environ["SWELL_THREADS"] = self._was
+
+
 def bench_core(frames: int, naive_frames: int) -> dict:
     sample = core.make_sample(frames=frames, seed=0)
     h = sample.seq.heights
@@ -45,7 +59,8 @@ def bench_core(frames: int, naive_frames: int) -> dict:
     sk = core.extract(h)
     t_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
-    core.extract(h[: max(frames // 4, 4)], params=core.SkeletonParams(downsample=1))
+    with serial():
+        core.extract(h[: max(frames // 4, 4)], params=core.SkeletonParams(downsample=1))
     t_ref = (time.perf_counter() - t0) / max(frames // 4, 4) * frames
 
     s0 = sk.primary_skeleton[0]
@@ -56,12 +71,22 @@ def bench_core(frames: int, naive_frames: int) -> dict:
     params.decay = core.DecayParams(ratio=0.2, start=0, end=frames - 1)
     res = core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
     sec = res.seconds
+    # the same synthesis on one thread: what the worker threads (frames ahead prepared, masks and decays side
+    # by side) take off the whole
+    with serial():
+        t0 = time.perf_counter()
+        core.extract(h)
+        t_serial = time.perf_counter() - t0
+        t_serial += core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk).seconds["total"]
 
     naive_s, fast_s = _fill_side_by_side(h, sk, tgt, params, naive_frames)
     return {
         "grid": list(h.shape[1:]),
         "frames": frames,
+        "threads": core.worker_threads(),
         "ms_per_frame": {
+            "whole_synthesis": ms(t_ours + sec["total"], frames),
+            "whole_synthesis_one_thread": ms(t_serial, frames),
             "skeleton": ms(t_ours, frames),
             "skeleton_reference": ms(t_ref, frames),
             "deform": ms(sec["deform"], frames),

@@ -11,6 +11,7 @@ from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
 from .deform import MODES, move_wave, row_offsets, shape_sequence, wave_region  # noqa: E402
 from .errors import SwellCancelled, SwellInputError  # noqa: E402
 from .foam import foam_and_velocity  # noqa: E402
+from .frames import worker_threads  # noqa: E402
 from .framing import Framing, camera_pose, frame_wave, ring_mesh, robust_std, vertical_fov  # noqa: E402
 from .heightfield import (  # noqa: E402
     HeightSequence,
@@ -53,7 +54,7 @@ __all__ = [
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
     "read_exr_channel", "read_video", "reconstruct_video",
     "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize",
-    "vertical_fov",
+    "vertical_fov", "worker_threads",
     "write_exr_channels",
     "__version__",
 ]

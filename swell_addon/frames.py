@@ -7,8 +7,11 @@ EXR frames read on demand (:func:`exr_folder`) and a store on disk (:class:`Disk
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +52,71 @@ class LazyFrames(_Frames):
         self.shape = (int(n),) + tuple(frame_shape)
         self.dtype = np.dtype(dtype)
         self._frame = get
+
+
+def worker_threads() -> int:
+    """Worker threads the per-frame stages use beside the caller's: ``SWELL_THREADS`` from the environment
+    (0: none, every frame on the caller's thread), else the machine's cores, at most 4. numpy, scipy and
+    scikit-image release the GIL in their loops, so frames made side by side take about half the time."""
+    given = os.environ.get("SWELL_THREADS", "").strip()
+    if given:
+        try:
+            n = int(given)
+        except ValueError:
+            n = -1
+        if n < 0:
+            raise SwellInputError(f"SWELL_THREADS must be a whole number of threads (0 or more), got {given!r}")
+        return n
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+@contextmanager
+def worker_pool():
+    """A thread pool of :func:`worker_threads` threads for :class:`ReadAhead`, or None when there are none."""
+    n = worker_threads()
+    if n == 0:
+        yield None
+        return
+    with ThreadPoolExecutor(n) as pool:
+        yield pool
+
+
+class ReadAhead(_Frames):
+    """A read-only ``(T, H, W)`` sequence whose frame ``i`` is ``get(i)``, read in order: while the caller
+    works on frame ``i``, the next frames are made on the threads of ``pool`` (one each; None: none, each frame
+    is made when it is asked for).
+
+    ``get`` must be safe to run on several threads at once (it reads its own frame and makes a new array).
+    Only the frames ahead are held; asking for a frame out of order makes it on the caller's thread. Close it
+    (or leave its ``with`` block) to drop what is still being made.
+    """
+
+    def __init__(self, n: int, frame_shape, dtype, get, pool):
+        self.shape = (int(n),) + tuple(frame_shape)
+        self.dtype = np.dtype(dtype)
+        self._get, self._pool = get, pool
+        self._ahead = 0 if pool is None else pool._max_workers
+        self._pending: dict[int, object] = {}
+
+    def _frame(self, i: int):
+        job = self._pending.pop(i, None)
+        for k in [k for k in self._pending if k < i]:
+            self._pending.pop(k).cancel()
+        for k in range(i + 1, min(i + 1 + self._ahead, self.shape[0])):
+            if k not in self._pending:
+                self._pending[k] = self._pool.submit(self._get, k)
+        return job.result() if job is not None else self._get(i)
+
+    def close(self) -> None:
+        for job in self._pending.values():
+            job.cancel()
+        self._pending.clear()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def exr_folder(folder) -> LazyFrames:

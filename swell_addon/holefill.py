@@ -18,15 +18,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage as ndi
 
 from .errors import SwellInputError
 from .morph import bbox, grow
-from .structure import with_structure
+from .structure import structure_parts, with_structure
 
 CROSS = ndi.generate_binary_structure(2, 1)
 MIN_CANDIDATES = 64
+TAP_FLOOR = 0.01  # window weights below this share of the centre's are left out
 
 
 @dataclass
@@ -87,11 +87,23 @@ class FillParams:
 
 
 def gaussian_window(window: int) -> np.ndarray:
-    """Efros–Leung's Gaussian weights of a ``window``×``window`` patch, sigma = window / 6.4, flattened."""
+    """Efros–Leung's Gaussian weights of a ``window``×``window`` patch, sigma = window / 6.4, flattened.
+
+    Weights under 1% of the centre's (the window's corners, 0.4% of the whole weight at any width) are set to
+    0, and the search leaves those cells out: the window is a disc, and a quarter of the work is gone.
+    """
     r = window // 2
     y, x = np.mgrid[-r : r + 1, -r : r + 1]
     g = np.exp(-(x * x + y * y) / (2 * (window / 6.4) ** 2))
+    g[g < TAP_FLOOR] = 0.0
     return (g / g.sum()).astype(np.float32).ravel()
+
+
+def window_offsets(window: int, row_stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """The weighted cells of a window: their weights and their flat offsets from the window's top-left cell."""
+    gauss = gaussian_window(window)
+    taps = np.flatnonzero(gauss > 0)
+    return gauss[taps], (taps // window) * row_stride + taps % window
 
 
 def whole_windows(mask: np.ndarray, window: int) -> np.ndarray:
@@ -128,7 +140,7 @@ def candidate_centres(whole: np.ndarray, hole: np.ndarray, *, window: int, band:
 def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
          params: FillParams | None = None, rng=None, sources: np.ndarray | None = None,
          prev_water: np.ndarray | None = None, fallback: np.ndarray | None = None,
-         ignore: np.ndarray | None = None, cover: np.ndarray | None = None):
+         ignore: np.ndarray | None = None, cover: np.ndarray | None = None, parts=None):
     """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
 
     Parameters
@@ -160,6 +172,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     fallback : (H, W) ndarray of bool, optional
         Where candidates may come from when ``calm`` has fewer whole windows than the hole has cells (too little
         to stand for the water), default: anywhere known.
+    parts : tuple, optional
+        :func:`structure_of` of the same frame, hole, ``ignore`` and ``cover``, worked out beforehand (it needs
+        nothing of the frame before, so the next frames' are made while this one is filled).
 
     Returns
     -------
@@ -181,8 +196,8 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
                            prev_water=prev_water, fallback=fallback, ignore=ignore)
 
     if params.structure > 0:
-        held = None if cover is None or ignore is None else (ignore, cover)
-        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, held)
+        parts = parts if parts is not None else structure_of(out, hole, params=params, ignore=ignore, cover=cover)
+        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, parts=parts)
     else:
         out, src_map = search(out, prev)
     if params.alpha == 0.0 and prev is not None:
@@ -191,6 +206,18 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
         out[still] = np.asarray(prev, np.float32)[still]
         src_map[still] = -1
     return out, src_map
+
+
+def structure_of(frame: np.ndarray, hole: np.ndarray, *, params: FillParams | None = None,
+                 ignore: np.ndarray | None = None, cover: np.ndarray | None = None):
+    """The smooth surface, texture and membrane :func:`fill` splits ``frame`` into, or None when
+    ``params.structure`` is 0 (the arguments are :func:`fill`'s)."""
+    params = (params or FillParams()).validate()
+    if params.structure <= 0 or not hole.any():
+        return None
+    unknown = hole if ignore is None else hole | ignore
+    held = None if cover is None or ignore is None else (ignore, cover)
+    return structure_parts(np.asarray(frame, np.float32), hole, unknown, params.structure, held)
 
 
 def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, params: FillParams, rng,
@@ -220,27 +247,30 @@ def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, 
     if centres.size == 0:
         out[hole] = float(out[~unknown].mean())
         return out, src_map
-    cand = sliding_window_view(out, (w, w))[centres // cols - r, centres % cols - r].reshape(centres.size, -1)
-    # (2 w², N): [c²; -2c]
+    gauss, taps = window_offsets(w, cols + 2 * r)  # offsets into the padded frame
+    own_taps = window_offsets(w, cols)[1] - (r * cols + r)  # into the frame, from the window's centre
+    flat_out = out.ravel()
+    cand = flat_out[centres[:, None] + own_taps[None, :]]
+    # (2 taps, N): [c²; -2c]
     stacked = np.vstack([(cand * cand).T, -2.0 * cand.T]).astype(np.float32)
-    centre_vals = cand[:, (w * w) // 2]
-    gauss = gaussian_window(w)
+    centre_vals = flat_out[centres]
     alpha = params.alpha if prev is not None else 1.0
     coherent = sources is not None and 0.0 < alpha < 1.0  # alpha = 0 asks for a frozen fill, 1 for none
-    usable = whole.ravel()
-    pad_val = np.pad(out, r, mode="reflect")
-    pad_known = np.pad(~unknown, r, constant_values=False)
-    pad_prev = np.pad(np.asarray(prev, np.float32), r, mode="reflect") if prev is not None else None
-    # the temporal term only counts where the previous frame was water: where the wave stood, it says nothing
-    water = np.ones(out.shape, bool) if prev_water is None else prev_water
-    pad_water = np.pad(water, r, constant_values=False)
-    zeros = np.zeros(pad_val.shape, np.float32)
-    # value, known, previous frame's water, previous frame: one (H+2r, W+2r, 4) array, so that a cell's four
-    # windows are one block of a sliding-window view and a peel's windows are one fancy-indexed copy
-    layers4 = np.stack([pad_val, pad_known.astype(np.float32), pad_water.astype(np.float32),
-                        pad_prev if pad_prev is not None else zeros], axis=-1)
-    windows = sliding_window_view(layers4, (w, w), axis=(0, 1))
-    source_windows = sliding_window_view(pad_val, (w, w))  # sources are untouched water: the unfilled frame
+    column_of = None
+    if coherent:
+        column_of = np.full(out.size, -1, np.int64)
+        column_of[centres] = np.arange(centres.size)
+        column_of[~whole.ravel()] = -2  # not a whole window of water: never a source
+    # the padded layers, flat: value (filled as the peels go), known, previous frame's water, previous frame.
+    # The temporal term only counts where the previous frame was water: where the wave stood, it says nothing
+    val = np.pad(out, r, mode="reflect").ravel()
+    known = np.pad(~unknown, r, constant_values=False).ravel().astype(np.float32)
+    if alpha < 1.0:
+        water = np.ones(out.shape, bool) if prev_water is None else prev_water
+        was_water = np.pad(water, r, constant_values=False).ravel().astype(np.float32)
+        before = np.pad(np.asarray(prev, np.float32), r, mode="reflect").ravel()
+    space_gauss, time_gauss = alpha * gauss, (1 - alpha) * gauss
+    pad_cols = cols + 2 * r
     # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
     layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
     order = np.argsort(layers[hole], kind="stable")
@@ -251,29 +281,29 @@ def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, 
         rr, cc = h_r[bounds[k] : bounds[k + 1]], h_c[bounds[k] : bounds[k + 1]]
         if rr.size == 0:
             continue
-        g = windows[rr, cc].reshape(rr.size, 4, w * w)
-        weight = (alpha * gauss) * g[:, 1]
-        target = weight * g[:, 0]
+        at = (rr * pad_cols + cc)[:, None] + taps[None, :]  # each cell's window in the padded frame
+        weight = space_gauss * known[at]
+        target = weight * val[at]
         if alpha < 1.0:
-            tw = ((1 - alpha) * gauss) * g[:, 2]
+            tw = time_gauss * was_water[at]
             weight = weight + tw
-            target = target + tw * g[:, 3]
+            target = target + tw * before[at]
         # Σ W (c - z)² = Σ W c² - 2 Σ (W z) c + Σ W z², one matrix product for the whole peel. The per-row
         # normalisation by Σ W does not change which candidates pass, so it is left out.
         const = (target * target / np.maximum(weight, 1e-12)).sum(axis=1)
         prod = np.hstack([weight, target]) @ stacked
-        dist = prod + const[:, None]
-        best = np.maximum(dist.min(axis=1), 0.0)
+        best = np.maximum(prod.min(axis=1) + const, 0.0)
         slack = 1e-5 * const + 1e-12  # float32 rounding of the expanded sum
-        choice = _pick_uniformly(dist <= (best * (1.0 + params.epsilon) + slack)[:, None], rng)
+        choice = _pick_uniformly(prod <= (best * (1.0 + params.epsilon) + slack - const)[:, None], rng)
         vals = centre_vals[choice]
         picked = centres[choice]
         if coherent:
-            _prefer_own_source(vals, picked, sources[rr, cc], usable, source_windows, out, weight, target, const,
-                               best * (1.0 + params.coherence) + slack)
+            _prefer_own_source(vals, picked, sources[rr, cc], column_of, prod, flat_out, own_taps, weight, target,
+                               const, best * (1.0 + params.coherence) + slack)
         out[rr, cc] = vals
-        layers4[rr + r, cc + r, 0] = vals
-        layers4[rr + r, cc + r, 1] = 1.0
+        centre = (rr + r) * pad_cols + cc + r
+        val[centre] = vals
+        known[centre] = 1.0
         src_map[rr, cc] = picked
     return out, src_map
 
@@ -288,20 +318,23 @@ def _pick_uniformly(ok: np.ndarray, rng) -> np.ndarray:
     return flat[pick] - rows[pick] * ok.shape[1]
 
 
-def _prefer_own_source(vals, picked, own, usable, source_windows, out, weight, target, const, limit):
-    """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead."""
-    cols = out.shape[1]
-    valid = own >= 0
-    valid[valid] = usable[own[valid]]
-    if not valid.any():
-        return
-    o = own[valid]
-    win = source_windows[o // cols, o % cols].reshape(o.size, -1)
-    wv, tv = weight[valid], target[valid]
-    d_own = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[valid]
-    ok = d_own <= limit[valid]
-    take = np.flatnonzero(valid)[ok]
-    vals[take] = out.ravel()[own[take]]
+def _prefer_own_source(vals, picked, own, column_of, prod, flat_out, own_taps, weight, target, const, limit):
+    """Where a cell's previous source (in this frame) is within the acceptance limit, take it instead.
+
+    ``column_of`` maps a flat cell to its column among the candidates (-1: not one, -2: not a whole window of
+    water). A source among the candidates has its distance in ``prod`` already; the others are worked out.
+    """
+    col = np.where(own >= 0, column_of[np.maximum(own, 0)], -2)
+    d_own = np.full(own.size, np.inf, np.float32)
+    listed = np.flatnonzero(col >= 0)
+    d_own[listed] = prod[listed, col[listed]] + const[listed]
+    other = np.flatnonzero(col == -1)
+    if other.size:
+        win = flat_out[own[other][:, None] + own_taps[None, :]]
+        wv, tv = weight[other], target[other]
+        d_own[other] = (wv * win * win).sum(axis=1) - 2.0 * (tv * win).sum(axis=1) + const[other]
+    take = np.flatnonzero(d_own <= limit)
+    vals[take] = flat_out[own[take]]
     picked[take] = own[take]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -10,8 +11,10 @@ import numpy as np
 from . import decay as decay_mod
 from . import deform, holefill, skeleton
 from .errors import SwellCancelled, SwellInputError
+from .frames import ReadAhead, worker_pool
 from .heightfield import HeightSequence, validate_heights
 from .memory import check_memory
+from .structure import one_blas_thread
 from .target import check_overlap
 
 
@@ -180,8 +183,12 @@ def _decayed(height, labels, skeletons, i, params, seconds):
         return height
     t0 = time.perf_counter()
     out = decay_mod.decay_frame(height, labels, _frame_skeletons(skeletons, i), ratio, params)
-    seconds["decay"] += time.perf_counter() - t0
+    with _TIMES:  # frames are decayed on several threads at once
+        seconds["decay"] += time.perf_counter() - t0
     return out
+
+
+_TIMES = threading.Lock()
 
 
 def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
@@ -295,9 +302,10 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     frames = res.frames
     if not lazy_decay and frames.decays_any():
         out = np.empty_like(deformed)
-        for i in range(n):
-            out[i] = frames[i]
-            report(0.9 + 0.1 * (i + 1) / n, f"decay {i + 1}/{n}")
+        with worker_pool() as pool, ReadAhead(n, (), object, frames.__getitem__, pool) as decayed:
+            for i in range(n):
+                out[i] = decayed[i]
+                report(0.9 + 0.1 * (i + 1) / n, f"decay {i + 1}/{n}")
         res._heights = out
     seconds["total"] = time.perf_counter() - t_total
     return res
@@ -505,9 +513,26 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry)
 
 
-def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
-    """Frame ``i`` of the bend: the wave moved by its row offsets (eq. 9–10), the water it left filled
-    (eq. 11–13), the two composited. ``labels`` are the frame's wave ids; ``prev_*`` the previous frame's fill."""
+@dataclass
+class _Prepared:
+    """The part of a frame's bend that needs no earlier frame (see :func:`prepare_bend`)."""
+
+    height: np.ndarray
+    mine: np.ndarray
+    region: np.ndarray
+    dry: np.ndarray | None
+    offsets: np.ndarray
+    crest: np.ndarray
+    move: deform.Move
+    calm: np.ndarray
+    parts: tuple | None  # the fill's smooth surface, texture and membrane (holefill.structure_of)
+    seconds: dict
+
+
+def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
+    """Frame ``i``'s moved wave (eq. 9–10), the water its hole is filled from and the smooth part of the fill:
+    nothing of the frame before is needed, so the next frames are prepared on other threads while this one is
+    filled."""
     t0 = time.perf_counter()
     params, wave = plan.params, plan.wave
     mine = labels == wave
@@ -531,35 +556,60 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
     mv = deform.move_wave(height, region, offsets, soft=plan.soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
+    parts = holefill.structure_of(height, mv.hole, params=params.fill, ignore=mv.ignore, cover=mv.shifted)
+    return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, parts,
+                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1})
+
+
+def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
+    """Frame ``i`` of the bend: the wave moved by its row offsets (eq. 9–10), the water it left filled
+    (eq. 11–13), the two composited. ``labels`` are the frame's wave ids; ``prev_*`` the previous frame's fill."""
+    return finish_bend(prepare_bend(height, labels, i, plan), i, plan, prev_out=prev_out, sources=sources,
+                       prev_water=prev_water)
+
+
+def finish_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
+    """The fill of a prepared frame (it reads the frame before: ``prev_*``) and the composite."""
+    params, mv, height = plan.params, p.move, p.height
+    t1 = time.perf_counter()
     # the fill synthesises the water behind the wave; the moved wave is then laid over it
-    background, sources = holefill.fill(height, mv.hole, calm, prev=prev_out, params=params.fill,
+    background, sources = holefill.fill(height, mv.hole, p.calm, prev=prev_out, params=params.fill,
                                         rng=np.random.default_rng([params.seed, i]), sources=sources,
-                                        prev_water=prev_water, fallback=~region, ignore=mv.ignore, cover=mv.shifted)
+                                        prev_water=prev_water, fallback=~p.region, ignore=mv.ignore,
+                                        cover=mv.shifted, parts=p.parts)
     t2 = time.perf_counter()
-    seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, offsets), sigma=params.fill.seam)
-    held = deform.near_line(crest, height.shape, KEEP_CREST) if plan.crowded else None
+    seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, p.offsets), sigma=params.fill.seam)
+    held = deform.near_line(p.crest, height.shape, KEEP_CREST) if plan.crowded else None
     out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held, fit=plan.crowded)
-    if dry is not None:  # nor is the moved wave laid over it
-        out = np.where(dry, height, out)
-    seconds = {"deform": (t1 - t0) + (time.perf_counter() - t2), "holefill": t2 - t1}
-    return BentFrame(out, mv.hole, mv.shift_mask(mine), crest, background, sources, calm | mv.hole,
+    if p.dry is not None:  # nor is the moved wave laid over it
+        out = np.where(p.dry, height, out)
+    seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t2), "holefill": p.seconds["holefill"] + t2 - t1}
+    return BentFrame(out, mv.hole, mv.shift_mask(p.mine), p.crest, background, sources, p.calm | mv.hole,
                      bool(mv.active.any()), seconds, mv)
 
 
 def _bend_all(heights, sk, plan: _Bend, report):
     """Every frame of the bend, in order (the fill's temporal term reads the frame before): yields
-    ``(i, BentFrame or None)``, None where the wave is not in the frame."""
+    ``(i, BentFrame or None)``, None where the wave is not in the frame. The frames ahead are prepared on
+    worker threads meanwhile."""
     n = heights.shape[0]
     prev_out = sources = prev_water = None
-    for i in range(n):
-        if not np.any(sk.labels[i] == plan.wave):
-            prev_out, prev_water = heights[i], sk.labels[i] == 0
-            report((i + 1) / n, f"deform {i + 1}/{n}")
-            yield i, None
-            continue
-        f = bend_frame(heights[i], sk.labels[i], i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water)
-        prev_out, sources, prev_water = f.background, f.sources, f.water
-        report((i + 1) / n, f"deform + fill {i + 1}/{n}")
-        yield i, f
+
+    def prepare(i):
+        labels = sk.labels[i]
+        return prepare_bend(heights[i], labels, i, plan) if np.any(labels == plan.wave) else None
+
+    with worker_pool() as pool, ReadAhead(n, (), object, prepare, pool) as ready, one_blas_thread():
+        for i in range(n):
+            p = ready[i]
+            if p is None:
+                prev_out, prev_water = heights[i], sk.labels[i] == 0
+                report((i + 1) / n, f"deform {i + 1}/{n}")
+                yield i, None
+                continue
+            f = finish_bend(p, i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water)
+            prev_out, sources, prev_water = f.background, f.sources, f.water
+            report((i + 1) / n, f"deform + fill {i + 1}/{n}")
+            yield i, f
 
 

@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import dijkstra
 from skimage import morphology
 
 from .errors import SwellCancelled, SwellInputError
-from .frames import CrestLines, LazyFrames
+from .frames import CrestLines, LazyFrames, ReadAhead, worker_pool
 from .heightfield import validate_land
 from .morph import bbox
 
@@ -663,38 +663,57 @@ def extract(
     t = heights.shape[0]
     spacing = wavelength(source, None if dry is None else ~np.asarray(dry[:4]))
 
-    def mask_of(i):  # made as the tracker asks for it, frame by frame: the labels say it all afterwards
-        m = frame_masks(source[i : i + 1], params, land=None if dry is None else dry[i : i + 1], window=spacing)[0]
-        _report(progress, 0.7 * (i + 1) / t, f"mask {i + 1}/{t}")
-        return m
+    def make_mask(i):  # on a worker thread, frames ahead of the tracker
+        return frame_masks(source[i : i + 1], params, land=None if dry is None else dry[i : i + 1], window=spacing)[0]
 
-    masks = LazyFrames(t, heights.shape[1:], bool, mask_of)
-    labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source, out=labels_out)
+    with worker_pool() as pool:
+        made = ReadAhead(t, heights.shape[1:], bool, make_mask, pool)
+
+        def mask_of(i):  # made as the tracker asks for it, frame by frame: the labels say it all afterwards
+            m = made[i]
+            _report(progress, 0.7 * (i + 1) / t, f"mask {i + 1}/{t}")
+            return m
+
+        masks = LazyFrames(t, heights.shape[1:], bool, mask_of)
+        with made:
+            labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source,
+                           out=labels_out)
+        skeletons = _crest_lines(heights, labels, video is not None, params, progress, pool,
+                                 streamed=labels_out is not None, spacing=spacing)
     primary = _primary_id(labels, source)
+    bridge_gaps(labels, skeletons, dry)
+    return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
+
+
+def _crest_lines(heights, labels, from_video, params, progress, pool, *, streamed, spacing):
+    """Every wave's crest line in every frame, ``{id: (T, H) lines}``, frames worked out on ``pool``'s threads."""
+    t = heights.shape[0]
     # the crest line is moved to the height ridge within ``search`` cells of the mask's middle. A video's mask
     # can sit on the sun-lit slope rather than on the crest (renders without foam): there the ridge is looked
     # for within a quarter of the crest spacing, which never reaches the next crest (Ocean renders: the crest
     # landed 0.8-1.3 cells from the curve instead of 1.8-3.9; a short-crested JONSWAP sea 7.4 instead of 5.2)
     search = max(3, 2 * params.downsample)
-    if video is not None:
+    if from_video:
         search = max(search, int(round(0.25 * spacing)))
-    skeletons = {}
-    # streamed, each wave keeps the lines of the frames it is in only (most of a long shot's waves live briefly)
-    def new_lines():
-        return np.full(heights.shape[:2], np.nan) if labels_out is None else CrestLines(*heights.shape[:2])
 
-    for i in range(t):
+    def frame_lines(i):
         ridge = _smooth_ridge(heights[i])
         frame = labels[i]
         ids = np.unique(frame)
-        for w in ids[ids > 0]:
-            if int(w) not in skeletons:
-                skeletons[int(w)] = new_lines()
-            sk = skeletons[int(w)]
-            sk[i] = skeleton_columns(frame == w, ridge, search=search)
-        _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
-    bridge_gaps(labels, skeletons, dry)
-    return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
+        return {int(w): skeleton_columns(frame == w, ridge, search=search) for w in ids[ids > 0]}
+
+    skeletons = {}
+    with ReadAhead(t, (), object, frame_lines, pool) as lines:
+        for i in range(t):
+            for w, line in lines[i].items():
+                if w not in skeletons:
+                    # streamed, each wave keeps the lines of the frames it is in only (most of a long shot's
+                    # waves live briefly)
+                    skeletons[w] = CrestLines(*heights.shape[:2]) if streamed else np.full(heights.shape[:2],
+                                                                                           np.nan)
+                skeletons[w][i] = line
+            _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
+    return skeletons
 
 
 def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = None) -> None:

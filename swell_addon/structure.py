@@ -26,31 +26,46 @@ def one_blas_thread():
     """Context manager: BLAS and LAPACK on one thread while it is open.
 
     LAPACK's banded Cholesky of a hole's narrow band (45 wide) ran 3x slower when OpenBLAS split it across
-    the threads of a 2-core machine; the fill's matrix products, larger, still gain from the threads.
+    the threads of a 2-core machine, and a peel's matrix product of the fill (200 × 122 by 122 × 400) 15%
+    slower; the bend runs its frames' other stages on the second core instead.
     """
     if not _BLAS:
         _BLAS.append(ThreadpoolController())
     return _BLAS[0].limit(limits=1, user_api="blas")
 
 
-def with_structure(out, hole, unknown, prev, sigma, search, held=None):
+def with_structure(out, hole, unknown, prev, sigma, search, held=None, parts=None):
     """The smooth surface continued as a membrane from the rim, plus the texture ``search`` synthesises.
 
     ``search(texture, prev_texture)`` fills the hole of the texture and returns ``(filled, extra)``; the
     result is ``(out, extra)`` with ``out``'s hole cells replaced. ``held = (cells, heights)``: more cells,
-    outside the hole, where the membrane holds the given heights.
+    outside the hole, where the membrane holds the given heights. ``parts``: :func:`structure_parts` of the
+    same arguments, worked out beforehand (they need nothing of ``prev``).
     """
-    known = ~unknown
-    smooth, texture, prev_texture = split_texture(out, known, prev, sigma)
+    _, texture, surface = parts if parts is not None else structure_parts(out, hole, unknown, sigma, held)
+    prev_texture = None
+    if prev is not None:
+        prev = np.asarray(prev, np.float32)
+        prev_texture = prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
     filled, extra = search(texture, prev_texture)
-    filled = match_grain(filled, hole, known)
+    filled = match_grain(filled, hole, ~unknown)
+    out[hole] = surface[hole] + filled[hole]
+    return out, extra
+
+
+def structure_parts(out, hole, unknown, sigma, held=None):
+    """``(smooth, texture, surface)`` of a frame whose ``hole`` is to be filled (see :func:`with_structure`):
+    the smooth surface of the known cells, their texture (the rest; 0 elsewhere), and the membrane across the
+    hole, each ``(H, W)`` float32."""
+    known = ~unknown
+    smooth = low_pass(out, known, sigma)
+    texture = np.where(known, out - smooth, np.float32(0))
     if held is None:
         surface = membrane(out, hole, known, guess=smooth)
     else:
         cells, heights = held
         surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth)
-    out[hole] = surface[hole] + filled[hole]
-    return out, extra
+    return smooth, texture, surface
 
 
 # the blurs match_grain tries, smallest first (cells)
@@ -100,16 +115,6 @@ def _grain(field, cells):
     lap = np.abs(ndi.laplace(field))[cells]
     spread = float(field[cells].std())
     return float(lap.mean()) / spread if spread > 1e-12 else 0.0
-
-
-def split_texture(frame, known, prev, sigma):
-    """The smooth surface of the known cells, their texture (the rest; 0 elsewhere), and the texture of ``prev``."""
-    smooth = low_pass(frame, known, sigma)
-    texture = np.where(known, frame - smooth, np.float32(0))
-    if prev is None:
-        return smooth, texture, None
-    prev = np.asarray(prev, np.float32)
-    return smooth, texture, prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
 
 
 def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
