@@ -112,15 +112,16 @@ def whole_windows(mask: np.ndarray, window: int) -> np.ndarray:
 
 
 def candidate_centres(whole: np.ndarray, hole: np.ndarray, *, window: int, band: int, limit: int, rng,
-                      preferred: np.ndarray | None = None) -> np.ndarray:
+                      preferred: np.ndarray | None = None, near: np.ndarray | None = None) -> np.ndarray:
     """Flat indices of candidate window centres near the hole, among ``whole`` (:func:`whole_windows` of water).
 
     ``preferred`` (flat indices, e.g. the previous frame's picks) are kept first when they are still valid.
+    ``near``: the cells within ``band`` of the hole, when they are known already.
     """
     r = window // 2
     ok = whole.copy()
     if band > 0 and hole.any():
-        near = grow(hole, band)
+        near = grow(hole, band) if near is None else near
         ok_near = ok & near
         ok = ok_near if ok_near.sum() >= min(limit, 64) else ok
     ok[:r, :] = ok[-r:, :] = False
@@ -140,7 +141,7 @@ def candidate_centres(whole: np.ndarray, hole: np.ndarray, *, window: int, band:
 def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndarray | None = None,
          params: FillParams | None = None, rng=None, sources: np.ndarray | None = None,
          prev_water: np.ndarray | None = None, fallback: np.ndarray | None = None,
-         ignore: np.ndarray | None = None, cover: np.ndarray | None = None, parts=None):
+         ignore: np.ndarray | None = None, cover: np.ndarray | None = None, plan: FillPlan | None = None):
     """Fill ``hole`` in one frame by spatio-temporal Efros–Leung sampling.
 
     Parameters
@@ -172,9 +173,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     fallback : (H, W) ndarray of bool, optional
         Where candidates may come from when ``calm`` has fewer whole windows than the hole has cells (too little
         to stand for the water), default: anywhere known.
-    parts : tuple, optional
-        :func:`structure_of` of the same frame, hole, ``ignore`` and ``cover``, worked out beforehand (it needs
-        nothing of the frame before, so the next frames' are made while this one is filled).
+    plan : FillPlan, optional
+        :func:`plan_fill` of the same frame, hole, ``calm``, ``ignore`` and ``cover``, worked out beforehand (it
+        needs nothing of the frame before, so the next frames' are made while this one is filled).
 
     Returns
     -------
@@ -193,11 +194,12 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
 
     def search(field, prev_field):
         return efros_leung(field, hole, calm, prev=prev_field, params=params, rng=rng, sources=sources,
-                           prev_water=prev_water, fallback=fallback, ignore=ignore)
+                           prev_water=prev_water, fallback=fallback, ignore=ignore, plan=plan)
 
     if params.structure > 0:
-        parts = parts if parts is not None else structure_of(out, hole, params=params, ignore=ignore, cover=cover)
-        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, parts=parts)
+        parts = plan.parts if plan is not None else None
+        held = None if cover is None or ignore is None else (ignore, cover)
+        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, held, parts=parts)
     else:
         out, src_map = search(out, prev)
     if params.alpha == 0.0 and prev is not None:
@@ -208,20 +210,54 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     return out, src_map
 
 
-def structure_of(frame: np.ndarray, hole: np.ndarray, *, params: FillParams | None = None,
-                 ignore: np.ndarray | None = None, cover: np.ndarray | None = None):
-    """The smooth surface, texture and membrane :func:`fill` splits ``frame`` into, or None when
-    ``params.structure`` is 0 (the arguments are :func:`fill`'s)."""
+@dataclass
+class FillPlan:
+    """What a frame's fill needs that no earlier frame decides (:func:`plan_fill`).
+
+    Attributes
+    ----------
+    whole : (H, W) ndarray of bool
+        Centres of whole windows of calm water (:func:`whole_windows`).
+    near : (H, W) ndarray of bool or None
+        Cells within ``band`` of the hole (None: no band).
+    peels : tuple of ndarray
+        The hole's cells ``(rows, cols)`` in onion-peel order and where each peel starts.
+    parts : tuple or None
+        The smooth surface, texture and membrane the structure split makes (None: no split).
+    """
+
+    whole: np.ndarray
+    near: np.ndarray | None
+    peels: tuple
+    parts: tuple | None
+
+
+def plan_fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, params: FillParams | None = None,
+              ignore: np.ndarray | None = None, cover: np.ndarray | None = None) -> FillPlan:
+    """The part of :func:`fill` that reads nothing of the frame before (the arguments are its own)."""
     params = (params or FillParams()).validate()
-    if params.structure <= 0 or not hole.any():
-        return None
     unknown = hole if ignore is None else hole | ignore
-    held = None if cover is None or ignore is None else (ignore, cover)
-    return structure_parts(np.asarray(frame, np.float32), hole, unknown, params.structure, held)
+    whole = whole_windows(calm & ~unknown, params.window)
+    near = grow(hole, params.band) if params.band > 0 and hole.any() else None
+    parts = None
+    if params.structure > 0 and hole.any() and not unknown.all():
+        held = None if cover is None or ignore is None else (ignore, cover)
+        parts = structure_parts(np.asarray(frame, np.float32), hole, unknown, params.structure, held)
+    return FillPlan(whole, near, onion_peels(hole, unknown), parts)
+
+
+def onion_peels(hole: np.ndarray, unknown: np.ndarray) -> tuple:
+    """``(rows, cols, starts)``: the hole's cells ordered by their 4-connected steps from the known water, and
+    where each step's peel starts in that order (the last entry ends the last peel)."""
+    layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
+    order = np.argsort(layers[hole], kind="stable")
+    h_r, h_c = np.nonzero(hole)
+    h_r, h_c = h_r[order], h_c[order]
+    return h_r, h_c, np.searchsorted(layers[h_r, h_c], np.arange(1, layers.max() + 2))
 
 
 def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, params: FillParams, rng,
-                sources=None, prev_water=None, fallback=None, ignore=None):
+                sources=None, prev_water=None, fallback=None, ignore=None, plan: FillPlan | None = None):
     """The paper's fill of ``hole`` in ``frame`` (eq. 11–13), onion peel by onion peel: ``(filled, sources)``.
 
     The arguments are :func:`fill`'s (``frame`` is the texture when the structure is split off); each peel
@@ -235,9 +271,9 @@ def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, 
     preferred = None
     if sources is not None:
         preferred = np.unique(sources[hole & (sources >= 0)])
-    whole = whole_windows(calm & ~unknown, w)
+    whole = whole_windows(calm & ~unknown, w) if plan is None else plan.whole
     centres = candidate_centres(whole, hole, window=w, band=params.band, limit=params.candidates, rng=rng,
-                                preferred=preferred)
+                                preferred=preferred, near=None if plan is None else plan.near)
     scarce = centres.size < MIN_CANDIDATES or whole.sum() < hole.sum()
     if scarce:
         # a sea with crests everywhere (an Ocean bake) has little calm water: sample the waves around instead
@@ -272,11 +308,7 @@ def efros_leung(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev, 
     space_gauss, time_gauss = alpha * gauss, (1 - alpha) * gauss
     pad_cols = cols + 2 * r
     # onion peels: the k-th rim is the hole's cells k steps (4-connected) from the known water
-    layers = ndi.distance_transform_cdt(unknown, metric="taxicab")
-    order = np.argsort(layers[hole], kind="stable")
-    h_r, h_c = np.nonzero(hole)
-    h_r, h_c = h_r[order], h_c[order]
-    bounds = np.searchsorted(layers[h_r, h_c], np.arange(1, layers.max() + 2))
+    h_r, h_c, bounds = onion_peels(hole, unknown) if plan is None else plan.peels
     for k in range(len(bounds) - 1):
         rr, cc = h_r[bounds[k] : bounds[k + 1]], h_c[bounds[k] : bounds[k + 1]]
         if rr.size == 0:

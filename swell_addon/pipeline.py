@@ -525,7 +525,7 @@ class _Prepared:
     crest: np.ndarray
     move: deform.Move
     calm: np.ndarray
-    parts: tuple | None  # the fill's smooth surface, texture and membrane (holefill.structure_of)
+    fill: holefill.FillPlan
     seconds: dict
 
 
@@ -556,8 +556,8 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     mv = deform.move_wave(height, region, offsets, soft=plan.soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
-    parts = holefill.structure_of(height, mv.hole, params=params.fill, ignore=mv.ignore, cover=mv.shifted)
-    return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, parts,
+    fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted)
+    return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
                      {"deform": t1 - t0, "holefill": time.perf_counter() - t1})
 
 
@@ -576,7 +576,7 @@ def finish_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, pr
     background, sources = holefill.fill(height, mv.hole, p.calm, prev=prev_out, params=params.fill,
                                         rng=np.random.default_rng([params.seed, i]), sources=sources,
                                         prev_water=prev_water, fallback=~p.region, ignore=mv.ignore,
-                                        cover=mv.shifted, parts=p.parts)
+                                        cover=mv.shifted, plan=p.fill)
     t2 = time.perf_counter()
     seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, p.offsets), sigma=params.fill.seam)
     held = deform.near_line(p.crest, height.shape, KEEP_CREST) if plan.crowded else None
