@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -167,13 +168,17 @@ class DecayedFrames:
         return self.shape[0]
 
     def decays_any(self) -> bool:
-        return self._r.decay.ratio < 1.0 and any(decay_mod.ratio_at(i, self._r.decay) < 1.0 for i in range(len(self)))
+        return _decays_any(self._r.decay, len(self))
 
     def __getitem__(self, i: int) -> np.ndarray:
         r = self._r
         if r._heights is not None:
             return r._heights[i]
         return _decayed(r.deformed[i], r.out_labels[i], r.out_skeletons, i, r.decay, r.seconds)
+
+
+def _decays_any(params, frames: int) -> bool:
+    return params.ratio < 1.0 and any(decay_mod.ratio_at(i, params) < 1.0 for i in range(frames))
 
 
 def _decayed(height, labels, skeletons, i, params, seconds):
@@ -274,39 +279,46 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     moved = moved_frames = 0
     video = None if frames is None else np.rint(np.clip(np.asarray(frames), 0.0, 1.0) * 255).astype(np.uint8)
 
-    if target is not None:
-        target, moved = _wave_to_move(heights, sk, target, land, params)
-        plan = _plan_bend(heights, sk, moved, target, params, land=land)
-        for i, f in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.6 * f, m)):
-            if f is None:
-                continue
+    decaying = not lazy_decay and _decays_any(params.decay, n)
+    decayed = np.empty_like(deformed) if decaying else None
+
+    def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
+        if f is not None:
             deformed[i], holes[i] = f.heights, f.hole
             out_labels[i][sk.labels[i] == moved] = 0
             out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
             out_skel[moved][i] = f.crest
-            moved_frames += f.bent
             if video is not None:
                 calm = sk.labels[i] == 0
                 level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
                 video[i] = np.rint(np.clip(f.move.carry(video[i], level), 0, 255)).astype(np.uint8)
-            for k, v in f.seconds.items():
-                seconds[k] += v
-        if moved_frames == 0:
-            raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
+        if decaying:
+            decayed[i] = _decayed(deformed[i], out_labels[i], out_skel, i, params.decay, seconds)
+
+    with worker_pool() as pool:
+        if target is not None:
+            target, moved = _wave_to_move(heights, sk, target, land, params)
+            plan = _plan_bend(heights, sk, moved, target, params, land=land)
+            for _, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
+                                     after=after):
+                if f is not None:
+                    moved_frames += f.bent
+                    for k, v in f.seconds.items():
+                        seconds[k] += v
+            if moved_frames == 0:
+                raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
+        elif decaying:
+            with ReadAhead(n, (), object, lambda i: after(i, None), pool) as frames_done:
+                for i in range(n):
+                    frames_done[i]
+                    report(0.3 + 0.7 * (i + 1) / n, f"decay {i + 1}/{n}")
 
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
         moved_frames=moved_frames, video=video,
     )
-    frames = res.frames
-    if not lazy_decay and frames.decays_any():
-        out = np.empty_like(deformed)
-        with worker_pool() as pool, ReadAhead(n, (), object, frames.__getitem__, pool) as decayed:
-            for i in range(n):
-                out[i] = decayed[i]
-                report(0.9 + 0.1 * (i + 1) / n, f"decay {i + 1}/{n}")
-        res._heights = out
+    res._heights = decayed
     seconds["total"] = time.perf_counter() - t_total
     return res
 
@@ -361,25 +373,31 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         seconds["skeleton"] = time.perf_counter() - t0
         out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
         moved = moved_frames = 0
-        if target is not None:
-            target, moved = _wave_to_move(source, sk, target, land, params)
-            plan = _plan_bend(source, sk, moved, target, params, land=land)
-            out_skel[moved] = sk.skeletons[moved].copy()
-            bends = _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m))
-        else:
-            bends = ((i, None) for i in range(n))
-        for i, f in bends:
+        def after(i, f):  # on a worker thread, while the next frame is filled: frame i decayed
             height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
                 wave_ids[wave_ids == moved] = 0
                 wave_ids[f.wave_mask & (wave_ids == 0)] = moved
                 out_skel[moved][i] = f.crest
-                moved_frames += f.bent
-                for k, v in f.seconds.items():
-                    seconds[k] += v
-            write(i, np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32))
-            if target is None:
-                report((i + 1) / n, f"frame {i + 1}/{n}")
+            return np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32)
+
+        with worker_pool() as pool:
+            if target is not None:
+                target, moved = _wave_to_move(source, sk, target, land, params)
+                plan = _plan_bend(source, sk, moved, target, params, land=land)
+                out_skel[moved] = sk.skeletons[moved].copy()
+                for i, f, frame in _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
+                                             after=after):
+                    if f is not None:
+                        moved_frames += f.bent
+                        for k, v in f.seconds.items():
+                            seconds[k] += v
+                    write(i, frame)
+            else:
+                with ReadAhead(n, (), object, lambda i: after(i, None), pool) as frames_done:
+                    for i in range(n):
+                        write(i, frames_done[i])
+                        report((i + 1) / n, f"frame {i + 1}/{n}")
         if target is not None and moved_frames == 0:
             raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
     seconds["total"] = time.perf_counter() - t_total
@@ -570,28 +588,56 @@ def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, p
 
 def finish_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
     """The fill of a prepared frame (it reads the frame before: ``prev_*``) and the composite."""
-    params, mv, height = plan.params, p.move, p.height
-    t1 = time.perf_counter()
+    return compose_bend(p, plan, *fill_bend(p, i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water))
+
+
+def fill_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None):
+    """The fill of a prepared frame: ``(background, sources, seconds)``, the unblended fill and its source map
+    (what the next frame's fill reads) and the time it took."""
+    params, mv = plan.params, p.move
+    t0 = time.perf_counter()
     # the fill synthesises the water behind the wave; the moved wave is then laid over it
-    background, sources = holefill.fill(height, mv.hole, p.calm, prev=prev_out, params=params.fill,
+    background, sources = holefill.fill(p.height, mv.hole, p.calm, prev=prev_out, params=params.fill,
                                         rng=np.random.default_rng([params.seed, i]), sources=sources,
                                         prev_water=prev_water, fallback=~p.region, ignore=mv.ignore,
                                         cover=mv.shifted, plan=p.fill)
-    t2 = time.perf_counter()
-    seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, p.offsets), sigma=params.fill.seam)
+    return background, sources, time.perf_counter() - t0
+
+
+def compose_bend(p: _Prepared, plan: _Bend, background, sources, fill_seconds) -> BentFrame:
+    """The moved wave laid over the filled water, seamed: the frame's :class:`BentFrame`."""
+    mv, height = p.move, p.height
+    t0 = time.perf_counter()
+    seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, p.offsets), sigma=plan.params.fill.seam)
     held = deform.near_line(p.crest, height.shape, KEEP_CREST) if plan.crowded else None
     out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held, fit=plan.crowded)
     if p.dry is not None:  # nor is the moved wave laid over it
         out = np.where(p.dry, height, out)
-    seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t2), "holefill": p.seconds["holefill"] + t2 - t1}
-    return BentFrame(out, mv.hole, mv.shift_mask(p.mine), p.crest, background, sources, p.calm | mv.hole,
+    wave_mask = mv.shift_mask(p.mine)
+    seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t0),
+               "holefill": p.seconds["holefill"] + fill_seconds}
+    return BentFrame(out, mv.hole, wave_mask, p.crest, background, sources, p.calm | mv.hole,
                      bool(mv.active.any()), seconds, mv)
 
 
-def _bend_all(heights, sk, plan: _Bend, report):
+class _Done:
+    """A job already done, for when there is no worker thread: ``result()`` as a future's."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def result(self):
+        return self._value
+
+
+def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
     """Every frame of the bend, in order (the fill's temporal term reads the frame before): yields
-    ``(i, BentFrame or None)``, None where the wave is not in the frame. The frames ahead are prepared on
-    worker threads meanwhile."""
+    ``(i, BentFrame or None, after(i, frame))``, None where the wave is not in the frame.
+
+    On ``pool``'s threads (:func:`~swell_addon.frames.worker_pool`) the next frames are prepared while this one
+    is filled, and a filled frame is composited, then given to ``after`` (which must only touch frame ``i`` of
+    what it writes), while the next is filled: only the fill itself runs on the caller's thread.
+    """
     n = heights.shape[0]
     prev_out = sources = prev_water = None
 
@@ -599,17 +645,25 @@ def _bend_all(heights, sk, plan: _Bend, report):
         labels = sk.labels[i]
         return prepare_bend(heights[i], labels, i, plan) if np.any(labels == plan.wave) else None
 
-    with worker_pool() as pool, ReadAhead(n, (), object, prepare, pool) as ready, one_blas_thread():
+    def finish(i, p, filled):
+        f = None if p is None else compose_bend(p, plan, *filled)
+        return f, (None if after is None else after(i, f))
+
+    waiting = deque()
+    with ReadAhead(n, (), object, prepare, pool) as ready, one_blas_thread():
         for i in range(n):
             p = ready[i]
             if p is None:
+                filled = None
                 prev_out, prev_water = heights[i], sk.labels[i] == 0
-                report((i + 1) / n, f"deform {i + 1}/{n}")
-                yield i, None
-                continue
-            f = finish_bend(p, i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water)
-            prev_out, sources, prev_water = f.background, f.sources, f.water
-            report((i + 1) / n, f"deform + fill {i + 1}/{n}")
-            yield i, f
+            else:
+                filled = fill_bend(p, i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water)
+                prev_out, sources, prev_water = filled[0], filled[1], p.calm | p.move.hole
+            waiting.append((i, pool.submit(finish, i, p, filled) if pool is not None else _Done(finish(i, p, filled))))
+            while waiting and (len(waiting) > 1 or i == n - 1):
+                j, job = waiting.popleft()
+                f, extra = job.result()
+                report((j + 1) / n, f"deform + fill {j + 1}/{n}" if f is not None else f"deform {j + 1}/{n}")
+                yield j, f, extra
 
 
