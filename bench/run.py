@@ -7,7 +7,9 @@ run, so the ratio is what to compare across machines:
   resolution;
 - hole fill: ours (a whole onion peel against the candidate matrix with BLAS) vs. a per-pixel loop
   (``naive_fill`` in tests/reference_fill.py) on the same frames and holes;
-- decay, and inside Blender (with --blender): grid load, shape-key write per frame, the decay slider's round trip,
+- decay; every stage on one thread, then the whole synthesis (skeleton to decay) with the worker threads, wall
+  clock, against the same on one thread (``SWELL_THREADS=0``);
+- inside Blender (with --blender): grid load, shape-key write per frame, the decay slider's round trip,
   a 100-frame shot end to end with peak memory, and Set Up Shot (its time and the memory its foam and velocity
   add).
 
@@ -53,15 +55,17 @@ class serial:
 
 
 def bench_core(frames: int, naive_frames: int) -> dict:
+    """Per-stage times on one thread (as the plain references run, and comparable with every earlier round),
+    then the whole synthesis with the worker threads, wall clock (the stages overlap there)."""
     sample = core.make_sample(frames=frames, seed=0)
     h = sample.seq.heights
-    t0 = time.perf_counter()
-    sk = core.extract(h)
-    t_ours = time.perf_counter() - t0
-    t0 = time.perf_counter()
     with serial():
+        t0 = time.perf_counter()
+        sk = core.extract(h)
+        t_ours = time.perf_counter() - t0
+        t0 = time.perf_counter()
         core.extract(h[: max(frames // 4, 4)], params=core.SkeletonParams(downsample=1))
-    t_ref = (time.perf_counter() - t0) / max(frames // 4, 4) * frames
+        t_ref = (time.perf_counter() - t0) / max(frames // 4, 4) * frames
 
     s0 = sk.primary_skeleton[0]
     column = float(np.nanmean(s0)) + 20  # a 15-25 cell shift into a bend, as in the hole-fill issue
@@ -69,15 +73,15 @@ def bench_core(frames: int, naive_frames: int) -> dict:
     tgt = core.columns_from_strokes(strokes, h.shape[1:])
     params = core.SwellParams(deform_frames=min(16, frames - 1))
     params.decay = core.DecayParams(ratio=0.2, start=0, end=frames - 1)
-    res = core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
-    sec = res.seconds
-    # the same synthesis on one thread: what the worker threads (frames ahead prepared, masks and decays side
-    # by side) take off the whole
     with serial():
-        t0 = time.perf_counter()
-        core.extract(h)
-        t_serial = time.perf_counter() - t0
-        t_serial += core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk).seconds["total"]
+        res = core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk)
+    sec = res.seconds
+    # the same synthesis with the worker threads (frames ahead prepared, masks, composites and decays beside
+    # the fill): the whole, wall clock
+    t0 = time.perf_counter()
+    sk_threads = core.extract(h)
+    t_threads = time.perf_counter() - t0
+    t_threads += core.synthesize(sample.seq, params, target=tgt, skeleton_result=sk_threads).seconds["total"]
 
     naive_s, fast_s = _fill_side_by_side(h, sk, tgt, params, naive_frames)
     return {
@@ -85,8 +89,8 @@ def bench_core(frames: int, naive_frames: int) -> dict:
         "frames": frames,
         "threads": core.worker_threads(),
         "ms_per_frame": {
-            "whole_synthesis": ms(t_ours + sec["total"], frames),
-            "whole_synthesis_one_thread": ms(t_serial, frames),
+            "whole_synthesis": ms(t_threads, frames),
+            "whole_synthesis_one_thread": ms(t_ours + sec["total"], frames),
             "skeleton": ms(t_ours, frames),
             "skeleton_reference": ms(t_ref, frames),
             "deform": ms(sec["deform"], frames),
@@ -99,6 +103,7 @@ def bench_core(frames: int, naive_frames: int) -> dict:
         "ratios": {
             "skeleton_reference_over_ours": round(t_ref / t_ours, 2),
             "holefill_naive_over_ours": round(naive_s / fast_s, 1),
+            "one_thread_over_threads": round((t_ours + sec["total"]) / t_threads, 2),
         },
         "hole_cells_per_frame": int(np.asarray(res.holes).sum() / frames),
     }
