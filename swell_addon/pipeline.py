@@ -516,6 +516,7 @@ class _Bend:
     crowded: bool = False
     reach: float = 0.0  # cells either side of the crest that keep its profile across it (0: no widening)
     dry: object = None  # (T, H, W) bool frames read one at a time (skeleton.dry_cells), or None: all water
+    labels: object = None  # (T, H, W) wave ids of the input (to carry the rows a crest loses), or None
 
 
 def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
@@ -528,7 +529,50 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
     dry = skeleton.dry_cells(heights, land, params.skeleton, lazy=True)
-    return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry)
+    return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry,
+                 labels=sk.labels)
+
+
+# a crest row the wave's mask loses after the bend is carried along for this many frames (2 against 3 on the
+# corpus: the TMA 256² render's |Laplacian| spike 1.50x against 2.28x the sea's, the other figures alike)
+CARRY_FRAMES = 2
+
+
+def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CARRY_FRAMES):
+    """The rows the wave's crest crossed within the last ``frames`` frames but not in frame ``i``.
+
+    A crest's mask often loses a few rows at its tip for a frame (Phillips 144², frames 16–19: the crest's
+    first row 0, 16, 0, 11): a bend that stops moving them there shows the water they hold jump back to where
+    it was and forth again (the output changed 5× as much as the input from one frame to the next). Those
+    rows go on with the crest for ``frames`` frames: their line the last one seen, moved on as the crest
+    travelled since, their cells the mask they had then (only where no other wave is now).
+
+    Returns ``(line, cells)``: ``(H,)`` columns, NaN where nothing is carried, and ``(H, W)`` bool; or None
+    when no row is carried.
+    """
+    now = np.asarray(own[i], np.float64)
+    missing = np.isnan(now)
+    if not missing.any() or labels is None:
+        return None
+    line = np.full(now.shape, np.nan)
+    cells = None
+    for k in range(1, frames + 1):
+        j = i - k
+        if j < 0:
+            break
+        before = np.asarray(own[j], np.float64)
+        take = missing & np.isnan(line) & np.isfinite(before)
+        shared = np.isfinite(before) & ~missing
+        if not take.any() or not shared.any():
+            continue
+        step = float(np.median(now[shared] - before[shared]))  # the crest's travel from frame j to frame i
+        line[take] = before[take] + step
+        mask = skeleton.shift_columns(np.asarray(labels[j]) == wave, int(round(step)))
+        mask[~take] = False
+        cells = mask if cells is None else cells | mask
+    if cells is None:
+        return None
+    return line, cells & (np.asarray(labels[i]) == 0)
 
 
 @dataclass
@@ -554,17 +598,24 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     t0 = time.perf_counter()
     params, wave = plan.params, plan.wave
     mine = labels == wave
+    line, moving = plan.own[i], mine
+    # (while the bend is under way every row's offset changes from frame to frame anyway, and carried rows
+    # sheared the water at a render's crest ends into streaks: TMA 256² render, |Laplacian| spike 1.86x)
+    carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
+    if carried is not None:
+        line = np.where(np.isnan(line), carried[0], line)
+        moving = mine | carried[1]
     # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
     # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
-    region = deform.wave_region(mine, margin=plan.margin, others=(labels > 0) & ~mine, crest=plan.own[i],
+    region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
                                 reach=int(np.ceil(1.5 * plan.soft)) + KEEP_CREST)
     dry = None if plan.dry is None else np.asarray(plan.dry[i])
     if dry is not None and dry.any():
         region &= ~dry  # the beach is never carried along with the wave
     else:
         dry = None
-    offsets = deform.row_offsets(plan.own[i], plan.shapes[i])
+    offsets = deform.row_offsets(line, plan.shapes[i])
     crest = plan.own[i] - offsets
     warp = None
     stretch = deform.lean_stretch(plan.own[i], offsets)  # all 1 where the crest has under 3 rows

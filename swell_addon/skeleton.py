@@ -738,7 +738,7 @@ def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = No
                 # the two ends share no row (the crest broke and came back elsewhere): carried along unmoved
                 step = float(np.median(moved[~np.isnan(moved)])) if np.any(~np.isnan(moved)) else 0.0
                 line = np.where(np.isnan(line), sk[a] + step, line)
-                cells = _shift_columns(last, int(round(step))) & (frame == 0)
+                cells = shift_columns(last, int(round(step))) & (frame == 0)
                 if dry is not None:
                     cells &= ~dry[t]
                 frame[cells] = w
@@ -746,7 +746,7 @@ def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = No
                 sk[t] = np.where(cells.any(axis=1), line, np.nan)
 
 
-def _shift_columns(mask: np.ndarray, step: int) -> np.ndarray:
+def shift_columns(mask: np.ndarray, step: int) -> np.ndarray:
     """``mask`` moved ``step`` columns (towards higher columns when positive), nothing wrapping round."""
     out = np.zeros_like(mask)
     if step > 0:

@@ -9,6 +9,9 @@ synthesised by the paper's search, and the two are added.
 
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
+
 import numpy as np
 from scipy import linalg, sparse
 from scipy import ndimage as ndi
@@ -19,19 +22,34 @@ from threadpoolctl import ThreadpoolController
 from .morph import bbox
 
 CROSS = ndi.generate_binary_structure(2, 1)
-_BLAS = []  # the ThreadpoolController, made on first use (after scipy has loaded its BLAS)
+_BLAS = {"controller": None, "users": 0, "limiter": None}  # one limit for every thread that asks for it
+_BLAS_LOCK = threading.Lock()
 
 
+@contextmanager
 def one_blas_thread():
-    """Context manager: BLAS and LAPACK on one thread while it is open.
+    """Context manager: BLAS and LAPACK on one thread while it (or another thread's) is open.
 
     LAPACK's banded Cholesky of a hole's narrow band (45 wide) ran 3x slower when OpenBLAS split it across
     the threads of a 2-core machine, and a peel's matrix product of the fill (200 × 122 by 122 × 400) 15%
-    slower; the bend runs its frames' other stages on the second core instead.
+    slower; the bend runs its frames' other stages on the second core instead. The limit is the process's:
+    the first thread in sets it and the last one out restores it, so a thread leaving never lifts it under
+    another still inside (the products would then round differently from one run to the next).
     """
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
+    with _BLAS_LOCK:
+        if _BLAS["users"] == 0:
+            if _BLAS["controller"] is None:  # made on first use, after scipy has loaded its BLAS
+                _BLAS["controller"] = ThreadpoolController()
+            _BLAS["limiter"] = _BLAS["controller"].limit(limits=1, user_api="blas")
+        _BLAS["users"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS_LOCK:
+            _BLAS["users"] -= 1
+            if _BLAS["users"] == 0:
+                _BLAS["limiter"].restore_original_limits()
+                _BLAS["limiter"] = None
 
 
 def with_structure(out, hole, unknown, prev, sigma, search, held=None, parts=None):

@@ -164,3 +164,30 @@ def test_a_crest_at_the_edge_of_its_mask_moves_in_full():
         # (in the fade, it came out a cell short of the curve and 5% low, its front blended with the old water)
         assert np.all(np.abs(peak - 33) <= 1) and np.median(peak) == 33, peak
         assert np.median(out[:, 33]) >= 0.98 * np.median(heights[t, :, 30]), out[:, 33]
+
+
+def _flickering_tip_sea(frames=6, rows=80, cols=100):
+    """One straight crest at column 40 on a gently textured sea, its mask and line losing their first 20 rows
+    in frame 4 only (a crest tip that drops out of the mask for a frame, as on the Phillips bake)."""
+    rng = np.random.default_rng(7)
+    c = np.arange(cols)[None, :]
+    crest = np.exp(-(((c - 40.0) / 4.0) ** 2)) * np.ones((rows, 1))
+    heights = np.stack([crest + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+                        for _ in range(frames)]).astype(np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    labels[:, :, 36:45] = 1
+    lines = {1: np.full((frames, rows), 40.0)}
+    labels[4, :20] = 0
+    lines[1][4, :20] = np.nan
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+
+
+def test_a_crest_tip_that_drops_out_of_the_mask_for_a_frame_stays_bent():
+    heights, sk = _flickering_tip_sea()
+    target = np.full(heights.shape[1], 52.0)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), target=target, skeleton_result=sk)
+    peak = res.heights[:, :20, 30:60].argmax(axis=2) + 30  # the tip rows' crest column, frame by frame
+    # before: the tip rows jumped back to column 40 in frame 4 and out to 52 again in frame 5
+    assert np.all(np.abs(peak[3:6] - 52) <= 1), peak[3:6]
+    step = np.abs(np.diff(res.heights[3:6], axis=0)).max()
+    assert step <= 0.2, step  # the crest (height 1) does not come and go

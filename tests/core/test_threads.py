@@ -86,3 +86,24 @@ def test_a_bad_thread_count_is_refused_by_name(monkeypatch, value):
     monkeypatch.setenv("SWELL_THREADS", value)
     with pytest.raises(SwellInputError, match=f"SWELL_THREADS.*'{value}'"):
         worker_threads()
+
+
+def test_the_one_blas_thread_limit_holds_until_the_last_thread_leaves():
+    # two runs side by side (a worker's membrane, another synthesis): the first out must not lift the limit
+    # under the other, whose matrix products would then round differently from one run to the next
+    from threadpoolctl import threadpool_info
+
+    from swell_addon import structure
+
+    def blas_threads():
+        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    before = blas_threads()
+    first, second = structure.one_blas_thread(), structure.one_blas_thread()
+    first.__enter__()
+    second.__enter__()
+    assert blas_threads() == {1}
+    first.__exit__(None, None, None)
+    assert blas_threads() == {1}
+    second.__exit__(None, None, None)
+    assert blas_threads() == before
