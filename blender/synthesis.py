@@ -59,6 +59,9 @@ def apply_result(context, ob, res, sk_was_cached, progress=None) -> str:
             # after the cache: a duplicated grid has its own id by now, so its frames are named for it alone
             images = image_frames.prepare(context, ob, frames, res.video, progress)
             image_frames.commit(context, ob, images)
+        elif hasattr(frames, "ahead"):  # decayed frame by frame, the next ones on worker threads
+            with frames.ahead() as decayed:
+                storage.write_shape_keys(ob, decayed)
         else:
             storage.write_shape_keys(ob, frames)
         if prepared is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -128,7 +129,8 @@ class SynthResult:
             if not frames.decays_any():
                 self._heights = self.deformed
             else:
-                self._heights = np.stack([frames[i] for i in range(len(frames))])
+                with frames.ahead() as decayed:
+                    self._heights = np.stack([decayed[i] for i in range(len(frames))])
         return self._heights
 
 
@@ -170,11 +172,27 @@ class DecayedFrames:
     def decays_any(self) -> bool:
         return _decays_any(self._r.decay, len(self))
 
+    @contextmanager
+    def ahead(self):
+        """``with frames.ahead() as seq:`` the same frames, for reading in order (writing the shape keys): the
+        next ones are decayed on worker threads meanwhile."""
+        with worker_pool() as pool, ReadAhead(len(self), self.shape[1:], np.float32, self.__getitem__, pool) as seq:
+            yield seq
+
     def __getitem__(self, i: int) -> np.ndarray:
         r = self._r
         if r._heights is not None:
             return r._heights[i]
         return _decayed(r.deformed[i], r.out_labels[i], r.out_skeletons, i, r.decay, r.seconds)
+
+
+def _tally(f, seconds) -> int:
+    """A bent frame's part of the run's figures: its time added to ``seconds``; 1 when any of its rows moved."""
+    if f is None:
+        return 0
+    for k, v in f.seconds.items():
+        seconds[k] += v
+    return int(f.bent)
 
 
 def _decays_any(params, frames: int) -> bool:
@@ -301,10 +319,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
             plan = _plan_bend(heights, sk, moved, target, params, land=land)
             for _, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                      after=after):
-                if f is not None:
-                    moved_frames += f.bent
-                    for k, v in f.seconds.items():
-                        seconds[k] += v
+                moved_frames += _tally(f, seconds)
             if moved_frames == 0:
                 raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
         elif decaying:
@@ -388,10 +403,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                 out_skel[moved] = sk.skeletons[moved].copy()
                 for i, f, frame in _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                              after=after):
-                    if f is not None:
-                        moved_frames += f.bent
-                        for k, v in f.seconds.items():
-                            seconds[k] += v
+                    moved_frames += _tally(f, seconds)
                     write(i, frame)
             else:
                 with ReadAhead(n, (), object, lambda i: after(i, None), pool) as frames_done:
