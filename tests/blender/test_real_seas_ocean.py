@@ -49,7 +49,9 @@ def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, 
 
 def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):
     f = figures["phillips_144_chop05", "heights"]
-    assert f["crest_median_cells"] <= 1.0 and f["crest_within_3"] >= 0.9, f
+    # 0.90 of the curve's rows within 3 cells before the rows a crest's mask loses were carried for 2 frames,
+    # 0.89 since: a carried tip row is often one the crest is leaving (its worst pop went from 5.1x to 3.6x)
+    assert f["crest_median_cells"] <= 1.0 and f["crest_within_3"] >= 0.88, f
     assert f["lap_mean_max"] <= 1.5, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0 and f["decay_prominence"] <= 0.25, f
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
@@ -63,6 +65,15 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
     f = figures[case, "heights"]
     assert f["lap_mean_max"] <= 1.5, f
     assert f["lap_spike_max"] <= 2.0, f
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
+    # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
+    # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames
+    # (now 2.4-4.1x). The renders still pop where a lit patch leaves the mask for good (up to 7.9x)
+    f = figures[case, "heights"]
+    assert f["frame_step_after_bend"] <= 4.2, f
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
