@@ -83,19 +83,19 @@ def worker_pool():
 
 class ReadAhead(_Frames):
     """A read-only ``(T, H, W)`` sequence whose frame ``i`` is ``get(i)``, read in order: while the caller
-    works on frame ``i``, the next frames are made on the threads of ``pool`` (one each; None: none, each frame
-    is made when it is asked for).
+    works on frame ``i``, the next ``ahead`` frames (default: one for each worker thread) are made on the threads
+    of ``pool`` (None: none, each frame is made when it is asked for).
 
     ``get`` must be safe to run on several threads at once (it reads its own frame and makes a new array).
     Only the frames ahead are held; asking for a frame out of order makes it on the caller's thread. Close it
     (or leave its ``with`` block) to drop what is still being made.
     """
 
-    def __init__(self, n: int, frame_shape, dtype, get, pool):
+    def __init__(self, n: int, frame_shape, dtype, get, pool, *, ahead: int | None = None):
         self.shape = (int(n),) + tuple(frame_shape)
         self.dtype = np.dtype(dtype)
         self._get, self._pool = get, pool
-        self._ahead = 0 if pool is None else pool._max_workers
+        self._ahead = 0 if pool is None else (worker_threads() if ahead is None else int(ahead))
         self._pending: dict[int, object] = {}
 
     def _frame(self, i: int):
