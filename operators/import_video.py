@@ -1,3 +1,5 @@
+import threading
+import traceback
 from pathlib import Path
 
 import bpy
@@ -10,6 +12,7 @@ from ..swell_addon import (
     IMPORT_BYTES_PER_CELL,
     HeightSequence,
     ReconstructParams,
+    SwellCancelled,
     SwellInputError,
     check_memory,
     read_video,
@@ -20,7 +23,7 @@ from .common import fail
 
 class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
     """Reconstruct height fields from a top-down video of the sea (shape from shading) and make the animated
-    grid; the video stays the grid's mask video"""
+    grid; the video stays the grid's mask video (Esc cancels; a cancelled import makes nothing)"""
 
     bl_idname = "swell.import_video"
     bl_label = "Import Video"
@@ -57,29 +60,114 @@ class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
             col.prop(self, name)
 
     def execute(self, context):
-        folder = Path(self.filepath)
-        if folder.suffix:  # a frame picked: its folder is the video
-            folder = folder.parent
-        params = ReconstructParams(light=(self.azimuth, self.elevation) if self.light == "GIVEN" else None,
-                                   wave_height=self.wave_height or None)
+        # after the file browser, with a window: the reconstruction runs on a worker thread, Esc cancels
+        if not bpy.app.background and context.window is not None:
+            return self.start(context)
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         try:
-            params.validate()
-            video = read_video(folder)
-            check_memory(video.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
-            rec = reconstruct_video(video, cell_size=self.cell_size, params=params,
-                              progress=lambda f, _msg: wm.progress_update(0.9 * f))
+            video, rec = reconstruct(self._folder(), self._params(), self.cell_size,
+                                     lambda f, _msg: wm.progress_update(0.9 * f))
+            return self.finish(context, video, rec)
+        except (SwellInputError, MemoryError) as e:
+            return fail(self, e, subject=str(self._folder()))
+        except SwellCancelled:
+            self.report({"WARNING"}, "Import cancelled; nothing was changed")
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+
+    def _folder(self) -> Path:
+        folder = Path(self.filepath)
+        return folder.parent if folder.suffix else folder  # a frame picked: its folder is the video
+
+    def _params(self) -> ReconstructParams:
+        return ReconstructParams(light=(self.azimuth, self.elevation) if self.light == "GIVEN" else None,
+                                 wave_height=self.wave_height or None)
+
+    def finish(self, context, video, rec):
+        """Make the grid of a finished reconstruction (on the main thread) and say what was found."""
+        folder = self._folder()
+        try:
             seq = HeightSequence(rec.heights, cell_size=self.cell_size, fps=self.fps, source=str(folder))
             ob = make_grid(context, seq, name=folder.name or "Swell Video", frame_start=self.frame_start,
                            height_scale=1.0, storage=self.storage)
-            ob.swell.video_dir = bpy.path.relpath(str(folder)) if bpy.data.filepath else str(folder)
         except (SwellInputError, MemoryError) as e:
             return fail(self, e, subject=str(folder))
-        finally:
-            wm.progress_end()
+        ob.swell.video_dir = bpy.path.relpath(str(folder)) if bpy.data.filepath else str(folder)
         az, el = rec.light
         notes = " ".join(rec.notes())
         self.report({"INFO"}, f"Reconstructed {video.shape[0]} frames of {video.shape[1]}x{video.shape[2]}, sun at "
                               f"azimuth {az:.0f}°, elevation {el:.0f}°. {notes}".strip())
         return {"FINISHED"}
+
+    def start(self, context):
+        """Start the worker thread, the timer and the modal handler."""
+        self._fraction, self._message, self._cancel = 0.0, "reading the frames", False
+        self._result, self._error = None, None
+        self._workspace = context.workspace
+        self._thread = threading.Thread(target=self._work, args=(self._folder(), self._params(), self.cell_size),
+                                        daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _work(self, folder, params, cell_size):
+        def progress(f, m):
+            self._fraction, self._message = 0.9 * f, m
+            return not self._cancel
+
+        try:
+            self._result = reconstruct(folder, params, cell_size, progress)
+        except BaseException as e:  # the main thread reports it; the thread never dies silently
+            if not isinstance(e, (SwellInputError, SwellCancelled, MemoryError)):
+                traceback.print_exc()
+            self._error = e
+
+    def modal(self, context, event):
+        """Esc cancels; the timer shows progress and, when the worker is done, makes the grid or reports; every
+        other event goes on to Blender, so the rest of the UI keeps working meanwhile."""
+        if event.type == "ESC":
+            self._cancel = True
+            return {"RUNNING_MODAL"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        context.window_manager.progress_update(int(100 * self._fraction))
+        self._workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
+        if self._thread.is_alive():
+            return {"PASS_THROUGH"}
+        self._end_ui(context)
+        if isinstance(self._error, SwellCancelled):
+            self.report({"WARNING"}, "Import cancelled; nothing was changed")
+            return {"CANCELLED"}
+        if isinstance(self._error, (SwellInputError, MemoryError)):
+            return fail(self, self._error, subject=str(self._folder()))
+        if self._error is not None:
+            return fail(self, f"{self._folder()}: the reconstruction failed ({type(self._error).__name__}: "
+                              f"{self._error}); nothing was changed")
+        return self.finish(context, *self._result)
+
+    def cancel(self, context):
+        """Blender ends the operator from outside (a file is opened, the window closes): stop the worker and give
+        the UI back; nothing is made."""
+        self._cancel = True
+        self._end_ui(context)
+
+    def _end_ui(self, context):
+        if getattr(self, "_timer", None) is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            context.window_manager.progress_end()
+            self._timer = None
+        self._workspace.status_text_set(None)
+
+
+def reconstruct(folder: Path, params: ReconstructParams, cell_size: float, progress):
+    """The video of ``folder`` read and reconstructed (no Blender data touched: it runs on a worker thread):
+    ``(video, Reconstruction)``. ``progress(fraction, message)`` returning False cancels."""
+    params.validate()
+    video = read_video(folder)
+    check_memory(video.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
+    return video, reconstruct_video(video, cell_size=cell_size, params=params, progress=progress)

@@ -167,3 +167,72 @@ def test_blender_ending_the_operator_stops_the_worker_and_gives_the_ui_back(slow
     assert not op._thread.is_alive()
     assert ctx.window_manager.timers == 0 and ctx.status[-1] is None and not synthesis.RUNNING
     assert grid.state_hash(ob) == before
+
+
+def _video_folder(tmp_path, frames=6, size=(48, 64), bad=None):
+    """A small top-down 'video': a lit swell moving to the right, one PNG per frame (``bad``: a frame of
+    another size)."""
+    from PIL import Image
+
+    y, x = np.mgrid[0 : size[0], 0 : size[1]]
+    folder = tmp_path / "video"
+    folder.mkdir()
+    for i in range(frames):
+        shape = (size[0], size[1] - 2) if i == bad else size
+        img = 120 + 60 * np.sin(2 * np.pi * (x[: shape[0], : shape[1]] - 2 * i) / 16.0)
+        Image.fromarray(img.astype(np.uint8)).save(folder / f"frame_{i + 1:04d}.png")
+    return folder
+
+
+def _import_operator(folder, **props):
+    cls = addon_module("operators.import_video").SWELL_OT_import_video
+    op = types.SimpleNamespace(reports=[], filepath=str(folder / "frame_0001.png"), cell_size=0.5, fps=24.0,
+                               light="GIVEN", azimuth=180.0, elevation=30.0, wave_height=0.5, frame_start=1,
+                               storage="SHAPE_KEYS", **props)
+    op.report = lambda kind, msg: op.reports.append((set(kind), msg))
+    for name in ("start", "_work", "modal", "finish", "cancel", "_end_ui", "_folder", "_params"):
+        setattr(op, name, types.MethodType(getattr(cls, name), op))
+    return op
+
+
+def test_import_video_runs_in_a_thread_and_makes_the_grid(empty_scene, tmp_path):
+    folder = _video_folder(tmp_path)
+    op, ctx = _import_operator(folder), _Context()
+    before = len(bpy.data.objects)
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert ctx.window_manager.handlers == [op] and ctx.window_manager.timers == 1
+    for kind in ("MOUSEMOVE", "LEFTMOUSE", "G"):
+        assert op.modal(ctx, _event(kind)) == {"PASS_THROUGH"}
+    assert _drive(op, ctx) == {"FINISHED"}
+    assert len(bpy.data.objects) == before + 1
+    s = bpy.context.active_object.swell
+    assert s.is_grid and (s.frames, s.rows, s.cols) == (6, 48, 64)
+    assert ctx.window_manager.timers == 0 and ctx.window_manager.progress[-1] == "end" and ctx.status[-1] is None
+    assert any("Reconstructed 6 frames" in msg for _, msg in op.reports)
+
+
+def test_esc_cancels_an_import_and_makes_nothing(empty_scene, tmp_path, monkeypatch):
+    mod = addon_module("operators.import_video")
+    real = mod.reconstruct
+
+    def slow(folder, params, cell_size, progress):
+        return real(folder, params, cell_size, lambda f, m: time.sleep(0.05) or progress(f, m))
+
+    monkeypatch.setattr(mod, "reconstruct", slow)
+    op, ctx = _import_operator(_video_folder(tmp_path, frames=12)), _Context()
+    before = (len(bpy.data.objects), len(bpy.data.meshes))
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert op.modal(ctx, _event("ESC")) == {"RUNNING_MODAL"}
+    assert _drive(op, ctx) == {"CANCELLED"}
+    assert (len(bpy.data.objects), len(bpy.data.meshes)) == before
+    assert any("cancelled" in msg and "nothing was changed" in msg for _, msg in op.reports)
+
+
+def test_a_bad_video_in_the_modal_import_names_the_file_and_makes_nothing(empty_scene, tmp_path):
+    op, ctx = _import_operator(_video_folder(tmp_path, bad=3)), _Context()
+    before = (len(bpy.data.objects), len(bpy.data.meshes))
+    assert op.start(ctx) == {"RUNNING_MODAL"}
+    assert _drive(op, ctx) == {"CANCELLED"}
+    kinds, msg = op.reports[-1]
+    assert kinds == {"ERROR"} and "frame_0004.png" in msg, msg
+    assert (len(bpy.data.objects), len(bpy.data.meshes)) == before
