@@ -1,5 +1,3 @@
-import threading
-import traceback
 from pathlib import Path
 
 import bpy
@@ -18,10 +16,10 @@ from ..swell_addon import (
     read_video,
     reconstruct_video,
 )
-from .common import fail
+from .common import WorkerJob, fail
 
 
-class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
+class SWELL_OT_import_video(WorkerJob, bpy.types.Operator, ImportHelper):
     """Reconstruct height fields from a top-down video of the sea (shape from shading) and make the animated
     grid; the video stays the grid's mask video (Esc cancels; a cancelled import makes nothing)"""
 
@@ -103,43 +101,17 @@ class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
 
     def start(self, context):
         """Start the worker thread, the timer and the modal handler."""
-        self._fraction, self._message, self._cancel = 0.0, "reading the frames", False
-        self._result, self._error = None, None
-        self._workspace = context.workspace
-        self._thread = threading.Thread(target=self._work, args=(self._folder(), self._params(), self.cell_size),
-                                        daemon=True)
-        self._thread.start()
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.progress_begin(0, 100)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def _work(self, folder, params, cell_size):
-        def progress(f, m):
-            self._fraction, self._message = 0.9 * f, m
-            return not self._cancel
-
-        try:
-            self._result = reconstruct(folder, params, cell_size, progress)
-        except BaseException as e:  # the main thread reports it; the thread never dies silently
-            if not isinstance(e, (SwellInputError, SwellCancelled, MemoryError)):
-                traceback.print_exc()
-            self._error = e
+        folder, params, cell_size = self._folder(), self._params(), self.cell_size
+        return self.start_worker(
+            context, lambda progress: reconstruct(folder, params, cell_size, lambda f, m: progress(0.9 * f, m)),
+            "reading the frames")
 
     def modal(self, context, event):
         """Esc cancels; the timer shows progress and, when the worker is done, makes the grid or reports; every
         other event goes on to Blender, so the rest of the UI keeps working meanwhile."""
-        if event.type == "ESC":
-            self._cancel = True
-            return {"RUNNING_MODAL"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        context.window_manager.progress_update(int(100 * self._fraction))
-        self._workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
-        if self._thread.is_alive():
-            return {"PASS_THROUGH"}
-        self._end_ui(context)
+        running = self.worker_step(context, event)
+        if running is not None:
+            return running
         if isinstance(self._error, SwellCancelled):
             self.report({"WARNING"}, "Import cancelled; nothing was changed")
             return {"CANCELLED"}
@@ -149,19 +121,6 @@ class SWELL_OT_import_video(bpy.types.Operator, ImportHelper):
             return fail(self, f"{self._folder()}: the reconstruction failed ({type(self._error).__name__}: "
                               f"{self._error}); nothing was changed")
         return self.finish(context, *self._result)
-
-    def cancel(self, context):
-        """Blender ends the operator from outside (a file is opened, the window closes): stop the worker and give
-        the UI back; nothing is made."""
-        self._cancel = True
-        self._end_ui(context)
-
-    def _end_ui(self, context):
-        if getattr(self, "_timer", None) is not None:
-            context.window_manager.event_timer_remove(self._timer)
-            context.window_manager.progress_end()
-            self._timer = None
-        self._workspace.status_text_set(None)
 
 
 def reconstruct(folder: Path, params: ReconstructParams, cell_size: float, progress):

@@ -1,4 +1,3 @@
-import threading
 import time
 import traceback
 
@@ -6,10 +5,10 @@ import bpy
 
 from ..blender import storage, synthesis
 from ..swell_addon import SwellCancelled, SwellInputError
-from .common import NeedsGrid, active_grid, fail
+from .common import NeedsGrid, WorkerJob, active_grid, fail
 
 
-class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
+class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
     """Bend the crest onto the target, fill the water it leaves, apply the height decay, and bake one shape key
     per frame (Esc cancels; a cancelled run changes nothing)"""
 
@@ -81,42 +80,16 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
             return fail(self, synthesis.failure(ob, e))
         self._ob_name, self._cache_id = ob.name, ob.swell.cache_id
         synthesis.RUNNING.add(self._cache_id)
-        self._workspace = context.workspace
         self._t0 = time.perf_counter()
-        self._fraction, self._message, self._cancel = 0.0, "starting", False
-        self._result, self._error = None, None
-        self._thread = threading.Thread(target=self._work, daemon=True)
-        self._thread.start()
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.progress_begin(0, 100)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def _work(self):
-        def progress(f, m):
-            self._fraction, self._message = f, m
-            return not self._cancel
-
-        try:
-            self._result = synthesis.run(self._inputs, progress)
-        except BaseException as e:  # whatever it is, the main thread reports it; the thread never dies silently
-            traceback.print_exc()
-            self._error = e
+        inputs = self._inputs
+        return self.start_worker(context, lambda progress: synthesis.run(inputs, progress), "starting")
 
     def modal(self, context, event):
         """Esc cancels; the timer shows progress and, when the worker is done, applies or reports; every other
         event goes on to Blender, so the viewport and the rest of the UI keep working meanwhile."""
-        if event.type == "ESC":
-            self._cancel = True
-            return {"RUNNING_MODAL"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        context.window_manager.progress_update(int(100 * self._fraction))
-        self._workspace.status_text_set(f"Coastal Swell: {self._message} ({100 * self._fraction:.0f}%) — Esc cancels")
-        if self._thread.is_alive():
-            return {"PASS_THROUGH"}
-        self._end_ui(context)
+        running = self.worker_step(context, event)
+        if running is not None:
+            return running
         if isinstance(self._error, SwellCancelled):
             self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
             return {"CANCELLED"}
@@ -130,16 +103,6 @@ class SWELL_OT_synthesize(NeedsGrid, bpy.types.Operator):
                               "changed")
         return self.finish(context, ob, self._result, self._inputs, self._t0)
 
-    def cancel(self, context):
-        """Blender ends the operator from outside (a file is opened, the window closes): stop the worker and give
-        the UI back; nothing is written."""
-        self._cancel = True
-        self._end_ui(context)
-
     def _end_ui(self, context):
-        if getattr(self, "_timer", None) is not None:
-            context.window_manager.event_timer_remove(self._timer)
-            context.window_manager.progress_end()
-            self._timer = None
-        self._workspace.status_text_set(None)
+        WorkerJob._end_ui(self, context)
         synthesis.RUNNING.discard(self._cache_id)

@@ -55,9 +55,18 @@ def _operator():
     cls = addon_module("operators.synthesize").SWELL_OT_synthesize
     op = types.SimpleNamespace(reports=[])
     op.report = lambda kind, msg: op.reports.append((set(kind), msg))
-    for name in ("start", "_work", "modal", "finish", "cancel", "_end_ui"):
-        setattr(op, name, types.MethodType(getattr(cls, name), op))
+    _bind(cls, op)
     return cls, op
+
+
+# the operator's own methods and its worker's (operators/common.py's WorkerJob), bound to a stand-in
+WORKER_METHODS = ("start", "modal", "finish", "cancel", "_end_ui", "start_worker", "worker_progress", "_run_worker",
+                  "worker_step")
+
+
+def _bind(cls, op, extra=()):
+    for name in WORKER_METHODS + tuple(extra):
+        setattr(op, name, types.MethodType(getattr(cls, name), op))
 
 
 def _event(kind):
@@ -190,8 +199,7 @@ def _import_operator(folder, **props):
                                light="GIVEN", azimuth=180.0, elevation=30.0, wave_height=0.5, frame_start=1,
                                storage="SHAPE_KEYS", **props)
     op.report = lambda kind, msg: op.reports.append((set(kind), msg))
-    for name in ("start", "_work", "modal", "finish", "cancel", "_end_ui", "_folder", "_params"):
-        setattr(op, name, types.MethodType(getattr(cls, name), op))
+    _bind(cls, op, ("_folder", "_params"))
     return op
 
 
