@@ -1,7 +1,7 @@
 from pathlib import Path
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..blender.grid_data import make_grid
@@ -45,6 +45,9 @@ class SWELL_OT_import_video(WorkerJob, bpy.types.Operator, ImportHelper):
     frame_start: IntProperty(name="Frame Start", default=1, description="Scene frame of the first video frame")
     storage: EnumProperty(name="Storage", items=STORAGE_ITEMS, default="AUTO",
                           description="Where the grid keeps its frames (the grid's Storage setting)")
+    # set when the artist opened the file browser: the import then runs on a worker thread (a script that
+    # calls the operator directly gets its grid before the call returns)
+    on_worker: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
 
     def draw(self, context):
         col = self.layout.column()
@@ -57,9 +60,13 @@ class SWELL_OT_import_video(WorkerJob, bpy.types.Operator, ImportHelper):
         for name in ("wave_height", "frame_start", "storage"):
             col.prop(self, name)
 
+    def invoke(self, context, event):
+        self.on_worker = not bpy.app.background and context.window is not None
+        return ImportHelper.invoke(self, context, event)
+
     def execute(self, context):
         # after the file browser, with a window: the reconstruction runs on a worker thread, Esc cancels
-        if not bpy.app.background and context.window is not None:
+        if self.on_worker and context.window is not None:
             return self.start(context)
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
