@@ -470,7 +470,7 @@ def default_margin(params: SwellParams, shape) -> int:
 
 @dataclass
 class BentFrame:
-    """One frame after the bend and the fill (see :func:`bend_frame`).
+    """One frame after the bend and the fill (see :func:`compose_bend`).
 
     Attributes
     ----------
@@ -482,11 +482,6 @@ class BentFrame:
         Where the moved wave's mask is now.
     crest : (H,) ndarray of float
         Its crest line now (NaN where the wave has none).
-    background : (H, W) ndarray of float32
-        The unblended fill, for the next frame's temporal term (blending what the next frame copies would
-        blur it a little more every frame).
-    sources, water : (H, W) ndarray
-        The fill's source map and where this frame is water, for the next frame.
     bent : bool
         Whether any row moved.
     seconds : dict of str to float
@@ -499,9 +494,6 @@ class BentFrame:
     hole: np.ndarray
     wave_mask: np.ndarray
     crest: np.ndarray
-    background: np.ndarray
-    sources: np.ndarray
-    water: np.ndarray
     bent: bool
     seconds: dict
     move: deform.Move | None = None
@@ -557,7 +549,7 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
     first row 0, 16, 0, 11): a bend that stops moving them there shows the water they hold jump back to where
     it was and forth again (the output changed 5× as much as the input from one frame to the next). Those
     rows go on with the crest for ``frames`` frames: their line the last one seen, moved on as the crest
-    travelled since, their cells the mask they had then (only where no other wave is now).
+    travelled since, their cells the mask they had then (the caller keeps them off the other waves).
 
     Returns ``(line, cells)``: ``(H,)`` columns, NaN where nothing is carried, and ``(H, W)`` bool; or None
     when no row is carried.
@@ -582,9 +574,7 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
         mask = skeleton.shift_columns(np.asarray(labels[j]) == wave, int(round(step)))
         mask[~take] = False
         cells = mask if cells is None else cells | mask
-    if cells is None:
-        return None
-    return line, cells & (np.asarray(labels[i]) == 0)
+    return None if cells is None else (line, cells)
 
 
 @dataclass
@@ -616,7 +606,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
     if carried is not None:
         line = np.where(np.isnan(line), carried[0], line)
-        moving = mine | carried[1]
+        moving = mine | (carried[1] & (labels == 0))  # never onto another wave
     # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
     # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
@@ -642,21 +632,10 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
                      {"deform": t1 - t0, "holefill": time.perf_counter() - t1})
 
 
-def bend_frame(height, labels, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
-    """Frame ``i`` of the bend: the wave moved by its row offsets (eq. 9–10), the water it left filled
-    (eq. 11–13), the two composited. ``labels`` are the frame's wave ids; ``prev_*`` the previous frame's fill."""
-    return finish_bend(prepare_bend(height, labels, i, plan), i, plan, prev_out=prev_out, sources=sources,
-                       prev_water=prev_water)
-
-
-def finish_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None) -> BentFrame:
-    """The fill of a prepared frame (it reads the frame before: ``prev_*``) and the composite."""
-    return compose_bend(p, plan, *fill_bend(p, i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water))
-
-
 def fill_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None):
-    """The fill of a prepared frame: ``(background, sources, seconds)``, the unblended fill and its source map
-    (what the next frame's fill reads) and the time it took."""
+    """The fill of a prepared frame (eq. 11–13): ``(background, sources, seconds)``, the unblended fill and its
+    source map (what the next frame's fill reads: blending what it copies would blur it a little more every
+    frame) and the time it took. ``prev_*``: the frame before's, and where it was water."""
     params, mv = plan.params, p.move
     t0 = time.perf_counter()
     # the fill synthesises the water behind the wave; the moved wave is then laid over it
@@ -667,7 +646,7 @@ def fill_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev
     return background, sources, time.perf_counter() - t0
 
 
-def compose_bend(p: _Prepared, plan: _Bend, background, sources, fill_seconds) -> BentFrame:
+def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFrame:
     """The moved wave laid over the filled water, seamed: the frame's :class:`BentFrame`."""
     mv, height = p.move, p.height
     t0 = time.perf_counter()
@@ -679,8 +658,7 @@ def compose_bend(p: _Prepared, plan: _Bend, background, sources, fill_seconds) -
     wave_mask = mv.shift_mask(p.mine)
     seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t0),
                "holefill": p.seconds["holefill"] + fill_seconds}
-    return BentFrame(out, mv.hole, wave_mask, p.crest, background, sources, p.calm | mv.hole,
-                     bool(mv.active.any()), seconds, mv)
+    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv)
 
 
 class _Done:
@@ -708,8 +686,8 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         labels = sk.labels[i]
         return prepare_bend(heights[i], labels, i, plan) if np.any(labels == plan.wave) else None
 
-    def finish(i, p, filled):
-        f = None if p is None else compose_bend(p, plan, *filled)
+    def finish(i, p, background, seconds):
+        f = None if p is None else compose_bend(p, plan, background, seconds)
         return f, (None if after is None else after(i, f))
 
     waiting = deque()
@@ -717,12 +695,14 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         for i in range(n):
             p = ready[i]
             if p is None:
-                filled = None
+                took = None
                 prev_out, prev_water = heights[i], sk.labels[i] == 0
             else:
-                filled = fill_bend(p, i, plan, prev_out=prev_out, sources=sources, prev_water=prev_water)
-                prev_out, sources, prev_water = filled[0], filled[1], p.calm | p.move.hole
-            waiting.append((i, pool.submit(finish, i, p, filled) if pool is not None else _Done(finish(i, p, filled))))
+                prev_out, sources, took = fill_bend(p, i, plan, prev_out=prev_out, sources=sources,
+                                                    prev_water=prev_water)
+                prev_water = p.calm | p.move.hole
+            job = (i, p, prev_out, took)
+            waiting.append((i, pool.submit(finish, *job) if pool is not None else _Done(finish(*job))))
             while waiting and (len(waiting) > 1 or i == n - 1):
                 j, job = waiting.popleft()
                 f, extra = job.result()
