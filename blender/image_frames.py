@@ -9,6 +9,13 @@ stack, reads the current frame's pixel of each vertex (Image Texture, closest pi
 Time, all in integer maths), moves the vertex up by its height and stores the ``foam`` and ``velocity``
 attributes the material, motion blur and the exporters read. No shape keys and no Python at render time.
 
+Farm packers take the paths Blender reports, and Blender reports an image sequence as its first file: BAT 2
+(the packer Flamenco uses) packs only that one. So the tree also holds, unlinked and never evaluated, a *tiled*
+image whose path is ``frame<UDIM>.exr`` in the same folder: packers expand ``<UDIM>`` to every file that fits
+(``frame*.exr``, all the frames), and its one tile, ``frame1001.exr``, is a one-pixel file written with the
+frames, so that *Report Missing Files* finds it there. The frames' own names (``frame_0001.exr``) never match
+the tile's.
+
 Blender keeps the frames it has loaded in its image cache (up to Preferences > System > Memory Cache Limit);
 while the add-on is enabled, a frame-change handler frees all but the frame shown, so that memory does not grow
 with the shot's length.
@@ -32,6 +39,8 @@ from . import cache, frame_data, grid
 MODIFIER = "Swell Frames"
 OWNER = "swell_frames"  # custom property: an image or node tree the add-on made for one grid's frames
 CHANNELS = ("R", "G", "B")  # height, foam, velocity
+ALL_FRAMES = "frame<UDIM>.exr"  # the tiled image's path in the frames folder: a packer globs it to frame*.exr
+TILE_FILE = "frame1001.exr"  # its one tile (UDIM 1001), a single pixel: the path the pattern names exists
 
 
 def uses_images(ob) -> bool:
@@ -71,6 +80,7 @@ def prepare(context, ob, frames, video=None, progress=None) -> Prepared:
     try:
         partial.mkdir(parents=True)
         n = len(frames)
+        write_exr_channels(partial / TILE_FILE, {c: np.zeros((1, 1), np.float32) for c in CHANNELS})
         for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps, video=video)):
             # Blender's image rows run bottom to top: the file's first row is the grid's last
             layers = (frames[i], foam, velocity)
@@ -100,7 +110,9 @@ def commit(context, ob, prepared: Prepared) -> None:
     try:
         image = _sequence_image(ob, prepared)
         made.append(image)
-        tree = _new_tree(ob, image, frame_start=s.frame_start, frames=prepared.frames,
+        every = _all_frames_image(ob, prepared)
+        made.append(every)
+        tree = _new_tree(ob, image, every, frame_start=s.frame_start, frames=prepared.frames,
                          cols=s.cols, rows=s.rows, scale=s.height_scale)
         made.append(tree)
         if mod is None:
@@ -180,19 +192,17 @@ def write_frame(ob, i: int, height: np.ndarray) -> None:
     ob.update_tag()
 
 
-def image_of(ob):
-    """The grid's frame sequence image, or None."""
+def image_of(ob, node: str = "frames"):
+    """The grid's frame sequence image (``node="all frames"``: the tiled image for packers), or None."""
     mod = ob.modifiers.get(MODIFIER)
     tree = mod.node_group if mod is not None else None
-    node = tree.nodes.get("frames") if tree is not None else None
-    return node.inputs["Image"].default_value if node is not None else None
+    found = tree.nodes.get(node) if tree is not None else None
+    return found.inputs["Image"].default_value if found is not None else None
 
 
 def repoint(ob, blend: str | None = None) -> None:
-    """Point the grid's image at its frames folder as seen from ``blend`` (relative once the file is saved)."""
-    image = image_of(ob)
-    if image is not None:
-        image.filepath = _shown(frame_file(folder_for(ob, ob.swell.frames_token, blend), 0))
+    """Point the grid's images at its frames folder as seen from ``blend`` (relative once the file is saved)."""
+    _point(ob, _shown(frame_file(folder_for(ob, ob.swell.frames_token, blend), 0)))
 
 
 @persistent
@@ -218,10 +228,8 @@ def save_beside(ob, before: str, target: str) -> None:
         shutil.rmtree(partial, ignore_errors=True)
         shutil.copytree(src, partial)
         os.replace(partial, dst)
-    image = image_of(ob)
-    if image is not None:
-        base = os.path.dirname(before) if before else os.path.dirname(target)
-        image.filepath = "//" + Path(os.path.relpath(frame_file(dst, 0), base)).as_posix()
+    base = os.path.dirname(before) if before else os.path.dirname(target)
+    _point(ob, "//" + Path(os.path.relpath(frame_file(dst, 0), base)).as_posix())
 
 
 def prune(ob, keep: int) -> None:
@@ -244,6 +252,16 @@ def unregister():
         bpy.app.handlers.frame_change_post.remove(free_cached_frames)
 
 
+def _point(ob, first: str) -> None:
+    """Set the sequence image's path to ``first`` (its first frame file, as Blender shows it) and the tiled
+    image's to the pattern beside it."""
+    image, every = image_of(ob), image_of(ob, "all frames")
+    if image is not None:
+        image.filepath = first
+    if every is not None:  # a string, not a Path: on Windows a Path reads Blender's "//" as a network share
+        every.filepath = first[:max(first.rfind("/"), first.rfind("\\")) + 1] + ALL_FRAMES
+
+
 def _shown(path: Path) -> str:
     return bpy.path.relpath(str(path)) if bpy.data.filepath else str(path)
 
@@ -259,6 +277,15 @@ def _sequence_image(ob, prepared: Prepared):
     return image
 
 
+def _all_frames_image(ob, prepared: Prepared):
+    image = bpy.data.images.new(f"{ob.name} Swell Frames (all, for packers)", 1, 1, float_buffer=True)
+    image[OWNER] = True
+    image.filepath = _shown(prepared.folder / ALL_FRAMES)  # before the source: a tiled image scans its folder
+    image.source = "TILED"
+    image.colorspace_settings.name = "Non-Color"
+    return image
+
+
 def _remove_tree(tree) -> None:
     if not tree.get(OWNER) or tree.users > 0:
         return
@@ -269,13 +296,17 @@ def _remove_tree(tree) -> None:
             bpy.data.images.remove(image)
 
 
-def _new_tree(ob, image, **layout):
+def _new_tree(ob, image, every, **layout):
     tree = bpy.data.node_groups.new(f"{ob.name} Swell Frames", "GeometryNodeTree")
     tree[OWNER] = True
     try:
         tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
         tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
         _build(tree, image, **layout)
+        packers = tree.nodes.new("GeometryNodeImageTexture")  # linked to nothing: never evaluated
+        packers.name, packers.label = "all frames", "every frame file, for farm packers (not evaluated)"
+        packers.inputs["Image"].default_value = every
+        packers.location = (0, -400)
     except BaseException:
         bpy.data.node_groups.remove(tree)
         raise

@@ -189,11 +189,6 @@ def test_a_bat_pack_of_an_image_sequence_shot_renders_elsewhere_without_the_add_
     """The farm's packer takes the frames along: the pack, moved, renders with no add-on as the original."""
     import blender_asset_tracer
 
-    if int(blender_asset_tracer.__version__.split(".")[0]) >= 2:
-        # BAT 2 (Python >= 3.12) takes the paths Blender reports and expands only UDIM tiles and folders: of an
-        # image sequence it packs the first frame (measured here: 1 of 12 files). The README says so.
-        pytest.skip("BAT 2 packs only the first file of an image sequence")
-
     sys.path.insert(0, str(Path(__file__).parent))
     from render_saved import preview_settings
 
@@ -204,7 +199,14 @@ def test_a_bat_pack_of_an_image_sequence_shot_renders_elsewhere_without_the_add_
     blend = tmp_path / "shot" / "shot.blend"
     blend.parent.mkdir()
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    owner = addon_module("blender.image_frames").OWNER
+    for image in (im for im in bpy.data.images if im.get(owner)):  # Report Missing Files finds their files
+        assert Path(bpy.path.abspath(image.filepath).replace("<UDIM>", "1001")).is_file(), image.filepath
     bat = [str(Path(sys.executable).with_name("bat"))]
+    if int(blender_asset_tracer.__version__.split(".")[0]) >= 2:
+        # BAT 2 (Python >= 3.12) reads its arguments after "--", and it packs only the paths Blender reports: of
+        # an image sequence its first file, so every frame goes along only through the tiled image's pattern
+        bat.append("--")
     packed = subprocess.run([*bat, "pack", str(blend), str(tmp_path / "pack")], capture_output=True, text=True,
                             timeout=300)
     assert packed.returncode == 0, (packed.stderr or packed.stdout)[-2000:]
