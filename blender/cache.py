@@ -13,13 +13,18 @@ its own) or, for an unsaved file, in the extension's user cache under the sessio
 (kept after Blender quits or crashes, for Recover Last Session and Auto Save; removed at a later start once
 their Blender is gone and they are ``ORPHAN_DAYS`` old).
 Each file records its grid's id and sequence shape, checked on every load: a mismatch is an error, never
-wrong heights. Arrays are kept in memory too (the slider's preview does not touch the disk), keyed by file and
-dropped when the file on disk changes or another .blend is opened.
+wrong heights. The files are uncompressed zips, so a large array is read by mapping its bytes in the file
+(``np.memmap``, read-only): a grid's sequences take page cache the system can drop, not Blender's own
+memory, and the slider's preview reads one frame. The maps are kept, keyed by file, and dropped when the file
+on disk changes or another .blend is opened. A file is never rewritten in place (a new file replaces it), so a
+map always sees the bytes it was made from. On Windows, where a mapped file cannot be replaced or deleted,
+the arrays are read into memory instead.
 """
 
 import os
 import re
 import shutil
+import struct
 import tempfile
 import time
 import uuid
@@ -45,6 +50,8 @@ SESSION = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
 _SESSION_RE = re.compile(r"^(\d+)-[0-9a-f]{8}_")
 
 _MEMORY: dict = {}  # path -> (stamp of the file when read, {name: array})
+MAP_BYTES = 1 << 20  # arrays this large are mapped from their file, not read (see the module's docstring)
+_CAN_MAP = os.name != "nt"
 _SAVING: dict = {}  # the .blend path before a save and the ids given anew, for save_post
 
 
@@ -138,8 +145,7 @@ def _read(ob, path: Path) -> dict:
         data = held[1]
     else:
         try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
+            data = read_npz(path)
         except (OSError, ValueError, zipfile.BadZipFile) as e:
             raise SwellInputError(f"{ob.name}: its cache file {path} cannot be read ({e}); import again") from e
         _MEMORY[key] = (stamp, data)
@@ -247,7 +253,10 @@ def _write(ob, path: Path, arrays: dict) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)  # a disk that filled up keeps no half-written file
         raise
-    _MEMORY[str(path)] = (_stamp(path), data)
+    if _CAN_MAP:
+        _MEMORY.pop(str(path), None)  # read back as maps: the arrays just written leave memory with their writer
+    else:
+        _MEMORY[str(path)] = (_stamp(path), data)
     _evict()
 
 
@@ -272,6 +281,40 @@ def write_npz(path: Path, arrays: dict) -> None:
             with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
                 npy_format.write_array_header_2_0(f, npy_format.header_data_from_array_1_0(a))
                 f.write(memoryview(a.reshape(-1).view(np.uint8)))
+
+
+def read_npz(path: Path, *, map_bytes: int | None = None) -> dict:
+    """The arrays of an ``.npz`` file written by :func:`write_npz`: those of at least ``map_bytes`` (default
+    ``MAP_BYTES``; never on Windows) as read-only maps of the file, the rest read. A compressed member is read."""
+    map_bytes = MAP_BYTES if map_bytes is None else map_bytes
+    data = {}
+    with open(path, "rb") as f, zipfile.ZipFile(f) as zf:
+        for info in zf.infolist():
+            name = info.filename.removesuffix(".npy")
+            if _CAN_MAP and info.compress_type == zipfile.ZIP_STORED and info.file_size >= map_bytes:
+                data[name] = _map_member(path, f, info)
+            else:
+                with zf.open(info) as member:
+                    data[name] = npy_format.read_array(member, allow_pickle=False)
+    return data
+
+
+def _map_member(path: Path, f, info: zipfile.ZipInfo) -> np.ndarray:
+    f.seek(info.header_offset)
+    local = f.read(30)
+    if local[:4] != b"PK\x03\x04":
+        raise ValueError(f"member {info.filename} has no local header")
+    name_len, extra_len = struct.unpack("<HH", local[26:30])
+    f.seek(info.header_offset + 30 + name_len + extra_len)
+    version = npy_format.read_magic(f)
+    read_header = npy_format.read_array_header_1_0 if version == (1, 0) else npy_format.read_array_header_2_0
+    shape, fortran, dtype = read_header(f)
+    if dtype.hasobject:
+        raise ValueError(f"member {info.filename} holds Python objects")
+    if int(np.prod(shape, dtype=np.int64)) == 0:
+        return np.zeros(shape, dtype)
+    mapped = np.memmap(path, dtype=dtype, mode="r", offset=f.tell(), shape=shape, order="F" if fortran else "C")
+    return np.asarray(mapped)  # a plain read-only array (the map stays open while it is used)
 
 
 def grids():

@@ -4,7 +4,7 @@ import traceback
 import bpy
 
 from ..blender import storage, synthesis
-from ..swell_addon import SwellCancelled, SwellInputError
+from ..swell_addon import SwellCancelled, SwellInputError, release_freed_memory
 from .common import NeedsGrid, WorkerJob, active_grid, fail
 
 
@@ -35,7 +35,10 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         except Exception as e:  # a bug or a library failure: said plainly, the scene untouched
             traceback.print_exc()
             return fail(self, synthesis.failure(ob, e))
-        return self.finish(context, ob, res, inputs, t0)
+        outcome = self.finish(context, ob, res, inputs, t0)
+        del res, inputs
+        release_freed_memory()
+        return outcome
 
     def finish(self, context, ob, res, inputs, t0):
         wm = context.window_manager
@@ -101,7 +104,11 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         if ob is None or ob.swell.cache_id != self._cache_id:
             return fail(self, f"{self._ob_name}: the grid was deleted or replaced during synthesis; nothing was "
                               "changed")
-        return self.finish(context, ob, self._result, self._inputs, self._t0)
+        res, inputs, self._result, self._inputs = self._result, self._inputs, None, None
+        outcome = self.finish(context, ob, res, inputs, self._t0)
+        del res, inputs
+        release_freed_memory()
+        return outcome
 
     def _end_ui(self, context):
         WorkerJob._end_ui(self, context)

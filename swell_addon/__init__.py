@@ -32,6 +32,7 @@ from .memory import (  # noqa: E402
     IMPORT_BYTES_PER_CELL,
     LOAD_BYTES_PER_CELL,
     check_memory,
+    release_freed_memory,
 )
 from .params import default, help_text  # noqa: E402
 from .pipeline import SwellParams, SynthResult, default_margin, nearest_wave, synthesize  # noqa: E402
@@ -52,7 +53,7 @@ __all__ = [
     "extract", "foam_and_velocity", "frame_wave", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
-    "read_exr_channel", "read_video", "reconstruct_video",
+    "read_exr_channel", "read_video", "reconstruct_video", "release_freed_memory",
     "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize",
     "vertical_fov", "worker_threads",
     "write_exr_channels",

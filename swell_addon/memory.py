@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
+import sys
+
 import numpy as np
 
 from .errors import SwellInputError
@@ -35,3 +38,21 @@ def check_memory(shape, *, bytes_per_cell: int = BYTES_PER_CELL, what: str = "jo
 def available_memory():
     """Bytes of memory free for a new job (None where the system does not say)."""
     return free_memory()
+
+
+def release_freed_memory() -> bool:
+    """Give the memory a finished job freed back to the system; True if the C library could.
+
+    glibc keeps the heap pages a process frees for its own reuse, so after a synthesis Blender would hold on to
+    its working memory (tens of MB on a 64-frame 200x240 grid, more with worker threads, each with its own
+    arena). ``malloc_trim`` hands them back. A no-op off glibc (macOS, Windows, musl).
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        trim = ctypes.CDLL(None).malloc_trim  # the process's own C library
+    except (OSError, AttributeError):
+        return False
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    trim(0)
+    return True

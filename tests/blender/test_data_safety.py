@@ -162,7 +162,8 @@ def test_caches_leave_memory_when_another_file_opens_and_a_changed_file_wins(tmp
     # the file changes on disk (another Blender wrote it): the next load reads it, not the copy in memory
     data = dict(np.load(path))
     data["source"] = data["source"] + np.float32(1.0)
-    cache().write_npz(path, data)
+    cache().write_npz(path.with_suffix(".new"), data)  # as the add-on writes: a new file replaces the old
+    os.replace(path.with_suffix(".new"), path)
     os.utime(path, ns=(1, 1))
     np.testing.assert_array_equal(source(ob), sample_heights(0) + np.float32(1.0))
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "x.blend"))

@@ -119,32 +119,26 @@ import gc, sys
 import bpy
 bpy.ops.wm.read_homefile(use_empty=True)
 kind, frames = sys.argv[1], int(sys.argv[2])
-cache = sys.modules["bl_ext.user_default.coastal_swell.blender.cache"]
-def rss():
-    return next(int(ln.split()[1]) * 1024 for ln in open("/proc/self/status") if ln.startswith("VmRSS"))
-def held():
-    return sum(a.nbytes for _, d in cache._MEMORY.values() for a in d.values() if hasattr(a, "nbytes"))
+def own():  # Blender's own memory: the file pages of the mapped caches are the system's to drop, not counted
+    return next(int(ln.split()[1]) * 1024 for ln in open("/proc/self/status") if ln.startswith("RssAnon"))
 gc.collect()
-start = rss()
+start = own()
 bpy.ops.swell.load_sample(rows=200, cols=240, frames=frames, seed=0, storage=kind)
-gc.collect()
-grid = rss() - start - held()  # the grid and its frames, less the add-on's arrays
 ob = bpy.context.active_object
 ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
 assert bpy.ops.swell.synthesize() == {"FINISHED"}
-gc.collect()
-before_play = rss()
 for f in range(1, frames + 1):  # play the whole shot once
     bpy.context.scene.frame_set(f)
     bpy.context.evaluated_depsgraph_get()
+ob.swell.decay_ratio = 0.5  # the slider previews a frame from the cached result
 gc.collect()
-print("MEMORY", (grid + rss() - before_play) / 2**20)
+print("MEMORY", (own() - start) / 2**20)
 """
 
 
 def _blender_memory(kind, frames, tmp_path):
-    """MB a grid of ``frames`` frames takes in a fresh Blender, less the add-on's own arrays, plus what one play
-    of its synthesized shot adds (the synthesis's own working memory, the same for both storages, left out)."""
+    """MB a grid of ``frames`` frames takes in a fresh Blender once synthesized and played, the add-on's cached
+    arrays included."""
     script = tmp_path / "probe.py"
     script.write_text("import sys\nsys.path[:0] = " + json.dumps([str(Path(__file__).parent)]) +
                       "\nimport conftest\n" + _MEMORY_PROBE)
@@ -159,7 +153,7 @@ def _blender_memory(kind, frames, tmp_path):
 def test_an_image_sequence_keeps_blenders_memory_flat_as_the_shot_gets_longer(tmp_path):
     grown = {kind: _blender_memory(kind, 64, tmp_path) - _blender_memory(kind, 16, tmp_path)
              for kind in ("SHAPE_KEYS", "IMAGE_SEQUENCE")}
-    print("grown MB", grown)
+    print("grown MB", grown)  # e.g. {'SHAPE_KEYS': 72, 'IMAGE_SEQUENCE': 2}
     keys_bytes = 48 * 200 * 240 * 24 / 2**20  # 48 more frames of shape keys: 53 MB
     assert grown["SHAPE_KEYS"] > 0.5 * keys_bytes, grown
     assert grown["IMAGE_SEQUENCE"] < 0.15 * keys_bytes, grown
