@@ -6,8 +6,9 @@ Each run is a fresh Blender (the ``bpy`` wheel of the running Python, the add-on
 Blender tests do): Load Sample Swell (200×240), Synthesize (formula target, 6 deform frames), every frame
 played once, the decay slider moved. Memory is the process's anonymous resident memory (``RssAnon``, Linux):
 what Blender itself holds, not the file pages of the mapped caches, which the system can drop. ``--unmapped``
-measures the add-on as it was before its caches were mapped: arrays read into memory, no ``malloc_trim``.
-Prints one JSON line per run: storage, frames, MB after the load and at the end.
+measures the add-on as it was before its caches were mapped: arrays read into memory, the synthesis's sequences
+in memory, no ``malloc_trim``. Prints one JSON line per run: storage, frames, MB after the load, the synthesis's
+peak (sampled every 2 ms), MB at the end, and the sequence's own size.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 PROBE = """
-import gc, json, sys
+import gc, json, sys, threading, time
 sys.path[:0] = [{tests!r}]
 import conftest  # installs and enables the add-on, as in the Blender tests
 import bpy
@@ -37,14 +38,24 @@ bpy.ops.swell.load_sample(rows=200, cols=240, frames={frames}, seed=0, storage={
 gc.collect(); loaded = own() - start
 ob = bpy.context.active_object
 ob.swell.target_source, ob.swell.deform_frames = "FORMULA", 6
+peak, done = [own()], threading.Event()
+def sample():  # the synthesis's peak, every 2 ms
+    while not done.is_set():
+        peak[0] = max(peak[0], own())
+        time.sleep(0.002)
+watcher = threading.Thread(target=sample)
+watcher.start()
 assert bpy.ops.swell.synthesize() == {{"FINISHED"}}
+done.set(); watcher.join()
 for f in range(1, {frames} + 1):
     bpy.context.scene.frame_set(f)
     bpy.context.evaluated_depsgraph_get()
 ob.swell.decay_ratio = 0.5
 gc.collect()
 print("RESULT", json.dumps({{"storage": {storage!r}, "frames": {frames}, "unmapped": {unmapped!r},
-                             "after_load_mb": round(loaded, 1), "at_end_mb": round(own() - start, 1)}}))
+                             "after_load_mb": round(loaded, 1), "synthesis_peak_mb": round(peak[0] - start, 1),
+                             "at_end_mb": round(own() - start, 1),
+                             "sequence_mb": round({frames} * 200 * 240 * 4 / 2**20, 1)}}))
 """
 
 

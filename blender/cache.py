@@ -317,6 +317,53 @@ def _map_member(path: Path, f, info: zipfile.ZipInfo) -> np.ndarray:
     return np.asarray(mapped)  # a plain read-only array (the map stays open while it is used)
 
 
+SCRATCH_SUFFIX = ".synthesizing"
+
+
+def can_scratch() -> bool:
+    """Whether a synthesis keeps its sequences on files here (see :func:`new_scratch`)."""
+    return _CAN_MAP and hasattr(os, "posix_fallocate")
+
+
+def new_scratch(ob) -> Path | None:
+    """A new folder beside the grid's cache for the sequences of a synthesis in progress (see
+    :func:`scratch_allocator`), or None where a synthesis keeps them in memory: where files cannot be given their
+    disk space ahead (``os.posix_fallocate``; a write into a mapped file on a full disk kills the process) or
+    mapped files cannot be deleted (Windows). Folders a crashed run left for this grid are removed first."""
+    if not can_scratch():
+        return None
+    folder, prefix = _grid_dir(ob)
+    for stale in folder.glob(f"{prefix}{ob.swell.cache_id}_*{SCRATCH_SUFFIX}"):
+        shutil.rmtree(stale, ignore_errors=True)
+    scratch = folder / f"{prefix}{ob.swell.cache_id}_{new_id()}{SCRATCH_SUFFIX}"
+    scratch.mkdir(parents=True)
+    return scratch
+
+
+def scratch_allocator(scratch: Path, name: str):
+    """``allocate(array, shape, dtype)`` for :func:`swell_addon.synthesize`: each sequence a ``.npy`` file in
+    ``scratch``, its disk space taken before it is mapped; no space is a :class:`SwellInputError` naming the
+    folder (``name``: the grid's, for the message). Runs on the synthesis's worker thread: no bpy."""
+    def allocate(array, shape, dtype):
+        path = scratch / f"{array}.npy"
+        out = npy_format.open_memmap(path, mode="w+", dtype=dtype, shape=tuple(shape))
+        try:
+            with open(path, "r+b") as f:
+                os.posix_fallocate(f.fileno(), 0, os.path.getsize(path))
+        except OSError as e:
+            del out
+            raise SwellInputError(f"{name}: no disk space for the synthesis's working files in {scratch} "
+                                  f"({os.path.getsize(path) / 2**20:.0f} MB for its {array}: {e.strerror}); "
+                                  "free some space or use fewer frames. Nothing was changed") from e
+        return out
+    return allocate
+
+
+def discard_scratch(scratch: Path | None) -> None:
+    if scratch is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def grids():
     return [o for o in bpy.data.objects if o.type == "MESH" and o.swell.is_grid and o.swell.cache_id]
 

@@ -14,7 +14,9 @@ def gather(context, ob):
     """Everything the pipeline needs, read from Blender on the main thread."""
     heights = source_heights(ob)
     extra = FRAME_DATA_BYTES_PER_CELL if storage.wants_foam(ob) else 0  # the shot's foam and velocity, rewritten
-    check_memory(heights.shape, bytes_per_cell=BYTES_PER_CELL + extra, what="synthesis")  # before the worker
+    # before the worker; with its sequences on files the run itself holds a few frames (the core checks those)
+    own = 0 if cache.can_scratch() else BYTES_PER_CELL
+    check_memory(heights.shape, bytes_per_cell=own + extra, what="synthesis")
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
     sk = cached_skeleton(ob, heights.shape)
@@ -23,7 +25,14 @@ def gather(context, ob):
         tgt = target_columns(ob, context)
     # the last result is replaced by this run; out of memory meanwhile, it stays on disk if the run fails
     cache.release_result(ob)
-    return heights, params, video, tgt, sk, dry_land(ob)
+    # the run's sequences go to files (page cache, not Blender's memory), removed by discard() when it ends
+    return heights, params, video, tgt, sk, dry_land(ob), (cache.new_scratch(ob), ob.name)
+
+
+def discard(inputs) -> None:
+    """Remove the working files of a synthesis that has ended (applied, failed or cancelled)."""
+    if inputs is not None:
+        cache.discard_scratch(inputs[6][0])
 
 
 RUNNING: set = set()  # cache ids of the grids a modal synthesis is working on
@@ -90,9 +99,10 @@ def failure(ob, err) -> str:
 
 
 def run(inputs, progress):
-    heights, params, video, tgt, sk, land = inputs
+    heights, params, video, tgt, sk, land, (scratch, name) = inputs
+    allocate = None if scratch is None else cache.scratch_allocator(scratch, name)
     return synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
-                      lazy_decay=True, land=land)
+                      lazy_decay=True, land=land, allocate=allocate)
 
 
 def summary(res, seconds):

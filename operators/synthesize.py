@@ -7,6 +7,8 @@ from ..blender import storage, synthesis
 from ..swell_addon import SwellCancelled, SwellInputError, release_freed_memory
 from .common import NeedsGrid, WorkerJob, active_grid, fail
 
+CANCEL_WAIT_S = 30.0  # the longest a cancel from outside waits for the worker to stop; one frame takes < 1 s
+
 
 class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
     """Bend the crest onto the target, fill the water it leaves, apply the height decay, and bake one shape key
@@ -18,10 +20,23 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
 
     def execute(self, context):
         ob = active_grid(context)
-        wm = context.window_manager
         t0 = time.perf_counter()
         try:
             inputs = synthesis.gather(context, ob)
+        except SwellInputError as e:
+            return fail(self, e)
+        except Exception as e:
+            traceback.print_exc()
+            return fail(self, synthesis.failure(ob, e))
+        try:
+            return self._run_here(context, ob, inputs, t0)
+        finally:
+            synthesis.discard(inputs)
+            release_freed_memory()
+
+    def _run_here(self, context, ob, inputs, t0):
+        wm = context.window_manager
+        try:
             wm.progress_begin(0, 100)
             try:
                 res = synthesis.run(inputs, lambda f, m: wm.progress_update(int(100 * f)) or True)
@@ -35,10 +50,7 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         except Exception as e:  # a bug or a library failure: said plainly, the scene untouched
             traceback.print_exc()
             return fail(self, synthesis.failure(ob, e))
-        outcome = self.finish(context, ob, res, inputs, t0)
-        del res, inputs
-        release_freed_memory()
-        return outcome
+        return self.finish(context, ob, res, inputs, t0)
 
     def finish(self, context, ob, res, inputs, t0):
         wm = context.window_manager
@@ -93,6 +105,15 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         running = self.worker_step(context, event)
         if running is not None:
             return running
+        inputs, self._inputs = self._inputs, None
+        try:
+            return self._conclude(context, inputs)
+        finally:
+            synthesis.discard(inputs)
+            release_freed_memory()
+
+    def _conclude(self, context, inputs):
+        """Report the worker's error, or apply its result (on the main thread)."""
         if isinstance(self._error, SwellCancelled):
             self.report({"WARNING"}, "Synthesis cancelled; nothing was changed")
             return {"CANCELLED"}
@@ -104,11 +125,14 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         if ob is None or ob.swell.cache_id != self._cache_id:
             return fail(self, f"{self._ob_name}: the grid was deleted or replaced during synthesis; nothing was "
                               "changed")
-        res, inputs, self._result, self._inputs = self._result, self._inputs, None, None
-        outcome = self.finish(context, ob, res, inputs, self._t0)
-        del res, inputs
-        release_freed_memory()
-        return outcome
+        res, self._result = self._result, None
+        return self.finish(context, ob, res, inputs, self._t0)
+
+    def cancel(self, context):
+        """Blender ends the run from outside: the worker stops (at its next frame), and its working files go."""
+        WorkerJob.cancel(self, context)
+        self._thread.join(CANCEL_WAIT_S)  # it would go on writing into the folder being removed
+        synthesis.discard(self._inputs)
 
     def _end_ui(self, context):
         WorkerJob._end_ui(self, context)

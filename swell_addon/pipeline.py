@@ -239,7 +239,7 @@ def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
 
 def synthesize(seq, params: SwellParams | None = None, frames=None, target=None, progress=None,
                skeleton_result: skeleton.SkeletonResult | None = None, lazy_decay: bool = False,
-               land=None) -> SynthResult:
+               land=None, allocate=None) -> SynthResult:
     """Run the pipeline on a sequence.
 
     Parameters
@@ -259,6 +259,10 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         whole decayed sequence here; saves a copy of the sequence in memory.
     land : (H, W) or (T, H, W) ndarray of bool, optional
         Dry cells, never part of a wave (``seq.land`` when ``seq`` carries one).
+    allocate : callable(name, shape, dtype) -> writable ndarray, optional
+        Where the run's whole sequences are kept (``"deformed"``, ``"out_labels"``, ``"video"`` and, when no
+        ``skeleton_result`` is given, the skeleton's ``"labels"``): e.g. ``numpy.lib.format.open_memmap`` on
+        files, so that they take the system's page cache rather than the process's memory. Default: memory.
 
     Returns
     -------
@@ -274,10 +278,15 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     if land is None and isinstance(seq, HeightSequence):
         land = seq.land
     params = (params or SwellParams()).validate(heights.shape[1:])
-    check_memory(heights.shape)
-    t_total = time.perf_counter()
     n = heights.shape[0]
+    # with the sequences on files, the run holds a few frames' working arrays (as synthesize_stream does)
+    check_memory(heights.shape if allocate is None else (min(n, 8),) + heights.shape[1:])
+    t_total = time.perf_counter()
     seconds = dict.fromkeys(("skeleton", "deform", "holefill", "decay"), 0.0)
+    on_files = allocate is not None
+    if allocate is None:
+        def allocate(name, shape, dtype):
+            return np.empty(shape, dtype)
 
     def report(fraction, message):
         if progress is not None and progress(min(max(fraction, 0.0), 1.0), message) is False:
@@ -286,16 +295,18 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     t0 = time.perf_counter()
     if skeleton_result is None:
         skeleton_result = skeleton.extract(heights, video=frames, land=land, params=params.skeleton,
-                                           progress=lambda f, m: report(0.3 * f, m))
+                                           progress=lambda f, m: report(0.3 * f, m),
+                                           labels_out=allocate("labels", heights.shape, np.int32) if on_files
+                                           else None)
     seconds["skeleton"] = time.perf_counter() - t0
     sk = skeleton_result
-    out_labels = sk.labels.copy()
-    out_skel = {w: s.copy() for w, s in sk.skeletons.items()}
+    out_labels = _copied(allocate, "out_labels", sk.labels)
+    out_skel = {w: np.array(s, np.float64) for w, s in sk.skeletons.items()}
     # nothing is written into ``deformed`` unless a wave moves, so without a target it can be the input itself
-    deformed = heights.copy() if target is not None else heights
+    deformed = _copied(allocate, "deformed", heights) if target is not None else heights
     holes = PackedMasks(heights.shape)
     moved = moved_frames = 0
-    video = None if frames is None else np.rint(np.clip(np.asarray(frames), 0.0, 1.0) * 255).astype(np.uint8)
+    video = None if frames is None else _video_bytes(allocate, frames)
 
     decaying = not lazy_decay and _decays_any(params.decay, n)
     decayed = np.empty_like(deformed) if decaying else None
@@ -336,6 +347,21 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     res._heights = decayed
     seconds["total"] = time.perf_counter() - t_total
     return res
+
+
+def _copied(allocate, name, a) -> np.ndarray:
+    out = allocate(name, a.shape, a.dtype)
+    for i in range(a.shape[0]):  # frame by frame: no whole temporary when ``a`` is read from a file
+        out[i] = a[i]
+    return out
+
+
+def _video_bytes(allocate, frames) -> np.ndarray:
+    """The video's brightness as 0-255 bytes, ``(T, H, W)`` uint8, made frame by frame."""
+    out = allocate("video", frames.shape, np.uint8)
+    for i in range(frames.shape[0]):
+        out[i] = np.rint(np.clip(np.asarray(frames[i]), 0.0, 1.0) * 255)
+    return out
 
 
 @dataclass

@@ -55,7 +55,7 @@ def _operator():
     cls = addon_module("operators.synthesize").SWELL_OT_synthesize
     op = types.SimpleNamespace(reports=[])
     op.report = lambda kind, msg: op.reports.append((set(kind), msg))
-    _bind(cls, op)
+    _bind(cls, op, ("_conclude",))
     return cls, op
 
 
@@ -87,6 +87,13 @@ def _slow_worker(monkeypatch):
     monkeypatch.setattr(mod, "run", slow)
 
 
+def _working_folders(ob):
+    """The folders of a synthesis in progress beside the grid's cache (its sequences as .npy files)."""
+    cache = addon_module("blender.cache")
+    folder, prefix = cache.grid_dir(ob)
+    return list(folder.glob(f"{prefix}{ob.swell.cache_id}_*{cache.SCRATCH_SUFFIX}"))
+
+
 def _drive(op, ctx, timeout=60.0):
     """Timer steps until the operator finishes, as Blender would send them."""
     t0 = time.perf_counter()
@@ -107,6 +114,7 @@ def test_invoke_runs_in_a_thread_lets_events_through_and_bakes(sample_grid):
     ctx = _Context()
     assert op.start(ctx) == {"RUNNING_MODAL"}
     assert ctx.window_manager.handlers == [op] and ctx.window_manager.timers == 1
+    assert len(_working_folders(ob)) == 1  # the run's sequences go to files, not to Blender's memory
     # the viewport and the rest of the UI get their events while the worker runs
     for kind in ("MOUSEMOVE", "LEFTMOUSE", "WHEELUPMOUSE", "G"):
         assert op.modal(ctx, _event(kind)) == {"PASS_THROUGH"}
@@ -115,6 +123,7 @@ def test_invoke_runs_in_a_thread_lets_events_through_and_bakes(sample_grid):
     assert ctx.status[-1] is None  # the status bar is given back
     assert grid.state_hash(ob) != before and ob.swell.baked
     assert any("Synthesized" in msg for _, msg in op.reports)
+    assert _working_folders(ob) == []
 
 
 @pytest.fixture
@@ -136,6 +145,7 @@ def test_esc_cancels_the_worker_and_leaves_the_grid_as_it_was(slow_run):
     assert _drive(op, ctx) == {"CANCELLED"}
     assert grid.state_hash(ob) == before
     assert any("cancelled" in msg for _, msg in op.reports)
+    assert _working_folders(ob) == []
 
 
 @pytest.mark.parametrize("error", [np.linalg.LinAlgError("Matrix is singular"), MemoryError(), KeyError("x")])
@@ -176,6 +186,28 @@ def test_blender_ending_the_operator_stops_the_worker_and_gives_the_ui_back(slow
     assert not op._thread.is_alive()
     assert ctx.window_manager.timers == 0 and ctx.status[-1] is None and not synthesis.RUNNING
     assert grid.state_hash(ob) == before
+    assert _working_folders(ob) == []
+
+
+def test_no_disk_space_for_the_working_files_is_a_clear_error_and_changes_nothing(sample_grid, monkeypatch):
+    import errno
+
+    ob = sample_grid
+    ob.swell.target_source = "FORMULA"
+    grid = addon_module("blender.grid")
+    before = grid.state_hash(ob)
+
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(addon_module("blender.cache").os, "posix_fallocate", full)
+    cls, op = _operator()
+    _bind(cls, op, ("execute", "_run_here"))
+    assert op.execute(bpy.context) == {"CANCELLED"}
+    kinds, msg = op.reports[-1]
+    assert kinds == {"ERROR"} and ob.name in msg and "no disk space" in msg and "Nothing was changed" in msg, msg
+    assert grid.state_hash(ob) == before and not ob.swell.baked
+    assert _working_folders(ob) == []
 
 
 def _video_folder(tmp_path, frames=6, size=(48, 64), bad=None):

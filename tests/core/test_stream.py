@@ -87,3 +87,33 @@ def test_the_label_store_on_disk_reads_back_what_was_written_and_cleans_up(tmp_p
         store[2] = np.zeros((5, 4))
     store.close()
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("with_video", [False, True])
+def test_a_synthesis_keeping_its_sequences_on_files_gives_the_same_result_bit_for_bit(small_sample, tmp_path,
+                                                                                      with_video):
+    """What Blender's Synthesize does: the deformed heights, the labels and the moved video go to .npy files
+    (page cache) instead of memory; the frames, labels and crest lines are those of a run in memory."""
+    heights = small_sample.seq.heights
+    video = small_sample.video.astype(np.float32) / np.float32(255) if with_video else None
+    tgt = _arc(heights.shape[1:], 80.0)
+    params = pipeline.SwellParams(deform_frames=5, decay=pipeline.decay_mod.DecayParams(ratio=0.3))
+    whole = pipeline.synthesize(heights, params, frames=video, target=tgt)
+    made = {}
+
+    def allocate(name, shape, dtype):
+        made[name] = np.lib.format.open_memmap(tmp_path / f"{name}.npy", mode="w+", dtype=dtype, shape=shape)
+        return made[name]
+
+    filed = pipeline.synthesize(heights, params, frames=video, target=tgt, allocate=allocate)
+    assert set(made) == {"labels", "out_labels", "deformed"} | ({"video"} if with_video else set())
+    assert filed.deformed is made["deformed"] and filed.out_labels is made["out_labels"]
+    np.testing.assert_array_equal(filed.heights, whole.heights)
+    np.testing.assert_array_equal(filed.out_labels, whole.out_labels)
+    np.testing.assert_array_equal(filed.labels, whole.labels)
+    assert filed.moved == whole.moved and filed.moved_frames == whole.moved_frames > 0
+    for w, line in whole.out_skeletons.items():
+        np.testing.assert_array_equal(np.asarray(filed.out_skeletons[w]), line)
+    if with_video:
+        np.testing.assert_array_equal(filed.video, whole.video)
+    np.testing.assert_array_equal(np.load(tmp_path / "deformed.npy"), whole.deformed)  # on the file, in full
