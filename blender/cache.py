@@ -497,17 +497,22 @@ def remove_orphans(*, days: float = ORPHAN_DAYS) -> int:
     ``days`` (kept that long for Recover Last Session and Auto Save); their count."""
     gone = 0
     oldest = time.time() - days * 86400
-    for p in _user_cache_dir().glob("*.npz"):
+    folder = _user_cache_dir()
+    # a synthesis's working files are of no use once their Blender is gone, however young
+    for p in [*folder.glob("*.npz"), *folder.glob(f"*{SCRATCH_SUFFIX}")]:
         m = _SESSION_RE.match(p.name)
         if m is None or p.name.startswith(f"{SESSION}_"):
             continue
         try:
-            stale = p.stat().st_mtime < oldest and not _pid_alive(int(m.group(1)))
+            working = p.name.endswith(SCRATCH_SUFFIX)
+            stale = (working or p.stat().st_mtime < oldest) and not _pid_alive(int(m.group(1)))
         except (OSError, OverflowError, ValueError):
             continue
-        if stale:
+        if stale and working:
+            shutil.rmtree(p, ignore_errors=True)
+        elif stale:
             p.unlink(missing_ok=True)
-            gone += 1
+        gone += stale
     return gone
 
 

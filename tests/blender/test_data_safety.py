@@ -183,10 +183,20 @@ def test_caches_of_a_gone_unsaved_session_are_removed_at_a_later_start_once_old(
         f.write_bytes(b"x")
     os.utime(gone_old, (old, old))
     os.utime(mine, (old, old))
-    assert cache().remove_orphans() >= 1
+    # a synthesis's working files: of no use once their Blender is gone, even when just written
+    gone_working = folder / f"999999999-0badf00d_deadbeef_0123{cache().SCRATCH_SUFFIX}"
+    my_working = folder / f"{cache().SESSION}_feedface_0123{cache().SCRATCH_SUFFIX}"
+    for d in (gone_working, my_working):
+        d.mkdir()
+        (d / "deformed.npy").write_bytes(b"x")
+    assert cache().remove_orphans() >= 2
     assert not gone_old.exists() and gone_new.exists() and mine.exists()
+    assert not gone_working.exists() and my_working.exists()
     gone_new.unlink()
     mine.unlink()
+    import shutil
+
+    shutil.rmtree(my_working)
 
 
 def test_a_recovered_unsaved_file_finds_its_caches():
