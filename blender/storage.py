@@ -15,10 +15,15 @@ SHAPE_KEY_BYTES_PER_CELL = 24  # x, y, z float32 per vertex and frame, and the d
 def chosen(ob, frames: int | None = None) -> str:
     """``'SHAPE_KEYS'`` or ``'IMAGE_SEQUENCE'``: the grid's setting, Auto resolved by the shape keys' size."""
     s = ob.swell
-    if s.storage != "AUTO":
-        return s.storage
-    t = s.frames if frames is None else frames
-    return "IMAGE_SEQUENCE" if t * s.rows * s.cols * SHAPE_KEY_BYTES_PER_CELL > SHAPE_KEY_LIMIT else "SHAPE_KEYS"
+    return resolve(s.storage, (s.frames if frames is None else frames, s.rows, s.cols))
+
+
+def resolve(setting: str, shape) -> str:
+    """A Storage setting for a ``(T, H, W)`` sequence, Auto resolved by the size its shape keys would take."""
+    if setting != "AUTO":
+        return setting
+    t, rows, cols = shape
+    return "IMAGE_SEQUENCE" if t * rows * cols * SHAPE_KEY_BYTES_PER_CELL > SHAPE_KEY_LIMIT else "SHAPE_KEYS"
 
 
 def auto_note(ob, kind: str) -> str:

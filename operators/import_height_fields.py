@@ -5,8 +5,14 @@ from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..blender.grid_data import make_grid
-from ..blender.storage import STORAGE_ITEMS
-from ..swell_addon import IMPORT_BYTES_PER_CELL, SwellInputError, check_memory, load_heights
+from ..blender.storage import STORAGE_ITEMS, resolve
+from ..swell_addon import (
+    IMPORT_BYTES_PER_CELL,
+    IMPORT_IMAGES_BYTES_PER_CELL,
+    SwellInputError,
+    check_memory,
+    load_heights,
+)
 from .common import fail
 
 
@@ -33,7 +39,9 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
             path = path.parent
         try:
             seq = load_heights(path, cell_size=self.cell_size or None)
-            check_memory(seq.heights.shape, bytes_per_cell=IMPORT_BYTES_PER_CELL, what="import")
+            images = resolve(self.storage, seq.heights.shape) == "IMAGE_SEQUENCE"  # frames to files, one by one
+            check_memory(seq.heights.shape, what="import",
+                         bytes_per_cell=IMPORT_IMAGES_BYTES_PER_CELL if images else IMPORT_BYTES_PER_CELL)
             make_grid(context, seq, name=path.stem or "Swell Grid", frame_start=self.frame_start,
                       height_scale=self.height_scale, storage=self.storage)
         except (SwellInputError, MemoryError) as e:

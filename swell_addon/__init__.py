@@ -30,6 +30,7 @@ from .memory import (  # noqa: E402
     BYTES_PER_CELL,
     FRAME_DATA_BYTES_PER_CELL,
     IMPORT_BYTES_PER_CELL,
+    IMPORT_IMAGES_BYTES_PER_CELL,
     LOAD_BYTES_PER_CELL,
     check_memory,
     release_freed_memory,
@@ -44,7 +45,8 @@ from .target import columns_from_strokes, formula_strokes, load_target_json  # n
 from .video import load_video  # noqa: E402
 
 __all__ = [
-    "BYTES_PER_CELL", "FRAME_DATA_BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
+    "BYTES_PER_CELL", "FRAME_DATA_BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL",
+    "IMPORT_IMAGES_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
     "DecayParams", "FillParams", "Framing", "HeightSequence", "ReconstructParams", "Reconstruction",
     "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",

@@ -18,6 +18,9 @@ from .heightfield import free_memory
 BYTES_PER_CELL = 12
 LOAD_BYTES_PER_CELL = 36
 IMPORT_BYTES_PER_CELL = 34
+# the same import into an image sequence (the frames written to EXR files one by one, the cache mapped): 5.4 B at
+# its peak over the empty file, the 4 B of the heights already loaded when the check is made included
+IMPORT_IMAGES_BYTES_PER_CELL = 4
 # a shot's foam and velocity (Set Up Shot; Synthesize again once a grid has them), at their peak: the heights
 # read (4 B), the values (12 B), the new holder mesh (12.8 B measured: 3.19x the sequence in Blender 4.5) and
 # the old one until it is swapped out (12.8 B)

@@ -295,6 +295,20 @@ def test_a_job_too_big_for_free_memory_is_refused_before_it_starts(tmp_path, mon
         assert addon_module("blender.grid").state_hash(ob) == before
 
 
+def test_an_import_into_an_image_sequence_asks_only_for_the_memory_it_takes(tmp_path, monkeypatch):
+    """Frames written to files one by one need a fraction of what shape keys need: an import that would not fit
+    as shape keys is made as an image sequence (5.4 bytes a cell at its peak, measured; shape keys 24)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    np.savez(tmp_path / "h.npz", heights=sample_heights(0), cell_size=1.0)
+    cells = FRAMES * ROWS * COLS
+    monkeypatch.setattr(addon_module("swell_addon.memory"), "available_memory", lambda: 10 * cells)
+    with pytest.raises(RuntimeError, match="memory is free"):
+        bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "h.npz"), storage="SHAPE_KEYS")
+    assert bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "h.npz"),
+                                              storage="IMAGE_SEQUENCE") == {"FINISHED"}
+    assert addon_module("blender.image_frames").uses_images(bpy.context.active_object)
+
+
 def test_free_memory_is_known_on_this_platform():
     free = addon_module("swell_addon.heightfield").free_memory()
     assert free is not None and 2**20 < free < 2**50
