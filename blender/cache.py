@@ -204,12 +204,24 @@ def store(ob, fresh: bool = False, **arrays) -> None:
     s.cache_path = _shown_path(base_file(ob))
 
 
+class Stacked:
+    """``np.stack(pieces)`` as :func:`write_npz` writes it: one piece at a time, never the whole stack in memory
+    (every wave's crest lines over a long shot: 1000 frames of 200 rows, 700 waves, 1.1 GB as one array).
+
+    ``pieces`` is a sequence of arrays (or of what ``np.asarray`` makes one of), all of ``piece_shape``."""
+
+    def __init__(self, pieces, piece_shape, dtype=np.float64):
+        self.pieces = pieces
+        self.dtype = np.dtype(dtype)
+        self.shape = (len(pieces), *piece_shape)
+
+
 def _merge(data: dict, arrays: dict) -> None:
     for k, v in arrays.items():
         if v is None:
             data.pop(k, None)
         else:
-            data[k] = np.asarray(v)
+            data[k] = v if isinstance(v, Stacked) else np.asarray(v)
 
 
 def _write_result(ob, arrays: dict) -> None:
@@ -253,10 +265,8 @@ def _write(ob, path: Path, arrays: dict) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)  # a disk that filled up keeps no half-written file
         raise
-    if _CAN_MAP:
-        _MEMORY.pop(str(path), None)  # read back as maps: the arrays just written leave memory with their writer
-    else:
-        _MEMORY[str(path)] = (_stamp(path), data)
+    # read back when asked for (as maps where they can be): the arrays just written leave memory with their writer
+    _MEMORY.pop(str(path), None)
     _evict()
 
 
@@ -276,11 +286,18 @@ def write_npz(path: Path, arrays: dict) -> None:
     """What ``np.savez`` writes, without the 16 MiB copy numpy makes of every array it puts in a zip."""
     with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, a in arrays.items():
-            a = np.asarray(a)
-            a = a if a.flags.c_contiguous else a.copy(order="C")
+            pieces = a.pieces if isinstance(a, Stacked) else None
+            if pieces is None:
+                a = np.asarray(a)
+                a = a if a.flags.c_contiguous else a.copy(order="C")
+            header = {"descr": npy_format.dtype_to_descr(a.dtype), "fortran_order": False, "shape": a.shape}
             with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
-                npy_format.write_array_header_2_0(f, npy_format.header_data_from_array_1_0(a))
-                f.write(memoryview(a.reshape(-1).view(np.uint8)))
+                npy_format.write_array_header_2_0(f, header)
+                for piece in ([a] if pieces is None else pieces):
+                    piece = np.ascontiguousarray(piece, a.dtype)
+                    if pieces is not None and piece.shape != a.shape[1:]:
+                        raise ValueError(f"{name}: a piece of shape {piece.shape}, the stack holds {a.shape[1:]}")
+                    f.write(memoryview(piece.reshape(-1).view(np.uint8)))
 
 
 def read_npz(path: Path, *, map_bytes: int | None = None) -> dict:

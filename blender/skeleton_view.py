@@ -30,7 +30,7 @@ def run_extraction(ob, progress=None):
 
 def store_skeleton(ob, res):
     ids = np.array(sorted(res.skeletons), np.int32)
-    stack = np.stack([res.skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
+    stack = cache.Stacked([res.skeletons[i] for i in ids], res.labels.shape[:2])
     cache.store(ob, masks=None, labels=res.labels, skeleton_ids=ids, skeleton_lines=stack,
                 primary=np.int32(res.primary), skeleton_video=np.str_(ob.swell.video_dir),
                 spacing=np.float64(res.spacing if res.spacing is not None else np.nan))

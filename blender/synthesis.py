@@ -49,7 +49,7 @@ def apply_result(context, ob, res, sk_was_cached, progress=None) -> str:
     """
     s = ob.swell
     ids = np.array(sorted(res.out_skeletons), np.int32)
-    lines = np.stack([res.out_skeletons[i] for i in ids]) if ids.size else np.zeros((0,) + res.labels.shape[:2])
+    lines = cache.Stacked([res.out_skeletons[i] for i in ids], res.labels.shape[:2])
     before = s.cache_id, s.result_token
     kind = storage.chosen(ob)
     # a shot's foam and velocity follow the new result: worked out before anything is written (decaying the

@@ -301,7 +301,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     seconds["skeleton"] = time.perf_counter() - t0
     sk = skeleton_result
     out_labels = _copied(allocate, "out_labels", sk.labels)
-    out_skel = {w: np.array(s, np.float64) for w, s in sk.skeletons.items()}
+    out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
     # nothing is written into ``deformed`` unless a wave moves, so without a target it can be the input itself
     deformed = _copied(allocate, "deformed", heights) if target is not None else heights
     holes = PackedMasks(heights.shape)
@@ -328,6 +328,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         if target is not None:
             target, moved = _wave_to_move(heights, sk, target, land, params)
             plan = _plan_bend(heights, sk, moved, target, params, land=land)
+            out_skel[moved] = np.array(sk.skeletons[moved], np.float64)
             for _, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                      after=after):
                 moved_frames += _tally(f, seconds)
