@@ -8,7 +8,7 @@ played once, the decay slider moved. Memory is the process's anonymous resident 
 what Blender itself holds, not the file pages of the mapped caches, which the system can drop. ``--unmapped``
 measures the add-on as it was before its caches were mapped: arrays read into memory, the synthesis's sequences
 in memory, no ``malloc_trim``. Prints one JSON line per run: storage, frames, MB after the load, the synthesis's
-peak (sampled every 2 ms), MB at the end, and the sequence's own size.
+peak (sampled every 2 ms), MB at the end, the sequence's own size, and the Synthesize's wall seconds.
 """
 
 from __future__ import annotations
@@ -45,7 +45,9 @@ def sample():  # the synthesis's peak, every 2 ms
         time.sleep(0.002)
 watcher = threading.Thread(target=sample)
 watcher.start()
+t0 = time.perf_counter()
 assert bpy.ops.swell.synthesize() == {{"FINISHED"}}
+seconds = time.perf_counter() - t0
 done.set(); watcher.join()
 for f in range(1, {frames} + 1):
     bpy.context.scene.frame_set(f)
@@ -54,7 +56,7 @@ ob.swell.decay_ratio = 0.5
 gc.collect()
 print("RESULT", json.dumps({{"storage": {storage!r}, "frames": {frames}, "unmapped": {unmapped!r},
                              "after_load_mb": round(loaded, 1), "synthesis_peak_mb": round(peak[0] - start, 1),
-                             "at_end_mb": round(own() - start, 1),
+                             "at_end_mb": round(own() - start, 1), "synthesize_s": round(seconds, 2),
                              "sequence_mb": round({frames} * 200 * 240 * 4 / 2**20, 1)}}))
 """
 

@@ -151,10 +151,12 @@ def _blender_memory(kind, frames, tmp_path):
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the resident memory from /proc")
 def test_an_image_sequence_keeps_blenders_memory_flat_as_the_shot_gets_longer(tmp_path):
-    grown = {kind: _blender_memory(kind, 64, tmp_path) - _blender_memory(kind, 16, tmp_path)
+    # 112 frames apart: the image sequence's few MB of noise (allocator arenas, Python's own objects; measured
+    # 3.7-9.6 MB over four runs on both Blender lines) stay well under the bound
+    grown = {kind: _blender_memory(kind, 128, tmp_path) - _blender_memory(kind, 16, tmp_path)
              for kind in ("SHAPE_KEYS", "IMAGE_SEQUENCE")}
-    print("grown MB", grown)  # e.g. {'SHAPE_KEYS': 72, 'IMAGE_SEQUENCE': 2}
-    keys_bytes = 48 * 200 * 240 * 24 / 2**20  # 48 more frames of shape keys: 53 MB
+    print("grown MB", grown)
+    keys_bytes = 112 * 200 * 240 * 24 / 2**20  # 112 more frames of shape keys: 123 MB
     assert grown["SHAPE_KEYS"] > 0.5 * keys_bytes, grown
     assert grown["IMAGE_SEQUENCE"] < 0.15 * keys_bytes, grown
 
