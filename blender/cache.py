@@ -21,6 +21,7 @@ map always sees the bytes it was made from. On Windows, where a mapped file cann
 the arrays are read into memory instead.
 """
 
+import errno
 import os
 import re
 import shutil
@@ -309,14 +310,14 @@ def read_npz(path: Path, *, map_bytes: int | None = None) -> dict:
         for info in zf.infolist():
             name = info.filename.removesuffix(".npy")
             if _CAN_MAP and info.compress_type == zipfile.ZIP_STORED and info.file_size >= map_bytes:
-                data[name] = _map_member(path, f, info)
+                data[name] = _map_member(f, info)
             else:
                 with zf.open(info) as member:
                     data[name] = npy_format.read_array(member, allow_pickle=False)
     return data
 
 
-def _map_member(path: Path, f, info: zipfile.ZipInfo) -> np.ndarray:
+def _map_member(f, info: zipfile.ZipInfo) -> np.ndarray:
     f.seek(info.header_offset)
     local = f.read(30)
     if local[:4] != b"PK\x03\x04":
@@ -330,7 +331,8 @@ def _map_member(path: Path, f, info: zipfile.ZipInfo) -> np.ndarray:
         raise ValueError(f"member {info.filename} holds Python objects")
     if int(np.prod(shape, dtype=np.int64)) == 0:
         return np.zeros(shape, dtype)
-    mapped = np.memmap(path, dtype=dtype, mode="r", offset=f.tell(), shape=shape, order="F" if fortran else "C")
+    # the open file, not its path again: a file that replaced it meanwhile has other offsets
+    mapped = np.memmap(f, dtype=dtype, mode="r", offset=f.tell(), shape=shape, order="F" if fortran else "C")
     return np.asarray(mapped)  # a plain read-only array (the map stays open while it is used)
 
 
@@ -346,15 +348,33 @@ def new_scratch(ob) -> Path | None:
     """A new folder beside the grid's cache for the sequences of a synthesis in progress (see
     :func:`scratch_allocator`), or None where a synthesis keeps them in memory: where files cannot be given their
     disk space ahead (``os.posix_fallocate``; a write into a mapped file on a full disk kills the process) or
-    mapped files cannot be deleted (Windows). Folders a crashed run left for this grid are removed first."""
+    mapped files cannot be deleted (Windows).
+
+    The folder is named for this Blender's session (``<pid>-<token>_<id>_<token>.synthesizing``), whatever the
+    grid's files are named for, so that only a folder whose Blender is gone counts as left over: those in the
+    same folder are removed first (a crashed run's; another running Blender's stay)."""
     if not can_scratch():
         return None
-    folder, prefix = _grid_dir(ob)
-    for stale in folder.glob(f"{prefix}{ob.swell.cache_id}_*{SCRATCH_SUFFIX}"):
-        shutil.rmtree(stale, ignore_errors=True)
-    scratch = folder / f"{prefix}{ob.swell.cache_id}_{new_id()}{SCRATCH_SUFFIX}"
+    folder, _ = _grid_dir(ob)
+    remove_left_over_scratch(folder)
+    scratch = folder / f"{SESSION}_{ob.swell.cache_id}_{new_id()}{SCRATCH_SUFFIX}"
     scratch.mkdir(parents=True)
     return scratch
+
+
+def remove_left_over_scratch(folder: Path) -> int:
+    """Remove the synthesis working folders in ``folder`` whose Blender is no longer running; their count."""
+    gone = 0
+    for p in folder.glob(f"*{SCRATCH_SUFFIX}"):
+        m = _SESSION_RE.match(p.name)
+        try:
+            left_over = m is not None and not p.name.startswith(f"{SESSION}_") and not _pid_alive(int(m.group(1)))
+        except (OverflowError, ValueError):
+            continue
+        if left_over:
+            shutil.rmtree(p, ignore_errors=True)
+            gone += 1
+    return gone
 
 
 def scratch_allocator(scratch: Path, name: str):
@@ -363,14 +383,15 @@ def scratch_allocator(scratch: Path, name: str):
     folder (``name``: the grid's, for the message). Runs on the synthesis's worker thread: no bpy."""
     def allocate(array, shape, dtype):
         path = scratch / f"{array}.npy"
-        out = npy_format.open_memmap(path, mode="w+", dtype=dtype, shape=tuple(shape))
+        size = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
         try:
+            out = npy_format.open_memmap(path, mode="w+", dtype=dtype, shape=tuple(shape))
             with open(path, "r+b") as f:
                 os.posix_fallocate(f.fileno(), 0, os.path.getsize(path))
         except OSError as e:
-            del out
-            raise SwellInputError(f"{name}: no disk space for the synthesis's working files in {scratch} "
-                                  f"({os.path.getsize(path) / 2**20:.0f} MB for its {array}: {e.strerror}); "
+            what = "no disk space" if e.errno in (errno.ENOSPC, errno.EDQUOT) else "cannot make room"
+            raise SwellInputError(f"{name}: {what} for the synthesis's working files in {scratch} "
+                                  f"({size / 2**20:.0f} MB for its {array}: {e.strerror}); "
                                   "free some space or use fewer frames. Nothing was changed") from e
         return out
     return allocate
@@ -471,7 +492,14 @@ def _take_along(ob, before, target, moved) -> None:
             continue
         dst.parent.mkdir(parents=True, exist_ok=True)
         if not dst.is_file() or _stamp(dst) != _stamp(src):
-            shutil.copy2(src, dst)
+            # a new file replaces the old, never a rewrite in place: another Blender may have it mapped
+            partial = dst.with_suffix(".partial.npz")
+            try:
+                shutil.copy2(src, partial)
+                os.replace(partial, dst)
+            except BaseException:
+                partial.unlink(missing_ok=True)
+                raise
     if moved:  # only once every file is beside the .blend: a failed copy keeps the originals
         for src, _ in pairs:
             if src.is_file():
@@ -483,8 +511,11 @@ def _take_along(ob, before, target, moved) -> None:
 
 @persistent
 def _after_load(*_):
-    """Another .blend is open: the caches of the one before leave memory."""
+    """Another .blend is open: the caches of the one before leave memory, and the working folders a crashed
+    synthesis left beside this one's caches go."""
     _MEMORY.clear()
+    if bpy.data.filepath:
+        remove_left_over_scratch(cache_dir()[0])
 
 
 def _pid_alive(pid: int) -> bool:
@@ -512,24 +543,21 @@ def _pid_alive(pid: int) -> bool:
 def remove_orphans(*, days: float = ORPHAN_DAYS) -> int:
     """Delete the caches of unsaved sessions whose Blender is no longer running and that are older than
     ``days`` (kept that long for Recover Last Session and Auto Save); their count."""
-    gone = 0
     oldest = time.time() - days * 86400
     folder = _user_cache_dir()
     # a synthesis's working files are of no use once their Blender is gone, however young
-    for p in [*folder.glob("*.npz"), *folder.glob(f"*{SCRATCH_SUFFIX}")]:
+    gone = remove_left_over_scratch(folder)
+    for p in folder.glob("*.npz"):
         m = _SESSION_RE.match(p.name)
         if m is None or p.name.startswith(f"{SESSION}_"):
             continue
         try:
-            working = p.name.endswith(SCRATCH_SUFFIX)
-            stale = (working or p.stat().st_mtime < oldest) and not _pid_alive(int(m.group(1)))
+            stale = p.stat().st_mtime < oldest and not _pid_alive(int(m.group(1)))
         except (OSError, OverflowError, ValueError):
             continue
-        if stale and working:
-            shutil.rmtree(p, ignore_errors=True)
-        elif stale:
+        if stale:
             p.unlink(missing_ok=True)
-        gone += stale
+            gone += 1
     return gone
 
 

@@ -15,7 +15,9 @@ def gather(context, ob):
     heights = source_heights(ob)
     extra = FRAME_DATA_BYTES_PER_CELL if storage.wants_foam(ob) else 0  # the shot's foam and velocity, rewritten
     # before the worker; with its sequences on files the run itself holds a few frames (the core checks those)
-    own = 0 if cache.can_scratch() else BYTES_PER_CELL
+    # and, for a grid with a video, the video as floats
+    has_video = bool(ob.swell.video_dir) or "video" in cache.load(ob)
+    own = VIDEO_BYTES_PER_CELL * has_video if cache.can_scratch() else BYTES_PER_CELL
     check_memory(heights.shape, bytes_per_cell=own + extra, what="synthesis")
     params = swell_params(ob.swell)
     video = video_for(ob, heights.shape)
@@ -35,6 +37,7 @@ def discard(inputs) -> None:
         cache.discard_scratch(inputs[6][0])
 
 
+VIDEO_BYTES_PER_CELL = 4  # the video's brightness as float32, held for the mask while a synthesis runs
 RUNNING: set = set()  # cache ids of the grids a modal synthesis is working on
 
 

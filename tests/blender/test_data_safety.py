@@ -199,6 +199,23 @@ def test_caches_of_a_gone_unsaved_session_are_removed_at_a_later_start_once_old(
     shutil.rmtree(my_working)
 
 
+def test_working_folders_a_crashed_synthesis_left_beside_a_saved_file_go_when_it_opens(tmp_path):
+    import shutil
+
+    new_grid(seed=0)
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    folder = blend.parent / cache().CACHE_DIR
+    crashed = folder / f"999999999-0badf00d_deadbeef_0123{cache().SCRATCH_SUFFIX}"  # its Blender is gone
+    running = folder / f"{os.getppid()}-0badf00d_deadbeef_4567{cache().SCRATCH_SUFFIX}"  # another live Blender's
+    for d in (crashed, running):
+        d.mkdir(parents=True)
+        (d / "deformed.npy").write_bytes(b"x")
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    assert not crashed.exists() and running.exists()
+    shutil.rmtree(running)
+
+
 def test_a_recovered_unsaved_file_finds_its_caches():
     # Recover Last Session / Auto Save reopen the grid in another Blender process: another session
     ob = new_grid(seed=0)

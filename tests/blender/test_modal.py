@@ -90,8 +90,8 @@ def _slow_worker(monkeypatch):
 def _working_folders(ob):
     """The folders of a synthesis in progress beside the grid's cache (its sequences as .npy files)."""
     cache = addon_module("blender.cache")
-    folder, prefix = cache.grid_dir(ob)
-    return list(folder.glob(f"{prefix}{ob.swell.cache_id}_*{cache.SCRATCH_SUFFIX}"))
+    folder, _ = cache.grid_dir(ob)
+    return list(folder.glob(f"*_{ob.swell.cache_id}_*{cache.SCRATCH_SUFFIX}"))
 
 
 def _drive(op, ctx, timeout=60.0):
