@@ -1,5 +1,7 @@
 """Synthesize's Blender side: gather the inputs on the main thread, run the core, write the result."""
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..swell_addon import BYTES_PER_CELL, FRAME_DATA_BYTES_PER_CELL, check_memory, synthesize
@@ -10,7 +12,20 @@ from .skeleton_view import cached_skeleton, show_skeleton, store_skeleton, video
 from .target_input import target_columns
 
 
-def gather(context, ob):
+class Inputs(NamedTuple):
+    """What :func:`gather` reads from Blender for one synthesis (on the main thread)."""
+
+    heights: np.ndarray
+    params: object
+    video: object
+    target: object
+    skeleton: object  # the cached SkeletonResult, or None: the run extracts it
+    land: object
+    scratch: object  # the run's working folder (see cache.new_scratch), or None: its sequences in memory
+    name: str  # the grid's, for error messages made on the worker thread
+
+
+def gather(context, ob) -> Inputs:
     """Everything the pipeline needs, read from Blender on the main thread."""
     heights = source_heights(ob)
     extra = FRAME_DATA_BYTES_PER_CELL if storage.wants_foam(ob) else 0  # the shot's foam and velocity, rewritten
@@ -28,13 +43,13 @@ def gather(context, ob):
     # the last result is replaced by this run; out of memory meanwhile, it stays on disk if the run fails
     cache.release_result(ob)
     # the run's sequences go to files (page cache, not Blender's memory), removed by discard() when it ends
-    return heights, params, video, tgt, sk, dry_land(ob), (cache.new_scratch(ob), ob.name)
+    return Inputs(heights, params, video, tgt, sk, dry_land(ob), cache.new_scratch(ob), ob.name)
 
 
 def discard(inputs) -> None:
     """Remove the working files of a synthesis that has ended (applied, failed or cancelled)."""
     if inputs is not None:
-        cache.discard_scratch(inputs[6][0])
+        cache.discard_scratch(inputs.scratch)
 
 
 VIDEO_BYTES_PER_CELL = 4  # the video's brightness as float32, held for the mask while a synthesis runs
@@ -102,10 +117,9 @@ def failure(ob, err) -> str:
 
 
 def run(inputs, progress):
-    heights, params, video, tgt, sk, land, (scratch, name) = inputs
-    allocate = None if scratch is None else cache.scratch_allocator(scratch, name)
-    return synthesize(heights, params, frames=video, target=tgt, progress=progress, skeleton_result=sk,
-                      lazy_decay=True, land=land, allocate=allocate)
+    allocate = None if inputs.scratch is None else cache.scratch_allocator(inputs.scratch, inputs.name)
+    return synthesize(inputs.heights, inputs.params, frames=inputs.video, target=inputs.target, progress=progress,
+                      skeleton_result=inputs.skeleton, lazy_decay=True, land=inputs.land, allocate=allocate)
 
 
 def summary(res, seconds):

@@ -56,7 +56,7 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         wm = context.window_manager
         wm.progress_begin(0, 100)  # writing a long image sequence takes a while: the bar shows it
         try:
-            kind = synthesis.apply_result(context, ob, res, inputs[4] is not None,
+            kind = synthesis.apply_result(context, ob, res, inputs.skeleton is not None,
                                           lambda f: wm.progress_update(int(100 * f)))
         except OSError as e:
             return fail(self, f"{ob.name}: cannot write the cache ({e}); nothing was changed")

@@ -117,3 +117,21 @@ def test_a_synthesis_keeping_its_sequences_on_files_gives_the_same_result_bit_fo
     if with_video:
         np.testing.assert_array_equal(filed.video, whole.video)
     np.testing.assert_array_equal(np.load(tmp_path / "deformed.npy"), whole.deformed)  # on the file, in full
+
+
+def test_a_coastal_run_with_its_sequences_on_files_gives_the_same_result_bit_for_bit(tmp_path):
+    """The same on water another program made (ANUGA's coastal run, a dry beach, many crests)."""
+    seq = load_heights(Path(__file__).resolve().parents[1] / "corpus" / "coastal_anuga.npz")
+    heights = seq.heights[:16]
+    land = seq.land if seq.land.ndim == 2 else seq.land[:16]
+    tgt = _arc(heights.shape[1:], 100.0, amplitude=3)
+    params = pipeline.SwellParams(deform_frames=6, decay=pipeline.decay_mod.DecayParams(ratio=0.3))
+    whole = pipeline.synthesize(heights, params, target=tgt, land=land)
+
+    def allocate(name, shape, dtype):
+        return np.lib.format.open_memmap(tmp_path / f"{name}.npy", mode="w+", dtype=dtype, shape=shape)
+
+    filed = pipeline.synthesize(heights, params, target=tgt, land=land, allocate=allocate)
+    np.testing.assert_array_equal(filed.heights, whole.heights)
+    np.testing.assert_array_equal(filed.out_labels, whole.out_labels)
+    assert filed.moved == whole.moved and filed.moved_frames == whole.moved_frames > 0
