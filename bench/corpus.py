@@ -13,7 +13,8 @@ and a full decay of the moved wave (roughness, prominence left over a ring 16–
 crest itself, detail kept, and how much of a known texture laid on the sea comes through it: std ratio and
 correlation), the frames the moved crest still lies on a crest of the input (``crest_while_alive``: median,
 share within 3, frames), and the worst pop after the bend (``frame_step_after_bend``: the output's
-99.9th-percentile change from one frame to the next over the input's).
+99.9th-percentile change from one frame to the next over the input's), and how much of the sea's relief the
+filled hole has (``fill_relief``: its high-pass std over the sea's, lowest and median frame).
 """
 
 from __future__ import annotations

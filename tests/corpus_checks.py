@@ -186,6 +186,23 @@ def texture_kept(decay_fn, inp: np.ndarray, wave_mask: np.ndarray, *, sigma_base
     return float(b.std() / a.std()), float(np.corrcoef(a, b)[0, 1])
 
 
+def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> list[float]:
+    """How much of the sea's relief the filled hole has: per frame with a hole of 50 cells or more, the std of
+    the output's high-pass (``sigma`` cells) on the hole over the input's on the frame's water; ``[lowest,
+    median]`` over the frames (``[nan, nan]`` without a hole). A flat fill (the membrane alone) is near 0, a
+    fill as rough as the sea near 1; on water calmer behind the wave than the rest (the sample) lower is right."""
+    ratios = []
+    for t in range(heights.shape[0]):
+        hole = np.asarray(res.holes[t])
+        if hole.sum() < 50:
+            continue
+        water = np.ones(hole.shape, bool) if dry is None else ~np.asarray(dry[t])
+        sea = high_pass(heights[t].astype(np.float64), sigma)[water].std()
+        if sea > 1e-12:
+            ratios.append(float(high_pass(np.asarray(res.heights[t], np.float64), sigma)[hole].std() / sea))
+    return [float(np.min(ratios)), float(np.median(ratios))] if ratios else [float("nan")] * 2
+
+
 def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None, keep=None):
     """The whole check on one sea: bend its longest-lived large wave onto a curve, then decay it fully.
 
@@ -245,6 +262,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
                                                   for t in range(frames, n - 1)), default=float("nan")))
     dry = skeleton.dry_cells(heights, land, skeleton.SkeletonParams())
     figures["dry_cells_changed"] = 0 if dry is None else int((np.abs(res.heights - heights) > 0)[dry].sum())
+    figures["fill_relief"] = fill_relief(heights, res, dry)
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))
