@@ -189,8 +189,9 @@ def texture_kept(decay_fn, inp: np.ndarray, wave_mask: np.ndarray, *, sigma_base
 def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> list[float]:
     """How much of the sea's relief the filled hole has: per frame with a hole of 50 cells or more, the std of
     the output's high-pass (``sigma`` cells) on the hole over the input's on the frame's water; ``[lowest,
-    median]`` over the frames (``[nan, nan]`` without a hole). A flat fill (the membrane alone) is near 0, a
-    fill as rough as the sea near 1; on water calmer behind the wave than the rest (the sample) lower is right."""
+    median]`` over the frames (``[nan, nan]`` without a hole). Level water gives 0 and a fill as rough as the
+    sea about 1; the membrane alone, which carries the rim's slopes across, gives 0.42 on JONSWAP 256². Where the
+    water behind the wave is calmer than the rest of the sea (the sample), lower is right."""
     ratios = []
     for t in range(heights.shape[0]):
         hole = np.asarray(res.holes[t])
