@@ -4,14 +4,16 @@ The operators (``operators/``) gather what the artist asked for and call these; 
 (``swell_addon``) through its front door.
 """
 
-from . import cache, image_frames
+from . import cache, frame_data, image_frames
 
 
 def register():
     cache.register()
+    frame_data.register()
     image_frames.register()
 
 
 def unregister():
     image_frames.unregister()
+    frame_data.unregister()
     cache.unregister()

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 
 from ..swell_addon import foam_and_velocity
 
@@ -154,6 +155,41 @@ def remove(ob) -> None:
         bpy.data.objects.remove(holder)
         if mesh is not None and mesh.users == 0:
             bpy.data.meshes.remove(mesh)
+
+
+def remove_left_behind() -> int:
+    """Remove the holders whose grids are gone (deleted, or dropped from the file), with their meshes: a holder
+    is hidden and unselectable, so the artist could not find it to delete it. Only the add-on's own holders
+    are looked at; one that a grid in the file still points at stays. Returns how many went."""
+    used = {o.swell.data_object for o in bpy.data.objects
+            if o.users and getattr(o, "swell", None) is not None and o.swell.data_object is not None}
+    gone = [o for o in bpy.data.objects if o.get(OWNER) and o.library is None and o not in used]
+    for holder in gone:
+        mesh = holder.data
+        bpy.data.objects.remove(holder)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+    return len(gone)
+
+
+@persistent
+def _sweep(*_) -> None:
+    remove_left_behind()
+
+
+_HANDLERS = (bpy.app.handlers.save_pre, bpy.app.handlers.load_post)
+
+
+def register():
+    for handlers in _HANDLERS:
+        if _sweep not in handlers:
+            handlers.append(_sweep)
+
+
+def unregister():
+    for handlers in _HANDLERS:
+        if _sweep in handlers:
+            handlers.remove(_sweep)
 
 
 def _ours(idblock, ob) -> bool:

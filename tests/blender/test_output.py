@@ -330,6 +330,38 @@ def test_set_up_shot_again_or_after_a_save_as_replaces_the_foam_data_without_lea
     assert ob.modifiers[0].name == "Swell Foam and Velocity"
 
 
+def test_a_deleted_grids_hidden_foam_holder_goes_when_the_file_is_saved_or_opened(sample_grid, tmp_path):
+    ob = sample_grid
+    assert bpy.ops.swell.setup_shot() == {"FINISHED"}
+    bpy.ops.object.duplicate()
+    twin = bpy.context.active_object
+    twin.swell.target_source, twin.swell.deform_frames = "FORMULA", 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # the twin now has a holder of its own
+    kept_holder = twin.swell.data_object
+    artists = bpy.data.objects.new(f"{ob.name} Swell Data (artist's)", bpy.data.meshes.new("artist's"))
+    bpy.context.scene.collection.objects.link(artists)
+    artists.hide_viewport = True
+    holder_name, holder_mesh = ob.swell.data_object.name, ob.swell.data_object.data.name
+    bpy.data.objects.remove(ob)  # the artist deletes the original grid
+    assert holder_name in bpy.data.objects  # left behind, hidden, until the file is saved
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "a.blend"))
+    assert holder_name not in bpy.data.objects and holder_mesh not in bpy.data.meshes
+    assert [o.name for o in _ours("objects")] == [kept_holder.name]  # the twin's holder serves it still
+    assert artists.name in bpy.data.objects  # the add-on never touches what it did not make
+    # a file saved without the add-on's handler (an older version) loses the holder when it is opened
+    frame_data = addon_module("blender.frame_data")
+    bpy.data.objects.remove(twin)
+    frame_data.unregister()
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "b.blend"))
+    finally:
+        frame_data.register()
+    artists_name = artists.name
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "b.blend"))
+    assert _ours("objects") == [] and [m for m in bpy.data.meshes if m.users == 0] == []
+    assert artists_name in bpy.data.objects
+
+
 def test_the_foam_modifier_goes_first_in_a_stack_the_artist_made(sample_grid):
     ob = sample_grid
     ob.modifiers.new("Artist's Subdivision", "SUBSURF")
