@@ -158,11 +158,14 @@ def remove(ob) -> None:
 
 
 def remove_left_behind() -> int:
-    """Remove the holders whose grids are gone (deleted, or dropped from the file), with their meshes: a holder
-    is hidden and unselectable, so the artist could not find it to delete it. Only the add-on's own holders
-    are looked at; one that a grid in the file still points at stays. Returns how many went."""
+    """Remove the holders whose grids are gone, with their meshes: a holder is hidden and unselectable, so the
+    artist could not find it to delete it. A grid is gone when it is in no collection (deleted: Blender keeps
+    an object that something still points at, such as Set Up Shot's seam, in the file, out of every scene).
+    Only the add-on's own holders are looked at; one that a grid still points at stays. Run before every save
+    (Save Copy included, so the open file loses them as well) and after a file is opened. Returns how many
+    went."""
     used = {o.swell.data_object for o in bpy.data.objects
-            if o.users and getattr(o, "swell", None) is not None and o.swell.data_object is not None}
+            if o.users_collection and getattr(o, "swell", None) is not None and o.swell.data_object is not None}
     gone = [o for o in bpy.data.objects if o.get(OWNER) and o.library is None and o not in used]
     for holder in gone:
         mesh = holder.data

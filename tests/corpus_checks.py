@@ -188,7 +188,8 @@ def texture_kept(decay_fn, inp: np.ndarray, wave_mask: np.ndarray, *, sigma_base
 
 def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> list[float]:
     """How much of the sea's relief the filled hole has: per frame with a hole of 50 cells or more, the std of
-    the output's high-pass (``sigma`` cells) on the hole over the input's on the frame's water; ``[lowest,
+    the output's high-pass (``sigma`` cells) on the hole over the input's on the frame's water (away from dry
+    land); ``[lowest,
     median]`` over the frames (``[nan, nan]`` without a hole). Level water gives 0 and a fill as rough as the
     sea about 1; the membrane alone, which carries the rim's slopes across, gives 0.42 on JONSWAP 256². Where the
     water behind the wave is calmer than the rest of the sea (the sample), lower is right."""
@@ -197,7 +198,9 @@ def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> li
         hole = np.asarray(res.holes[t])
         if hole.sum() < 50:
             continue
-        water = np.ones(hole.shape, bool) if dry is None else ~np.asarray(dry[t])
+        # the step from the beach to the water is no relief of the sea: water within 2 sigma of dry land is left out
+        water = (np.ones(hole.shape, bool) if dry is None
+                 else ~ndi.binary_dilation(np.asarray(dry[t]), iterations=int(np.ceil(2 * sigma))))
         sea = high_pass(heights[t].astype(np.float64), sigma)[water].std()
         if sea > 1e-12:
             ratios.append(float(high_pass(np.asarray(res.heights[t], np.float64), sigma)[hole].std() / sea))

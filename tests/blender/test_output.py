@@ -330,35 +330,58 @@ def test_set_up_shot_again_or_after_a_save_as_replaces_the_foam_data_without_lea
     assert ob.modifiers[0].name == "Swell Foam and Velocity"
 
 
+def _delete(ob):
+    """As the artist does it: the object selected alone, then Delete (X in the viewport)."""
+    bpy.ops.object.select_all(action="DESELECT")
+    ob.select_set(True)
+    bpy.context.view_layer.objects.active = ob
+    assert bpy.ops.object.delete() == {"FINISHED"}
+
+
+def _duplicate(ob):
+    bpy.ops.object.select_all(action="DESELECT")
+    ob.select_set(True)
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.object.duplicate()
+    return bpy.context.active_object
+
+
 def test_a_deleted_grids_hidden_foam_holder_goes_when_the_file_is_saved_or_opened(sample_grid, tmp_path):
     ob = sample_grid
     assert bpy.ops.swell.setup_shot() == {"FINISHED"}
-    bpy.ops.object.duplicate()
-    twin = bpy.context.active_object
-    twin.swell.target_source, twin.swell.deform_frames = "FORMULA", 6
-    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # the twin now has a holder of its own
-    kept_holder = twin.swell.data_object
-    artists = bpy.data.objects.new(f"{ob.name} Swell Data (artist's)", bpy.data.meshes.new("artist's"))
+    shared = ob.swell.data_object.name
+    twin = _duplicate(ob)
+    assert twin.swell.data_object.name == shared  # shared until one of the two writes
+    foam = point_attribute(twin, 6, "foam", 1).copy()
+    _delete(ob)  # the original goes; the seam still points at it, so Blender keeps it, out of every scene
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "a.blend"))
+    assert twin.swell.data_object is not None and twin.swell.data_object.name == shared  # the twin's still
+    np.testing.assert_array_equal(point_attribute(twin, 6, "foam", 1), foam)
+    third = _duplicate(twin)
+    third.swell.target_source, third.swell.deform_frames = "FORMULA", 6
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # a holder of its own
+    own, own_mesh = third.swell.data_object.name, third.swell.data_object.data.name
+    assert own != shared
+    artists = bpy.data.objects.new(f"{third.name} Swell Data (artist's)", bpy.data.meshes.new("artist's"))
     bpy.context.scene.collection.objects.link(artists)
     artists.hide_viewport = True
-    holder_name, holder_mesh = ob.swell.data_object.name, ob.swell.data_object.data.name
-    bpy.data.objects.remove(ob)  # the artist deletes the original grid
-    assert holder_name in bpy.data.objects  # left behind, hidden, until the file is saved
-    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "a.blend"))
-    assert holder_name not in bpy.data.objects and holder_mesh not in bpy.data.meshes
-    assert [o.name for o in _ours("objects")] == [kept_holder.name]  # the twin's holder serves it still
+    _delete(third)
+    assert own in bpy.data.objects  # left behind, hidden, until the file is saved
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "b.blend"))
+    assert own not in bpy.data.objects and own_mesh not in bpy.data.meshes
+    assert [o.name for o in _ours("objects")] == [shared]
     assert artists.name in bpy.data.objects  # the add-on never touches what it did not make
     # a file saved without the add-on's handler (an older version) loses the holder when it is opened
     frame_data = addon_module("blender.frame_data")
-    bpy.data.objects.remove(twin)
+    _delete(twin)
     frame_data.unregister()
     try:
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "b.blend"))
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "c.blend"))
     finally:
         frame_data.register()
     artists_name = artists.name
-    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "b.blend"))
-    assert _ours("objects") == [] and [m for m in bpy.data.meshes if m.users == 0] == []
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "c.blend"))
+    assert _ours("objects") == [] and [m for m in bpy.data.meshes if m.name.startswith(shared)] == []
     assert artists_name in bpy.data.objects
 
 
