@@ -151,10 +151,15 @@ def remove(ob) -> None:
     ob.swell.data_object = None
     if holder is not None and holder.get(OWNER) and not any(
             getattr(o, "swell", None) is not None and o.swell.data_object == holder for o in bpy.data.objects):
-        mesh = holder.data
-        bpy.data.objects.remove(holder)
-        if mesh is not None and mesh.users == 0:
-            bpy.data.meshes.remove(mesh)
+        _remove_holder(holder)
+
+
+def _remove_holder(holder) -> None:
+    """A holder object, and its mesh once nothing else uses it."""
+    mesh = holder.data
+    bpy.data.objects.remove(holder)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
 
 
 def remove_left_behind() -> int:
@@ -168,10 +173,7 @@ def remove_left_behind() -> int:
             if o.users_collection and getattr(o, "swell", None) is not None and o.swell.data_object is not None}
     gone = [o for o in bpy.data.objects if o.get(OWNER) and o.library is None and o not in used]
     for holder in gone:
-        mesh = holder.data
-        bpy.data.objects.remove(holder)
-        if mesh is not None and mesh.users == 0:
-            bpy.data.meshes.remove(mesh)
+        _remove_holder(holder)
     return len(gone)
 
 
