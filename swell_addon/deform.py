@@ -548,6 +548,47 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     return Move(shifted, alpha, hole, ignore, alpha > 0, active, offsets, win, warp)
 
 
+def shift_mismatch(height: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """How unlike itself the sea is when shifted along its rows: ``(W,)`` float64, per shift of ``k`` columns,
+    ``sqrt(E[(h(x + k) - h(x))²] / 2 var h)``, 0 at ``k = 0`` and about 1 where the two are unrelated (up to
+    √2 half a wavelength along a swell, where a crest lands on a trough).
+
+    From the rows' mean autocorrelation (one FFT along the rows, zero-padded so the lags do not wrap);
+    ``valid`` cells (``(H, W)`` bool, None: all) only, the others at the water's mean.
+    """
+    h = np.asarray(height, np.float64)
+    if valid is not None and valid.any() and not valid.all():
+        h = np.where(valid, h, h[valid].mean())
+    h = h - h.mean()
+    cols = h.shape[1]
+    spectrum = np.fft.rfft(h, n=2 * cols, axis=1)
+    auto = np.fft.irfft((spectrum * spectrum.conj()).real.mean(axis=0), n=2 * cols)[:cols]
+    auto /= cols - np.arange(cols)  # each lag's mean over the pairs it has, not a tapered sum
+    if auto[0] <= 0:
+        return np.zeros(cols)
+    return np.sqrt(np.clip(1.0 - auto / auto[0], 0.0, None))
+
+
+def fade_for_shift(soft: float, offsets: np.ndarray, mismatch: np.ndarray, spacing: float) -> float:
+    """The cross-fade width for one frame's move: ``soft``, or wider where the rows move far enough that the
+    moved water no longer matches the water it fades into.
+
+    Moved by a third of a wavelength, a crest's skirt meets the next trough: bridged over the crowded sea's
+    fade (TMA 144², 7 cells in a 72-cell swell, moved 30 cells) the step bent the water 7x as sharply as the
+    sea does. A fade ``FADE_PER_MISMATCH`` of the crest spacing wide per unit of :func:`shift_mismatch` keeps
+    the bridge about as curved as the sea; a shift by a whole wavelength lands in step and widens nothing.
+    """
+    moving = np.abs(np.asarray(offsets, np.float64))
+    moving = moving[moving > 0]
+    if moving.size == 0 or mismatch.size == 0:
+        return soft
+    worst = float(np.interp(moving, np.arange(mismatch.size), mismatch).max())
+    return max(soft, FADE_PER_MISMATCH * spacing * worst)
+
+
+FADE_PER_MISMATCH = 0.1
+
+
 CROWDED = 0.25  # below this share of calm water, the sea counts as crowded with crests
 ROUGH_BETWEEN = 0.5  # or when the water between the waves varies by more than this share of the waves' own spread
 

@@ -548,6 +548,8 @@ class _Bend:
     reach: float = 0.0  # cells either side of the crest that keep its profile across it (0: no widening)
     dry: object = None  # (T, H, W) bool frames read one at a time (skeleton.dry_cells), or None: all water
     labels: object = None  # (T, H, W) wave ids of the input (to carry the rows a crest loses), or None
+    spacing: float = 0.0  # the crest spacing in cells
+    mismatch: np.ndarray = field(default_factory=lambda: np.zeros(0))  # deform.shift_mismatch of the first frame
 
 
 def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
@@ -560,8 +562,10 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
     dry = skeleton.dry_cells(heights, land, params.skeleton, lazy=True)
+    water = None if dry is None else ~np.asarray(dry[0])
+    mismatch = deform.shift_mismatch(heights[0], water) if crowded else np.zeros(0)
     return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry,
-                 labels=sk.labels)
+                 labels=sk.labels, spacing=spacing, mismatch=mismatch)
 
 
 # a crest row the wave's mask loses after the bend is carried along for this many frames (2 against 3 on the
@@ -637,21 +641,22 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
     # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
+    offsets = deform.row_offsets(line, plan.shapes[i])
+    soft = deform.fade_for_shift(plan.soft, offsets, plan.mismatch, plan.spacing) if plan.crowded else plan.soft
     region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
-                                reach=int(np.ceil(1.5 * plan.soft)) + KEEP_CREST)
+                                reach=int(np.ceil(1.5 * soft)) + KEEP_CREST)
     dry = None if plan.dry is None else np.asarray(plan.dry[i])
     if dry is not None and dry.any():
         region &= ~dry  # the beach is never carried along with the wave
     else:
         dry = None
-    offsets = deform.row_offsets(line, plan.shapes[i])
     crest = plan.own[i] - offsets
     warp = None
     stretch = deform.lean_stretch(plan.own[i], offsets)  # all 1 where the crest has under 3 rows
     if plan.reach > 0 and stretch.max() > 1.0 + MIN_STRETCH:  # (2-3 ms a frame at 288×352; 1% wider is not seen)
         rows, ok = np.arange(crest.size), np.isfinite(crest)
         warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
-    mv = deform.move_wave(height, region, offsets, soft=plan.soft, warp=warp)
+    mv = deform.move_wave(height, region, offsets, soft=soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
     fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted)

@@ -78,14 +78,16 @@ def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
 def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
-    # the mean bound holds on every render but TMA 144²'s (1.62: its dying crest's wide cross-fade carries the
-    # sea's relief onto water that was flat there); the fill was 1.3-1.7x as rough as the hole's water before
-    # its texture was matched to the sea's grain. Spikes: 1.2-1.6x; JONSWAP's 2.05x, its crest in the fade at
+    # TMA 144²'s mean was 1.61x while its crest, pinned to the curve, was dragged 30 cells (a third of its
+    # 72-cell swell) from where the sea carried it: the moved skirt met the next trough across a 7-cell fade.
+    # It is 1.39x since the fade widens with the mismatch of the shift (deform.fade_for_shift). The fill was
+    # 1.3-1.7x as rough as the hole's water before its texture was matched to the sea's grain. Spikes:
+    # 1.1-1.6x; JONSWAP's 2.05x, its crest in the fade at
     # the edge of a lit-slope mask, went when the cells along the crest line moved in full; Phillips' 2.4x,
     # where the crest line jumped between two crests, went with the shear limit, and TMA 256²'s 2.3x, a crest
     # turned to a slant, with the lean stretch
     f = figures[case, "video"]
-    assert f["lap_mean_max"] <= (1.7 if case == "tma_144_chop15" else 1.5), f
+    assert f["lap_mean_max"] <= 1.5, f
     assert f["lap_spike_max"] <= 2.0, f
 
 

@@ -191,3 +191,40 @@ def test_a_crest_tip_that_drops_out_of_the_mask_for_a_frame_stays_bent():
     assert np.all(np.abs(peak[3:6] - 52) <= 1), peak[3:6]
     step = np.abs(np.diff(res.heights[3:6], axis=0)).max()
     assert step <= 0.2, step  # the crest (height 1) does not come and go
+
+
+def _swell(rows=80, cols=288, wavelength=72.0, seed=3):
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(seed)
+    texture = ndi.gaussian_filter(rng.normal(size=(rows, cols)), 2.0) * 0.3
+    return (np.cos(2 * np.pi * (c - cols // 2) / wavelength) * np.ones((rows, 1)) + texture).astype(np.float32)
+
+
+def test_shift_mismatch_of_a_swell_is_zero_a_wavelength_on_and_largest_half_way():
+    m = deform.shift_mismatch(_swell())
+    assert m[0] == 0.0
+    assert m[72] < 0.1  # moved a whole wavelength, every crest lands on a crest
+    assert 1.3 < m[36] < 1.5  # half way, on a trough: sqrt(2) for a pure swell
+    assert 0.9 < m[18] < 1.2  # a quarter: unrelated
+
+
+def test_a_crest_moved_a_third_of_a_wavelength_fades_into_the_sea_without_a_ridge():
+    sea, lam = _swell(), 72.0
+    region = np.zeros(sea.shape, bool)
+    region[:, 124:165] = True  # the crest at column 144 and its faces
+    offsets = np.full(sea.shape[0], -24.0)
+    mismatch = deform.shift_mismatch(sea)
+    narrow = 7.2  # the crowded sea's fade for this swell (a tenth of its spacing)
+    wide = deform.fade_for_shift(narrow, offsets, mismatch, lam)
+    assert wide > narrow
+    # moved by a whole wavelength the moved sea is in step with the sea around it: nothing to widen
+    assert deform.fade_for_shift(narrow, np.full(sea.shape[0], -72.0), mismatch, lam) == narrow
+
+    def fade_roughness(soft):
+        mv = deform.move_wave(sea, region, offsets, soft=soft)
+        out = mv.composite(sea, np.where(mv.ignore, mv.shifted, sea), fit=True)
+        fade = (mv.alpha > 0) & (mv.alpha < 1)
+        return np.abs(ndi.laplace(out.astype(np.float64)))[fade].mean() / np.abs(ndi.laplace(sea)).mean()
+
+    assert fade_roughness(narrow) > 1.5  # the step from crest skirt to trough, bent over a few cells: a ridge
+    assert fade_roughness(wide) < 1.4
