@@ -314,7 +314,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
         if f is not None:
             deformed[i], holes[i] = f.heights, f.hole
-            out_labels[i][sk.labels[i] == moved] = 0
+            out_labels[i][f.moved_from] = 0
             out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
             out_skel[moved][i] = f.crest
             if video is not None:
@@ -418,7 +418,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         def after(i, f):  # on a worker thread, while the next frame is filled: frame i decayed
             height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
-                wave_ids[wave_ids == moved] = 0
+                wave_ids[f.moved_from] = 0
                 wave_ids[f.wave_mask & (wave_ids == 0)] = moved
                 out_skel[moved][i] = f.crest
             return np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32)
@@ -524,6 +524,7 @@ class BentFrame:
     bent: bool
     seconds: dict
     move: deform.Move | None = None
+    moved_from: np.ndarray | None = None  # (H, W) bool: the cells that moved (the wave and its broken-off pieces)
 
 
 # the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
@@ -550,6 +551,10 @@ class _Bend:
     labels: object = None  # (T, H, W) wave ids of the input (to carry the rows a crest loses), or None
     spacing: float = 0.0  # the crest spacing in cells
     mismatch: np.ndarray = field(default_factory=lambda: np.zeros(0))  # deform.shift_mismatch of the first frame
+    pieces: dict = field(default_factory=dict)  # broken_off(): id -> (frame it broke off in, its crest lines)
+
+    def pieces_in(self, i: int) -> list:
+        return [p for p, (born, _) in self.pieces.items() if born <= i]
 
 
 def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
@@ -564,8 +569,57 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     dry = skeleton.dry_cells(heights, land, params.skeleton, lazy=True)
     water = None if dry is None else ~np.asarray(dry[0])
     mismatch = deform.shift_mismatch(heights[0], water) if crowded else np.zeros(0)
+    pieces = broken_off(sk, moved)
     return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry,
-                 labels=sk.labels, spacing=spacing, mismatch=mismatch)
+                 labels=sk.labels, spacing=spacing, mismatch=mismatch, pieces=pieces)
+
+
+# a new region is a piece broken off the moved crest when at least PIECE_SHARE of it lay in the crest's mask the
+# frame before, its crest line is within PIECE_REACH cells of the crest's line there, and it is on rows the rest
+# of the crest leaves free (at most PIECE_OVERLAP of its own) and smaller than that rest
+PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP = 0.5, 4.0, 0.25
+
+
+def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
+    """The waves that broke off ``wave`` (or off one of its pieces): ``{id: (frame, crest lines (T, H))}``.
+
+    A crest that breaks in two keeps its id on the part the tracker matched; the other part is a new wave from
+    then on. Left where the sea carries it while the rest of the crest is held on the curve, it sprang back by
+    the whole offset in one frame (the TMA 256² render: the crest's upper 60 rows, 30 cells; 7.9x the input's
+    change from one frame to the next, 3.4x with it moving on with the crest). A part bigger than the rest is
+    not counted: there the tracker kept the id on a fragment of what it followed (TMA 144²: an en-echelon
+    crest 25 cells off the curve, which the bend would drag for the rest of the shot).
+    """
+    own = sk.skeletons[wave]
+    born: dict = {}  # frame -> the waves whose crest line starts there (from the lines: no pass over the labels)
+    for p, lines in sk.skeletons.items():
+        present = np.flatnonzero(np.isfinite(lines).any(axis=1))
+        if p != wave and present.size and present[0] > 0:
+            born.setdefault(int(present[0]), []).append(p)
+    pieces: dict = {}
+    for t in sorted(born):
+        now, prev = np.asarray(own[t], np.float64), np.asarray(own[t - 1], np.float64)
+        shared = np.isfinite(now) & np.isfinite(prev)
+        if not shared.any():
+            continue
+        step = float(np.median(now[shared] - prev[shared]))
+        was = skeleton.shift_columns(np.isin(np.asarray(sk.labels[t - 1]), [wave, *pieces]), int(round(step)))
+        lab = np.asarray(sk.labels[t])
+        rest = int(np.sum(lab == wave))
+        for p in born[t]:
+            if _is_a_piece(lab == p, np.asarray(sk.skeletons[p][t], np.float64), was, prev + step, now, rest):
+                pieces[p] = (t, sk.skeletons[p])
+    return pieces
+
+
+def _is_a_piece(cells, line, was, ahead, now, rest) -> bool:
+    if cells.sum() > rest or (cells & was).sum() < PIECE_SHARE * cells.sum():
+        return False
+    rows = np.isfinite(line)
+    on_old = rows & np.isfinite(ahead)
+    if on_old.sum() < 3 or np.median(np.abs(line[on_old] - ahead[on_old])) > PIECE_REACH:
+        return False  # not the crest's own line carried on: another crest that rose in its mask
+    return (rows & np.isfinite(now)).sum() <= PIECE_OVERLAP * rows.sum()  # not side by side with the rest
 
 
 # a crest row the wave's mask loses after the bend is carried along for this many frames (2 against 3 on the
@@ -631,7 +685,12 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     t0 = time.perf_counter()
     params, wave = plan.params, plan.wave
     mine = labels == wave
-    line, moving = plan.own[i], mine
+    line = plan.own[i]
+    for p in plan.pieces_in(i):  # a broken-off piece goes on moving with the crest
+        mine = mine | (labels == p)
+        piece = np.asarray(plan.pieces[p][1][i], np.float64)
+        line = np.where(np.isnan(line) & np.isfinite(piece), piece, line)
+    whole_line, moving = line, mine
     # (while the bend is under way every row's offset changes from frame to frame anyway, and carried rows
     # sheared the water at a render's crest ends into streaks: TMA 256² render, |Laplacian| spike 1.86x)
     carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
@@ -650,9 +709,9 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
         region &= ~dry  # the beach is never carried along with the wave
     else:
         dry = None
-    crest = plan.own[i] - offsets
+    crest = whole_line - offsets
     warp = None
-    stretch = deform.lean_stretch(plan.own[i], offsets)  # all 1 where the crest has under 3 rows
+    stretch = deform.lean_stretch(whole_line, offsets)  # all 1 where the crest has under 3 rows
     if plan.reach > 0 and stretch.max() > 1.0 + MIN_STRETCH:  # (2-3 ms a frame at 288×352; 1% wider is not seen)
         rows, ok = np.arange(crest.size), np.isfinite(crest)
         warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
@@ -690,7 +749,7 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
     wave_mask = mv.shift_mask(p.mine)
     seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t0),
                "holefill": p.seconds["holefill"] + fill_seconds}
-    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv)
+    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, p.mine)
 
 
 class _Done:
@@ -716,7 +775,8 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
 
     def prepare(i):
         labels = sk.labels[i]
-        return prepare_bend(heights[i], labels, i, plan) if np.any(labels == plan.wave) else None
+        there = np.isin(labels, [plan.wave, *plan.pieces_in(i)])
+        return prepare_bend(heights[i], labels, i, plan) if np.any(there) else None
 
     def finish(i, p, background, seconds):
         f = None if p is None else compose_bend(p, plan, background, seconds)

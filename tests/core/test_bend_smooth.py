@@ -228,3 +228,42 @@ def test_a_crest_moved_a_third_of_a_wavelength_fades_into_the_sea_without_a_ridg
 
     assert fade_roughness(narrow) > 1.5  # the step from crest skirt to trough, bent over a few cells: a ridge
     assert fade_roughness(wide) < 1.4
+
+
+def _breaking_crest_sea(*, broken_rows=24, frames=8, rows=80, cols=100):
+    """One straight crest at column 40 whose first ``broken_rows`` rows break off as a wave of their own (id 2)
+    in frame 5, and another crest (id 3) that rises at column 80 in the same frame."""
+    heights, _ = _flickering_tip_sea(frames=frames, rows=rows, cols=cols)
+    c = np.arange(cols)[None, :]
+    heights[5:] += (np.exp(-(((c - 80.0) / 4.0) ** 2)) * np.ones((rows, 1))).astype(np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    labels[:, :, 36:45] = 1
+    labels[5:, :broken_rows, 36:45] = 2
+    labels[5:, :, 76:85] = 3
+    lines = {w: np.full((frames, rows), np.nan) for w in (1, 2, 3)}
+    lines[1][:] = 40.0
+    lines[1][5:, :broken_rows] = np.nan
+    lines[2][5:, :broken_rows] = 40.0
+    lines[3][5:] = 80.0
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+
+
+def test_a_part_broken_off_the_crest_is_found_and_a_crest_rising_beside_it_is_not():
+    _, sk = _breaking_crest_sea()
+    assert {p: born for p, (born, _) in pipeline.broken_off(sk, 1).items()} == {2: 5}
+    # a "part" bigger than what is left of the crest is not a fragment of it: the tracker kept the id on the
+    # fragment, and the bend would drag the bigger crest for the rest of the shot
+    _, sk = _breaking_crest_sea(broken_rows=60)
+    assert pipeline.broken_off(sk, 1) == {}
+
+
+def test_a_part_broken_off_the_crest_goes_on_moving_with_it():
+    heights, sk = _breaking_crest_sea()
+    target = np.full(heights.shape[1], 52.0)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), target=target, skeleton_result=sk)
+    peak = res.heights[:, :24, 30:60].argmax(axis=2) + 30  # the broken-off rows' crest column, frame by frame
+    # before: left where the sea had it, the part sprang back to column 40 in frame 5
+    assert np.all(np.abs(peak[3:] - 52) <= 1), peak[3:]
+    step = np.abs(np.diff(res.heights[3:], axis=0))[:, :, :70].max()  # (the rising crest at column 80 aside)
+    assert step <= 0.2, step
+    assert np.all(res.out_labels[5:, :24][:, :, 48:57] == 1)  # and it is the moved wave's, where it is now
