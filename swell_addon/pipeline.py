@@ -314,7 +314,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
         if f is not None:
             deformed[i], holes[i] = f.heights, f.hole
-            out_labels[i][f.moved_from] = 0
+            out_labels[i][_moved_from(f, sk.labels[i], moved)] = 0
             out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
             out_skel[moved][i] = f.crest
             if video is not None:
@@ -348,6 +348,11 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     res._heights = decayed
     seconds["total"] = time.perf_counter() - t_total
     return res
+
+
+def _moved_from(f, labels, moved) -> np.ndarray:
+    """The cells of a frame's input that moved with the wave (its mask and its broken-off parts')."""
+    return f.moved_from if f.moved_from is not None else labels == moved
 
 
 def _copied(allocate, name, a) -> np.ndarray:
@@ -418,7 +423,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         def after(i, f):  # on a worker thread, while the next frame is filled: frame i decayed
             height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
-                wave_ids[f.moved_from] = 0
+                wave_ids[_moved_from(f, wave_ids, moved)] = 0
                 wave_ids[f.wave_mask & (wave_ids == 0)] = moved
                 out_skel[moved][i] = f.crest
             return np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32)
@@ -697,11 +702,11 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     if carried is not None:
         line = np.where(np.isnan(line), carried[0], line)
         moving = mine | (carried[1] & (labels == 0))  # never onto another wave
+    offsets = deform.row_offsets(line, plan.shapes[i])
+    soft = deform.fade_for_shift(plan.soft, offsets, plan.mismatch, plan.spacing) if plan.crowded else plan.soft
     # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
     # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
-    offsets = deform.row_offsets(line, plan.shapes[i])
-    soft = deform.fade_for_shift(plan.soft, offsets, plan.mismatch, plan.spacing) if plan.crowded else plan.soft
     region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
                                 reach=int(np.ceil(1.5 * soft)) + KEEP_CREST)
     dry = None if plan.dry is None else np.asarray(plan.dry[i])
