@@ -580,9 +580,12 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
 
 
 # a new region is a piece broken off the moved crest when at least PIECE_SHARE of it lay in the crest's mask the
-# frame before, its crest line is within PIECE_REACH cells of the crest's line there, and it is on rows the rest
-# of the crest leaves free (at most PIECE_OVERLAP of its own) and smaller than that rest
-PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP = 0.5, 4.0, 0.25
+# frame before, its crest line is within PIECE_REACH cells of the crest's line there, it is on rows the rest of
+# the crest leaves free (sharing at most PIECE_OVERLAP of its own) and at most PIECE_SIZE of that rest's size.
+# On the corpus the pieces found share 0.08-0.35 of their rows and are 0.14-0.37 of the rest; the one that was
+# not a piece (the TMA 144² render: the crest's upper half after its line jumped to an en-echelon crest) shares
+# 0.48 and is 0.88 of the rest (its pops 6.0x -> 12.3x when joined)
+PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.4, 0.5
 
 
 def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
@@ -591,8 +594,9 @@ def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
     A crest that breaks in two keeps its id on the part the tracker matched; the other part is a new wave from
     then on. Left where the sea carries it while the rest of the crest is held on the curve, it sprang back by
     the whole offset in one frame (the TMA 256² render: the crest's upper 60 rows, 30 cells; 7.9x the input's
-    change from one frame to the next, 3.4x with it moving on with the crest). A part bigger than the rest is
-    not counted: there the tracker kept the id on a fragment of what it followed (TMA 144²: an en-echelon
+    change from one frame to the next, 3.4x with it moving on with the crest; JONSWAP 256²: 0.80 -> 0.90 of the
+    curve's rows within 3 cells where the crest is). A part more than half the size of the rest is not
+    counted: there the tracker may have kept the id on a fragment of what it followed (TMA 144²: an en-echelon
     crest 25 cells off the curve, which the bend would drag for the rest of the shot).
     """
     own = sk.skeletons[wave]
@@ -618,7 +622,7 @@ def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
 
 
 def _is_a_piece(cells, line, was, ahead, now, rest) -> bool:
-    if cells.sum() > rest or (cells & was).sum() < PIECE_SHARE * cells.sum():
+    if cells.sum() > PIECE_SIZE * rest or (cells & was).sum() < PIECE_SHARE * cells.sum():
         return False
     rows = np.isfinite(line)
     on_old = rows & np.isfinite(ahead)
