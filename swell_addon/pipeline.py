@@ -582,10 +582,11 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
 # a new region is a piece broken off the moved crest when at least PIECE_SHARE of it lay in the crest's mask the
 # frame before, its crest line is within PIECE_REACH cells of the crest's line there, it is on rows the rest of
 # the crest leaves free (sharing at most PIECE_OVERLAP of its own) and at most PIECE_SIZE of that rest's size.
-# On the corpus the pieces found share 0.08-0.35 of their rows and are 0.14-0.37 of the rest; the one that was
-# not a piece (the TMA 144² render: the crest's upper half after its line jumped to an en-echelon crest) shares
-# 0.48 and is 0.88 of the rest (its pops 6.0x -> 12.3x when joined)
-PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.4, 0.5
+# On the corpus: the TMA 256² render's upper rows share 0.08 and are 0.37 of the rest. JONSWAP's lower rows
+# (0.32-0.35 shared, 0.14-0.27 of the rest) are en-echelon crests whose join, moved, shears the water into a
+# diagonal fold on the render (spike 1.48x -> 1.96x, up to 2.0x with its frames' gray levels jittered by one);
+# the TMA 144² render's crest top (0.48 shared, 0.88 of the rest) popped 12.3x moved with it
+PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.15, 0.5
 
 
 def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
@@ -594,10 +595,9 @@ def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
     A crest that breaks in two keeps its id on the part the tracker matched; the other part is a new wave from
     then on. Left where the sea carries it while the rest of the crest is held on the curve, it sprang back by
     the whole offset in one frame (the TMA 256² render: the crest's upper 60 rows, 30 cells; 7.9x the input's
-    change from one frame to the next, 3.4x with it moving on with the crest; JONSWAP 256²: 0.80 -> 0.90 of the
-    curve's rows within 3 cells where the crest is). A part more than half the size of the rest is not
-    counted: there the tracker may have kept the id on a fragment of what it followed (TMA 144²: an en-echelon
-    crest 25 cells off the curve, which the bend would drag for the rest of the shot).
+    change from one frame to the next, 3.4x with it moving on with the crest). A part more than half the size
+    of the rest is not counted: there the tracker may have kept the id on a fragment of what it followed (TMA
+    144²: an en-echelon crest 25 cells off the curve, which the bend would drag for the rest of the shot).
     """
     own = sk.skeletons[wave]
     born: dict = {}  # frame -> the waves whose crest line starts there (from the lines: no pass over the labels)
