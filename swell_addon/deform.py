@@ -62,7 +62,10 @@ def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mo
         # The wave's own travel, as one shift per frame: its shape is the target's, its motion its own.
         with np.errstate(all="ignore"):
             travel = np.nanmedian(s - s0[None, :], axis=1)
-        travel = np.nan_to_num(travel, nan=0.0)
+        # a frame without the crest holds the travel so far (0 before the crest is first seen)
+        seen = np.isfinite(travel)
+        last = np.maximum.accumulate(np.where(seen, np.arange(travel.size), 0))
+        travel = np.where(np.cumsum(seen) > 0, np.nan_to_num(travel[last]), 0.0)
         shapes = shapes + travel[:, None]
     return shapes
 
@@ -553,17 +556,21 @@ def shift_mismatch(height: np.ndarray, valid: np.ndarray | None = None) -> np.nd
     ``sqrt(E[(h(x + k) - h(x))²] / 2 var h)``, 0 at ``k = 0`` and about 1 where the two are unrelated (up to
     √2 half a wavelength along a swell, where a crest lands on a trough).
 
-    From the rows' mean autocorrelation (one FFT along the rows, zero-padded so the lags do not wrap);
-    ``valid`` cells (``(H, W)`` bool, None: all) only, the others at the water's mean.
+    From the rows' autocorrelation (FFTs along the rows, zero-padded so the lags do not wrap), over the pairs of
+    ``valid`` cells only (``(H, W)`` bool, None: all): each lag's mean over the pairs of water it has.
     """
     h = np.asarray(height, np.float64)
-    if valid is not None and valid.any() and not valid.all():
-        h = np.where(valid, h, h[valid].mean())
-    h = h - h.mean()
+    valid = np.ones(h.shape, bool) if valid is None else np.asarray(valid, bool)
     cols = h.shape[1]
-    spectrum = np.fft.rfft(h, n=2 * cols, axis=1)
-    auto = np.fft.irfft((spectrum * spectrum.conj()).real.mean(axis=0), n=2 * cols)[:cols]
-    auto /= cols - np.arange(cols)  # each lag's mean over the pairs it has, not a tapered sum
+    if not valid.any():
+        return np.zeros(cols)
+    h = np.where(valid, h - h[valid].mean(), 0.0)
+
+    def correlate(a):
+        spectrum = np.fft.rfft(a, n=2 * cols, axis=1)
+        return np.fft.irfft((spectrum * spectrum.conj()).real.sum(axis=0), n=2 * cols)[:cols]
+
+    auto = correlate(h) / np.maximum(np.rint(correlate(valid.astype(np.float64))), 1.0)
     if auto[0] <= 0:
         return np.zeros(cols)
     return np.sqrt(np.clip(1.0 - auto / auto[0], 0.0, None))

@@ -317,6 +317,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
             out_labels[i][_moved_from(f, sk.labels[i], moved)] = 0
             out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
             out_skel[moved][i] = f.crest
+            for p in f.pieces:  # its water is the moved wave's now
+                out_skel[p][i] = np.nan
             if video is not None:
                 calm = sk.labels[i] == 0
                 level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
@@ -329,6 +331,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
             target, moved = _wave_to_move(heights, sk, target, land, params)
             plan = _plan_bend(heights, sk, moved, target, params, land=land)
             out_skel[moved] = np.array(sk.skeletons[moved], np.float64)
+            for p in plan.pieces:  # (copies: the input's lines are the skeleton cache's)
+                out_skel[p] = np.array(sk.skeletons[p], np.float64)
             for _, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                      after=after):
                 moved_frames += _tally(f, seconds)
@@ -426,6 +430,8 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                 wave_ids[_moved_from(f, wave_ids, moved)] = 0
                 wave_ids[f.wave_mask & (wave_ids == 0)] = moved
                 out_skel[moved][i] = f.crest
+                for p in f.pieces:
+                    out_skel[p][i] = np.nan
             return np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32)
 
         with worker_pool() as pool:
@@ -433,6 +439,8 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                 target, moved = _wave_to_move(source, sk, target, land, params)
                 plan = _plan_bend(source, sk, moved, target, params, land=land)
                 out_skel[moved] = sk.skeletons[moved].copy()
+                for p in plan.pieces:
+                    out_skel[p] = np.array(sk.skeletons[p], np.float64)
                 for i, f, frame in _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                              after=after):
                     moved_frames += _tally(f, seconds)
@@ -520,6 +528,10 @@ class BentFrame:
         ``deform`` and ``holefill`` wall time.
     move : deform.Move
         The move itself (to carry another layer of the frame along, :meth:`deform.Move.carry`).
+    moved_from : (H, W) ndarray of bool
+        The cells of the input that moved: the wave's mask and its broken-off parts' (:func:`broken_off`).
+    pieces : tuple of int
+        The ids of the parts that moved with it in this frame.
     """
 
     heights: np.ndarray
@@ -529,7 +541,8 @@ class BentFrame:
     bent: bool
     seconds: dict
     move: deform.Move | None = None
-    moved_from: np.ndarray | None = None  # (H, W) bool: the cells that moved (the wave and its broken-off pieces)
+    moved_from: np.ndarray | None = None
+    pieces: tuple = ()
 
 
 # the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
@@ -564,7 +577,9 @@ class _Bend:
 
 def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     own = sk.skeletons[moved]
-    shapes = deform.shape_sequence(own, target, params.deform_frames, mode=params.mode)
+    pieces = broken_off(sk, moved)
+    # follow mode's travel is measured on the crest with its parts: once only a part is left, it goes on
+    shapes = deform.shape_sequence(with_pieces(own, pieces), target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
     spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
     # over calm water a linear fade creases nothing (the sample: mean |Laplacian| 1.05x with it, 1.02x fitted),
@@ -572,9 +587,9 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
     dry = skeleton.dry_cells(heights, land, params.skeleton, lazy=True)
-    water = None if dry is None else ~np.asarray(dry[0])
-    mismatch = deform.shift_mismatch(heights[0], water) if crowded else np.zeros(0)
-    pieces = broken_off(sk, moved)
+    mismatch = np.zeros(0)
+    if crowded:
+        mismatch = deform.shift_mismatch(heights[0], None if dry is None else ~np.asarray(dry[0]))
     return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry,
                  labels=sk.labels, spacing=spacing, mismatch=mismatch, pieces=pieces)
 
@@ -589,8 +604,17 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
 PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.15, 0.5
 
 
+def with_pieces(own, pieces: dict) -> np.ndarray:
+    """``(T, H)`` float64: the crest's lines, its parts' (:func:`broken_off`) on the rows it has none."""
+    lines = np.array(own, np.float64)
+    for born, part in pieces.values():
+        part = np.asarray(part, np.float64)
+        lines[born:] = np.where(np.isnan(lines[born:]), part[born:], lines[born:])
+    return lines
+
+
 def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
-    """The waves that broke off ``wave`` (or off one of its pieces): ``{id: (frame, crest lines (T, H))}``.
+    """The waves that broke off ``wave``: ``{id: (frame, crest lines (T, H))}``.
 
     A crest that breaks in two keeps its id on the part the tracker matched; the other part is a new wave from
     then on. Left where the sea carries it while the rest of the crest is held on the curve, it sprang back by
@@ -685,6 +709,7 @@ class _Prepared:
     calm: np.ndarray
     fill: holefill.FillPlan
     seconds: dict
+    pieces: tuple = ()
 
 
 def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
@@ -729,7 +754,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     t1 = time.perf_counter()
     fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted)
     return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
-                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1})
+                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, tuple(plan.pieces_in(i)))
 
 
 def fill_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None):
@@ -758,7 +783,7 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
     wave_mask = mv.shift_mask(p.mine)
     seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t0),
                "holefill": p.seconds["holefill"] + fill_seconds}
-    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, p.mine)
+    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, p.mine, p.pieces)
 
 
 class _Done:

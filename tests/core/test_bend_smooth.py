@@ -267,3 +267,58 @@ def test_a_part_broken_off_the_crest_goes_on_moving_with_it():
     step = np.abs(np.diff(res.heights[3:], axis=0))[:, :, :70].max()  # (the rising crest at column 80 aside)
     assert step <= 0.2, step
     assert np.all(res.out_labels[5:, :24][:, :, 48:57] == 1)  # and it is the moved wave's, where it is now
+    assert not (res.out_labels[5:] == 2).any()  # not still the part's where it was
+    assert np.isnan(res.out_skeletons[2][5:]).all() and np.isfinite(sk.skeletons[2][5:]).any()  # (input kept)
+
+
+def test_in_follow_mode_a_part_that_outlives_its_crest_goes_on_travelling():
+    frames, rows, cols = 10, 80, 100
+    rng = np.random.default_rng(4)
+    c = np.arange(cols)[None, :]
+    heights = np.stack([np.exp(-(((c - 30.0 - 3 * t) / 4.0) ** 2)) * np.ones((rows, 1))
+                        + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+                        for t in range(frames)]).astype(np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    lines = {w: np.full((frames, rows), np.nan) for w in (1, 2)}
+    for t in range(frames):
+        col = 30 + 3 * t
+        labels[t, :, col - 4 : col + 5] = 1
+        lines[1][t] = col
+        if t >= 5:  # the first 24 rows break off, and from frame 8 they are all that is left
+            labels[t, :24, col - 4 : col + 5] = 2
+            lines[2][t, :24] = col
+            lines[1][t, :24] = np.nan
+        if t >= 8:
+            labels[t][labels[t] == 1] = 0
+            lines[1][t] = np.nan
+    sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+    params = pipeline.SwellParams(deform_frames=2, mode="follow")
+    res = pipeline.synthesize(heights, params, target=np.full(rows, 45.0), skeleton_result=sk)
+    peak = res.heights[:, :24].mean(axis=1).argmax(axis=1)  # the part's crest column, frame by frame
+    # the curve's shape, carried on as the crest travels (3 cells a frame); before, once only the part was left
+    # its travel read as 0 and it jumped back to the curve (21 cells)
+    want = 45 + 3 * np.arange(frames)
+    assert np.all(np.abs(peak[2:] - want[2:]) <= 1), peak
+
+
+def test_a_crowded_seas_bend_uses_the_fade_its_shift_needs():
+    sea = np.stack([_swell(rows=60)] * 3)
+    lam = 72.0
+    crests = np.cos(2 * np.pi * (np.arange(sea.shape[2]) - sea.shape[2] // 2) / lam) > 0.3
+    labels = np.zeros(sea.shape, np.int32)
+    ids, _ = ndi.label(crests)
+    labels[:] = ids[None, None, :]
+    moved = int(ids[sea.shape[2] // 2])
+    line = np.full((3, sea.shape[1]), float(sea.shape[2] // 2))
+    lines = {moved: line}
+    sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=moved, spacing=lam)
+    params = pipeline.SwellParams(deform_frames=1)
+    plan = pipeline._plan_bend(sea, sk, moved, line[0] + 24.0, params)
+    assert plan.crowded
+    p = pipeline.prepare_bend(sea[1], labels[1], 1, plan)
+    narrow = deform.move_wave(sea[1], p.region, p.offsets, soft=plan.soft)
+
+    def fade_cells(mv):
+        return int(((mv.alpha > 0) & (mv.alpha < 1)).sum())
+
+    assert fade_cells(p.move) > 1.15 * fade_cells(narrow)
