@@ -314,11 +314,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
         if f is not None:
             deformed[i], holes[i] = f.heights, f.hole
-            out_labels[i][_moved_from(f, sk.labels[i], moved)] = 0
-            out_labels[i][f.wave_mask & (out_labels[i] == 0)] = moved
-            out_skel[moved][i] = f.crest
-            for p in f.pieces:  # its water is the moved wave's now
-                out_skel[p][i] = np.nan
+            _record_bent(f, i, out_labels[i], out_skel, moved)
             if video is not None:
                 calm = sk.labels[i] == 0
                 level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
@@ -330,9 +326,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         if target is not None:
             target, moved = _wave_to_move(heights, sk, target, land, params)
             plan = _plan_bend(heights, sk, moved, target, params, land=land)
-            out_skel[moved] = np.array(sk.skeletons[moved], np.float64)
-            for p in plan.pieces:  # (copies: the input's lines are the skeleton cache's)
-                out_skel[p] = np.array(sk.skeletons[p], np.float64)
+            _own_lines(out_skel, sk, plan)
             for _, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                      after=after):
                 moved_frames += _tally(f, seconds)
@@ -354,9 +348,21 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     return res
 
 
-def _moved_from(f, labels, moved) -> np.ndarray:
-    """The cells of a frame's input that moved with the wave (its mask and its broken-off parts')."""
-    return f.moved_from if f.moved_from is not None else labels == moved
+def _own_lines(out_skel: dict, sk, plan, *, sparse: bool = False) -> None:
+    """Copies of the crest lines the bend changes (the moved wave's and its parts'): the input's are the
+    skeleton cache's. ``sparse`` keeps a :class:`~swell_addon.frames.CrestLines` one (the streamed run's)."""
+    for w in (plan.wave, *plan.pieces):
+        out_skel[w] = sk.skeletons[w].copy() if sparse else np.array(sk.skeletons[w], np.float64)
+
+
+def _record_bent(f, i: int, wave_ids: np.ndarray, out_skel: dict, moved: int) -> None:
+    """Frame ``i``'s wave ids (written in place) and crest lines after the bend: the cells that moved are the
+    moved wave's where they are now, and its broken-off parts have no line of their own any more."""
+    wave_ids[f.moved_from if f.moved_from is not None else wave_ids == moved] = 0
+    wave_ids[f.wave_mask & (wave_ids == 0)] = moved
+    out_skel[moved][i] = f.crest
+    for p in f.pieces:
+        out_skel[p][i] = np.nan
 
 
 def _copied(allocate, name, a) -> np.ndarray:
@@ -427,20 +433,14 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         def after(i, f):  # on a worker thread, while the next frame is filled: frame i decayed
             height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
-                wave_ids[_moved_from(f, wave_ids, moved)] = 0
-                wave_ids[f.wave_mask & (wave_ids == 0)] = moved
-                out_skel[moved][i] = f.crest
-                for p in f.pieces:
-                    out_skel[p][i] = np.nan
+                _record_bent(f, i, wave_ids, out_skel, moved)
             return np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32)
 
         with worker_pool() as pool:
             if target is not None:
                 target, moved = _wave_to_move(source, sk, target, land, params)
                 plan = _plan_bend(source, sk, moved, target, params, land=land)
-                out_skel[moved] = sk.skeletons[moved].copy()
-                for p in plan.pieces:
-                    out_skel[p] = np.array(sk.skeletons[p], np.float64)
+                _own_lines(out_skel, sk, plan, sparse=True)
                 for i, f, frame in _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                              after=after):
                     moved_frames += _tally(f, seconds)
@@ -569,17 +569,19 @@ class _Bend:
     labels: object = None  # (T, H, W) wave ids of the input (to carry the rows a crest loses), or None
     spacing: float = 0.0  # the crest spacing in cells
     mismatch: np.ndarray = field(default_factory=lambda: np.zeros(0))  # deform.shift_mismatch of the first frame
-    pieces: dict = field(default_factory=dict)  # broken_off(): id -> (frame it broke off in, its crest lines)
+    pieces: dict = field(default_factory=dict)  # broken_off(): id -> the frame it broke off in
+    lines: np.ndarray | None = None  # (T, H): the crest's lines with its parts' (with_pieces)
 
     def pieces_in(self, i: int) -> list:
-        return [p for p, (born, _) in self.pieces.items() if born <= i]
+        return [p for p, born in self.pieces.items() if born <= i]
 
 
 def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     own = sk.skeletons[moved]
     pieces = broken_off(sk, moved)
+    lines = with_pieces(own, pieces, sk.skeletons)
     # follow mode's travel is measured on the crest with its parts: once only a part is left, it goes on
-    shapes = deform.shape_sequence(with_pieces(own, pieces), target, params.deform_frames, mode=params.mode)
+    shapes = deform.shape_sequence(lines, target, params.deform_frames, mode=params.mode)
     margin = default_margin(params, heights.shape[1:])
     spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
     # over calm water a linear fade creases nothing (the sample: mean |Laplacian| 1.05x with it, 1.02x fitted),
@@ -591,7 +593,7 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     if crowded:
         mismatch = deform.shift_mismatch(heights[0], None if dry is None else ~np.asarray(dry[0]))
     return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry,
-                 labels=sk.labels, spacing=spacing, mismatch=mismatch, pieces=pieces)
+                 labels=sk.labels, spacing=spacing, mismatch=mismatch, pieces=pieces, lines=lines)
 
 
 # a new region is a piece broken off the moved crest when at least PIECE_SHARE of it lay in the crest's mask the
@@ -604,17 +606,17 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
 PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.15, 0.5
 
 
-def with_pieces(own, pieces: dict) -> np.ndarray:
+def with_pieces(own, pieces: dict, skeletons: dict) -> np.ndarray:
     """``(T, H)`` float64: the crest's lines, its parts' (:func:`broken_off`) on the rows it has none."""
     lines = np.array(own, np.float64)
-    for born, part in pieces.values():
-        part = np.asarray(part, np.float64)
+    for p, born in pieces.items():
+        part = np.asarray(skeletons[p], np.float64)
         lines[born:] = np.where(np.isnan(lines[born:]), part[born:], lines[born:])
     return lines
 
 
 def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
-    """The waves that broke off ``wave``: ``{id: (frame, crest lines (T, H))}``.
+    """The waves that broke off ``wave``: ``{id: the frame it broke off in}``.
 
     A crest that breaks in two keeps its id on the part the tracker matched; the other part is a new wave from
     then on. Left where the sea carries it while the rest of the crest is held on the curve, it sprang back by
@@ -641,7 +643,7 @@ def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
         rest = int(np.sum(lab == wave))
         for p in born[t]:
             if _is_a_piece(lab == p, np.asarray(sk.skeletons[p][t], np.float64), was, prev + step, now, rest):
-                pieces[p] = (t, sk.skeletons[p])
+                pieces[p] = t
     return pieces
 
 
@@ -718,13 +720,10 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     filled."""
     t0 = time.perf_counter()
     params, wave = plan.params, plan.wave
-    mine = labels == wave
-    line = plan.own[i]
-    for p in plan.pieces_in(i):  # a broken-off piece goes on moving with the crest
-        mine = mine | (labels == p)
-        piece = np.asarray(plan.pieces[p][1][i], np.float64)
-        line = np.where(np.isnan(line) & np.isfinite(piece), piece, line)
-    whole_line, moving = line, mine
+    pieces = tuple(plan.pieces_in(i))
+    mine = labels == wave if not pieces else np.isin(labels, (wave, *pieces))  # its broken-off parts move too
+    whole_line = plan.own[i] if plan.lines is None else plan.lines[i]
+    line, moving = whole_line, mine
     # (while the bend is under way every row's offset changes from frame to frame anyway, and carried rows
     # sheared the water at a render's crest ends into streaks: TMA 256² render, |Laplacian| spike 1.86x)
     carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
@@ -754,7 +753,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     t1 = time.perf_counter()
     fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted)
     return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
-                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, tuple(plan.pieces_in(i)))
+                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces)
 
 
 def fill_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None):

@@ -250,7 +250,7 @@ def _breaking_crest_sea(*, broken_rows=24, frames=8, rows=80, cols=100):
 
 def test_a_part_broken_off_the_crest_is_found_and_a_crest_rising_beside_it_is_not():
     _, sk = _breaking_crest_sea()
-    assert {p: born for p, (born, _) in pipeline.broken_off(sk, 1).items()} == {2: 5}
+    assert pipeline.broken_off(sk, 1) == {2: 5}
     # a "part" bigger than what is left of the crest is not a fragment of it: the tracker may have kept the id
     # on the fragment, and the bend would drag the bigger crest for the rest of the shot
     _, sk = _breaking_crest_sea(broken_rows=60)
