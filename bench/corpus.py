@@ -1,8 +1,10 @@
 """The real-seas figures for every corpus case, as JSON, and one picture per case for docs/.
 
-    python bench/corpus.py [--pictures docs] [--json]
+    python bench/corpus.py [--pictures docs] [--json] [--displaced]
 
-Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). Per case and
+Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). ``--displaced``
+runs the same bakes as the surface the modifier shows, moved sideways by their choppiness, instead (made into
+build/corpus/ when missing; with a Python that has the ``bpy`` wheel). Per case and
 mask source (heights; the top-down renders as video): regions per frame and mask cover (min, max), the
 longest track, the crest rows followed steadily (corpus_checks.steady_crest_rows), the wave moved and in how
 many frames, the crest's distance to the curve (median cells from
@@ -29,7 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import numpy as np  # noqa: E402
-from corpus_checks import COASTAL, OCEAN_CASES, load_video, run_case  # noqa: E402
+from corpus_checks import COASTAL, OCEAN_CASES, OCEAN_DISPLACED, ensure_corpus, load_video, run_case  # noqa: E402
 
 
 def shade(h: np.ndarray) -> np.ndarray:
@@ -86,10 +88,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pictures", type=Path)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--displaced", action="store_true")
     args = ap.parse_args(argv)
     z = np.load(COASTAL)
-    cases = [("coastal_anuga", z["heights"], z["land"], None)]
-    for case in OCEAN_CASES:
+    cases = [] if args.displaced else [("coastal_anuga", z["heights"], z["land"], None)]
+    oceans = OCEAN_DISPLACED if args.displaced else OCEAN_CASES
+    if args.displaced:
+        ensure_corpus(ROOT / "build" / "corpus", oceans)
+    for case in oceans:
         folder = ROOT / "build" / "corpus" / case
         h = np.load(folder / "heights.npz")["heights"]
         cases.append((case, h, None, None))
@@ -105,7 +111,7 @@ def main(argv=None) -> int:
             picture(name, h, kept, args.pictures)
         if not args.json:
             print(name, out[name], flush=True)
-    if args.pictures:
+    if args.pictures and not args.displaced:
         foam_picture([cases[0][1], cases[-2][1]], args.pictures)  # the coastal run and the last Ocean sea
     print(json.dumps(out))
     return 0

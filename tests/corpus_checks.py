@@ -14,6 +14,9 @@ from scipy import ndimage as ndi
 ROOT = Path(__file__).resolve().parents[1]
 COASTAL = ROOT / "tests" / "corpus" / "coastal_anuga.npz"
 OCEAN_CASES = ("phillips_144_chop05", "jonswap_256_chop15", "tma_144_chop15", "tma_256_chop05")
+# the same bakes as the surface the modifier shows, moved sideways by their choppiness (tools/ocean_corpus.py):
+# measured by bench/corpus.py --displaced, not yet held to the tests' bounds
+OCEAN_DISPLACED = tuple(case + "_displaced" for case in OCEAN_CASES)
 
 
 def load_video(folder: Path) -> np.ndarray:

@@ -6,7 +6,11 @@ Run with a Python that has the ``bpy`` wheel (``make corpus`` does):
 
 Each case is one bake of the Ocean modifier (its own FFT spectrum code, not this project's), read back from
 its ``disp_####.exr`` (G = height) and ``foam_####.exr`` files, and rendered from straight above in Cycles as
-a gray video: a diffuse sea lit by a low sun, the modifier's own foam white. It writes
+a gray video: a diffuse sea lit by a low sun, the modifier's own foam white. Read so, the heights are the
+vertical displacement alone: the choppiness changes a case's foam, not its heights. The same case with
+``_displaced`` after its name (``jonswap_256_chop15_displaced``; not made by default) is the surface the
+modifier shows, its points moved sideways as well as up and resampled onto the grid
+(:func:`displaced_surface`): sharper crests and wider troughs. It writes
 ``OUT_DIR/<case>/heights.npz`` (``heights`` (T, H, W) float32 m, ``cell_size``, ``fps``, ``settings``),
 ``OUT_DIR/<case>/frames/frame_0001.png`` … (8-bit gray, image row 0 = grid row 0) and ``foam.npy``.
 The cases cover three spectra, two choppiness settings and two resolutions (the modifier's ``resolution``
@@ -23,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage as ndi
 
 FRAMES = 24
 FPS = 12.0  # sea seconds per frame: 1/12 s, so crests move about a cell a frame
@@ -97,6 +102,29 @@ def read_channel(path: Path, channel: int) -> np.ndarray:
         pixels = next(iter(f.channels().values())).pixels
     a = np.asarray(pixels, np.float32)
     return a[..., channel] if a.ndim == 3 else a
+
+
+def displaced_surface(disp, foam, cell, *, iterations: int = 40):
+    """The heights and foam of the sea the modifier shows, on the grid: ``((H, W), (H, W))`` float32.
+
+    The bake's ``disp`` is a displacement per texture cell: R along +x (columns), G up, B along +y (rows), in
+    metres. With choppiness the modifier moves each point sideways as well as up (towards the crests, which
+    sharpen, the troughs widening); the grid point ``X`` shows the height of the texture point ``u`` with
+    ``u + d(u) = X``, found by a damped fixed-point iteration on the periodic tile. Reading G alone gives the
+    same sea at choppiness 0, smooth and as deep as it is high.
+    """
+    dx, height, dy = (np.asarray(a, np.float64) for a in disp)
+    rows, cols = height.shape
+    yy, xx = np.mgrid[0:rows, 0:cols].astype(np.float64)
+    dx, dy = dx / cell, dy / cell
+    u, v = xx.copy(), yy.copy()
+    for _ in range(iterations):
+        at = [v, u]
+        u = 0.5 * u + 0.5 * (xx - ndi.map_coordinates(dx, at, order=1, mode="grid-wrap"))
+        v = 0.5 * v + 0.5 * (yy - ndi.map_coordinates(dy, at, order=1, mode="grid-wrap"))
+    at = [v, u]
+    return (ndi.map_coordinates(height, at, order=1, mode="grid-wrap").astype(np.float32),
+            ndi.map_coordinates(np.asarray(foam, np.float64), at, order=1, mode="grid-wrap").astype(np.float32))
 
 
 def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path) -> None:
@@ -190,22 +218,33 @@ def render_case(case: str, root: Path) -> Path:
     return out
 
 
+DISPLACED = "_displaced"
+
+
 def make_case(case: str, root: Path) -> Path:
     if case in RENDERED:
         return render_case(case, root)
     out = root / case
     bake_dir = out / "bake"
     t0 = time.time()
-    settings = bake(case, bake_dir)
+    displaced = case.endswith(DISPLACED)
+    settings = bake(case.removesuffix(DISPLACED), bake_dir)
     disp = sorted(bake_dir.glob("disp_*.exr"))[:FRAMES]
     foams = sorted(bake_dir.glob("foam_*.exr"))[:FRAMES]
     # EXR rows run top to bottom; the grid's row 0 is the image's bottom row, as Blender shows the texture
-    heights = np.stack([read_channel(f, 1)[::-1] for f in disp]).astype(np.float32)
-    foam = np.stack([read_channel(f, 0)[::-1] for f in foams]).astype(np.float32)
-    cell = SPATIAL_SIZE / heights.shape[2]
+    cell = SPATIAL_SIZE / read_channel(disp[0], 1).shape[1]
+    heights, foam = [], []
+    for d, f in zip(disp, foams):
+        if displaced:
+            h, fo = displaced_surface([read_channel(d, c)[::-1] for c in range(3)], read_channel(f, 0)[::-1], cell)
+        else:
+            h, fo = read_channel(d, 1)[::-1], read_channel(f, 0)[::-1]
+        heights.append(h)
+        foam.append(fo)
+    heights, foam = np.stack(heights).astype(np.float32), np.stack(foam).astype(np.float32)
     fps = FPS
     np.savez_compressed(out / "heights.npz", heights=heights, cell_size=np.float32(cell), fps=np.float32(fps),
-                        settings=np.array(json.dumps(settings)))
+                        settings=np.array(json.dumps(dict(settings, displaced=displaced))))
     np.save(out / "foam.npy", foam)
     render_video(heights, foam, cell, out)
     for f in bake_dir.iterdir():
@@ -219,8 +258,9 @@ def main(argv) -> int:
     root = Path(argv[0])
     cases = argv[1:] or [*CASES, *RENDERED]
     for case in cases:
-        if case not in CASES and case not in RENDERED:
-            print(f"unknown case {case!r}; known: {', '.join([*CASES, *RENDERED])}", file=sys.stderr)
+        if case.removesuffix(DISPLACED) not in CASES and case not in RENDERED:
+            known = ", ".join([*CASES, *RENDERED, *(c + DISPLACED for c in CASES)])
+            print(f"unknown case {case!r}; known: {known}", file=sys.stderr)
             return 2
         make_case(case, root)
     return 0
