@@ -32,8 +32,8 @@ class SWELL_OT_import_video(WorkerJob, bpy.types.Operator, ImportHelper):
                              description="Ground distance of one pixel of the frames")
     fps: FloatProperty(name="FPS", default=24.0, min=0.01, description="Frames per second of the video")
     light: EnumProperty(name="Sun", default="AUTO", items=(
-        ("AUTO", "Estimate", "Azimuth from the video (elevation taken as 45°; which side by the foam or the "
-                             "steeper wave fronts)"),
+        ("AUTO", "Estimate", "Azimuth from the video (elevation taken as 45°; which side by the foam, the "
+                             "steeper wave fronts or the sharper crests)"),
         ("GIVEN", "Given", "The sun's azimuth and elevation below")))
     azimuth: FloatProperty(name="Azimuth", default=0.0, soft_min=0.0, soft_max=360.0,
                            description="Sun azimuth in degrees, in the image from +column (right) towards up")

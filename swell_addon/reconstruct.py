@@ -42,6 +42,11 @@ AUTO_ELEVATION = 45.0  # the sun's elevation assumed by ``light=None`` (the azim
 # a slope skewness along the travel this far from 0 settles the sign (linear Ocean bakes: |skew| <= 0.06 in the
 # truth, <= 0.13 in their linear solves; the shoaling coastal run: -3.4, and -2.1 in its linear solve)
 SKEW_CUE = 0.5
+# a skewness of the surface's curvature this far from 0 settles it when the fronts do not: a choppy sea's crests
+# are sharper than its troughs are round (the Ocean modifier's displaced surfaces, linear solves of their renders:
+# 1.15-2.56 at choppiness 1.5 and 0.5 on 256², 0.34 on Phillips 144² at 0.5; the bakes' vertical displacement
+# alone, with no chop: |skew| <= 0.25)
+CREST_CUE = 0.5
 PAD = 16  # cells of mirrored border around each frame for the Fourier solve (the sea does not repeat)
 
 
@@ -94,8 +99,9 @@ class Reconstruction:
     light_estimated : bool
         Whether ``light`` came from the video (then its elevation is :data:`AUTO_ELEVATION`, assumed).
     sign_cue : str
-        What settled the concave/convex choice of an estimated light: ``"foam"``, ``"fronts"`` or
-        ``"undecided"`` (no foam and no front/back asymmetry: the sun may be opposite); ``"given"`` otherwise.
+        What settled the concave/convex choice of an estimated light: ``"foam"``, ``"fronts"``, ``"crests"``
+        or ``"undecided"`` (no foam, no front/back and no crest/trough asymmetry: the sun may be opposite);
+        ``"given"`` otherwise.
     scale : str
         ``"wave_height"`` or ``"matte"`` (see the module's notes).
     seconds : dict of str to float
@@ -116,7 +122,9 @@ class Reconstruction:
         out = []
         if self.light_estimated:
             how = {"foam": "the foam on the crests", "fronts": "the wave fronts being steeper than their backs",
-                   "undecided": "nothing: the sea shows no foam and no steeper fronts"}[self.sign_cue]
+                   "crests": "the crests being sharper than the troughs",
+                   "undecided": "nothing: the sea shows no foam, no steeper fronts and no sharper crests"}[
+                self.sign_cue]
             out.append(f"light estimated: azimuth {az:.0f} degrees (which side settled by {how}); elevation "
                        f"{el:.0f} degrees assumed")
             if self.sign_cue == "undecided":
@@ -362,8 +370,9 @@ def sign_cue(heights: np.ndarray, foam: np.ndarray, travel: np.ndarray) -> tuple
     """``(+1 or -1, cue)``: whether ``heights`` are right way up, from physics.
 
     Breaking water (foam) sits on the crests; without foam, the fronts of travelling waves are steeper than
-    their backs, so the slope along the travel direction is skewed towards steep descents. Neither: +1,
-    ``"undecided"``.
+    their backs, so the slope along the travel direction is skewed towards steep descents; without that, a
+    choppy sea's crests are sharp and its troughs wide, so its curvature is skewed towards sharp peaks
+    (``"crests"``). None of them: +1, ``"undecided"``.
     """
     if foam.mean() > 0.002:
         on_foam = float(heights[foam].mean()) - float(heights.mean())
@@ -373,9 +382,21 @@ def sign_cue(heights: np.ndarray, foam: np.ndarray, travel: np.ndarray) -> tuple
     s = (u[1] * gx + u[0] * gy).ravel()
     s = s - s.mean()
     skew = float(np.mean(s**3) / max(float(np.mean(s**2)), 1e-30) ** 1.5)
-    if abs(skew) < SKEW_CUE:
-        return 1, "undecided"
-    return (1 if skew < 0 else -1), "fronts"
+    if abs(skew) >= SKEW_CUE:
+        return (1 if skew < 0 else -1), "fronts"
+    sharp = crest_sharpness(heights)
+    if abs(sharp) >= CREST_CUE:
+        return (1 if sharp > 0 else -1), "crests"
+    return 1, "undecided"
+
+
+def crest_sharpness(heights: np.ndarray, *, sigma: float = 1.0) -> float:
+    """The skewness of ``-∇²h`` over ``heights`` ((T, H, W), smoothed by ``sigma`` cells first): positive where
+    the crests are sharper than the troughs, negative upside down, about 0 on a linear sea."""
+    curv = np.concatenate([-ndi.laplace(ndi.gaussian_filter(np.asarray(f, np.float64), sigma)).ravel()
+                           for f in heights])
+    curv = curv - curv.mean()
+    return float(np.mean(curv**3) / max(float(np.mean(curv**2)), 1e-30) ** 1.5)
 
 
 def reconstruct(video: np.ndarray, *, cell_size: float, params: ReconstructParams | None = None,

@@ -6,14 +6,18 @@ import bpy
 import numpy as np
 import pytest
 from blender_helpers import evaluated_heights
-from corpus_checks import OCEAN_CASES, ROOT, crest_rows_on_truth, ensure_corpus, slope_correlation
+from corpus_checks import OCEAN_CASES, OCEAN_DISPLACED, ROOT, crest_rows_on_truth, ensure_corpus, slope_correlation
 
 from swell_addon import reconstruct as rc
 
 CORPUS = ROOT / "build" / "corpus"
 SUN = (180.0, 30.0)  # the renders' sun: from -x, 30 degrees up (tools/ocean_corpus.py)
-CASES = (*OCEAN_CASES, "coastal_anuga")
-FOAMY = {"tma_144_chop15"}  # 47% of its sea under the bake's foam: no slope to see there
+# the bakes as the modifier shows them, moved sideways by their choppiness, as well: their crests are sharp
+CASES = (*OCEAN_CASES, *OCEAN_DISPLACED, "coastal_anuga")
+FOAMY = {"tma_144_chop15", "tma_144_chop15_displaced"}  # 30-47% of the sea under the bake's foam: no slope to see
+# the displaced seas whose curvature is skewed enough to tell crests from troughs (crest_sharpness 1.2 and 2.6 on
+# their linear solves; Phillips 144² at choppiness 0.5: 0.3)
+SHARP = {"jonswap_256_chop15_displaced", "tma_256_chop05_displaced"}
 
 
 @pytest.fixture(scope="session")
@@ -50,6 +54,8 @@ def test_with_the_sun_estimated_the_slopes_come_back_and_the_side_is_said(render
     print(case, "estimated", rec.light, rec.sign_cue, "slope correlation", round(corr, 3))
     if case == "coastal_anuga":  # shoaling waves: steep fronts tell the side
         assert rec.sign_cue == "fronts" and corr >= 0.6
+    elif case in SHARP:  # a choppy sea: sharp crests, wide troughs
+        assert rec.sign_cue == "crests" and corr >= 0.6
     else:  # a linear Ocean sea is the same upside down: the axis is found, the side is said to be a guess
         assert rec.sign_cue == "undecided" and abs(corr) >= 0.6
 

@@ -95,6 +95,40 @@ def test_a_sea_with_no_fronts_and_no_foam_is_said_to_be_undecided():
     assert any("instead" in line for line in rec.notes())
 
 
+def choppy_sea(rows=96, cols=128, frames=6, cell=0.5):
+    """Three Gerstner waves, their points moved sideways towards the crests as the Ocean modifier's choppiness
+    moves them, resampled onto the grid by the corpus tool's own step (tools/ocean_corpus.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
+    from ocean_corpus import displaced_surface
+
+    yy, xx = np.mgrid[0:rows, 0:cols] * cell
+    waves = ((2 * np.pi / 16.0, 0.0, 0.5, 0.0), (0.5, 0.38, 0.25, 1.3), (0.81, -0.39, 0.12, 2.1))  # kx, ky, a, phase
+    out = []
+    for i in range(frames):
+        dx, dy, dz = np.zeros(xx.shape), np.zeros(xx.shape), np.zeros(xx.shape)
+        for kx, ky, a, phase in waves:
+            k = np.hypot(kx, ky)
+            theta = kx * xx + ky * yy - np.sqrt(9.81 * k) * 0.1 * i + phase
+            dx -= 0.7 * a * kx / k * np.sin(theta)
+            dy -= 0.7 * a * ky / k * np.sin(theta)
+            dz += a * np.cos(theta)
+        out.append(displaced_surface([dx, dz, dy], np.zeros(xx.shape), cell)[0])
+    return np.stack(out), cell
+
+
+def test_sharper_crests_than_troughs_say_which_side_the_sun_is_on():
+    # a choppy sea has no steeper fronts (a Gerstner wave's front is its back's mirror), but its crests are
+    # sharp and its troughs wide: upside down, the troughs would be the sharp ones
+    heights, cell = choppy_sea()
+    assert rc.crest_sharpness(heights) >= 0.5 and rc.crest_sharpness(-heights) <= -0.5
+    for azimuth in (200.0, 20.0):  # the same sea lit from either side of the axis
+        rec = rc.reconstruct(matte(heights, cell, azimuth, 35.0), cell_size=cell)
+        assert rec.light_estimated and rec.sign_cue == "crests"
+        assert abs((rec.light[0] - azimuth + 180.0) % 360.0 - 180.0) <= 30.0, rec.light
+        assert cc.slope_correlation(heights, rec.heights, azimuth, cell, np.ones(heights.shape[1:], bool)) >= 0.9
+        assert any("sharper than the troughs" in line for line in rec.notes())
+
+
 def test_foam_is_found_and_the_surface_under_it_is_carried_from_the_frame_before(coastal):
     heights, cell, land = coastal
     video = matte(heights, cell, 200.0, 35.0)
