@@ -43,9 +43,9 @@ AUTO_ELEVATION = 45.0  # the sun's elevation assumed by ``light=None`` (the azim
 # truth, <= 0.13 in their linear solves; the shoaling coastal run: -3.4, and -2.1 in its linear solve)
 SKEW_CUE = 0.5
 # a skewness of the surface's curvature this far from 0 settles it when the fronts do not: a choppy sea's crests
-# are sharper than its troughs are round (the Ocean modifier's displaced surfaces, linear solves of their renders:
-# 1.15-2.56 at choppiness 1.5 and 0.5 on 256², 0.34 on Phillips 144² at 0.5; the bakes' vertical displacement
-# alone, with no chop: |skew| <= 0.25)
+# are sharper than its troughs are round (the Ocean modifier's displaced surfaces, the linear solves of their
+# renders at the estimated axis and 45 degrees: JONSWAP 256², choppiness 1.5, 2.56; TMA 256², 0.5, 1.07;
+# Phillips 144², 0.5, -0.32; the bakes' vertical displacement alone, with no chop: |skew| <= 0.25)
 CREST_CUE = 0.5
 PAD = 16  # cells of mirrored border around each frame for the Fourier solve (the sea does not repeat)
 

@@ -104,24 +104,31 @@ def read_channel(path: Path, channel: int) -> np.ndarray:
     return a[..., channel] if a.ndim == 3 else a
 
 
-def displaced_surface(disp, foam, cell, *, iterations: int = 40):
+def displaced_surface(disp, foam, cell: float, *, tolerance: float = 1e-3, most: int = 400):
     """The heights and foam of the sea the modifier shows, on the grid: ``((H, W), (H, W))`` float32.
 
-    The bake's ``disp`` is a displacement per texture cell: R along +x (columns), G up, B along +y (rows), in
-    metres. With choppiness the modifier moves each point sideways as well as up (towards the crests, which
-    sharpen, the troughs widening); the grid point ``X`` shows the height of the texture point ``u`` with
-    ``u + d(u) = X``, found by a damped fixed-point iteration on the periodic tile. Reading G alone gives the
-    same sea at choppiness 0, smooth and as deep as it is high.
+    The bake's ``disp`` is a displacement per texture cell: R along +x (columns), G up, B along +y (rows, once
+    flipped as the heights are), in metres. With choppiness the modifier moves each point sideways as well as
+    up (towards the crests, which sharpen, the troughs widening); the grid point ``X`` shows the height of the
+    texture point ``u`` with ``u + d(u) = X``, found by a damped fixed-point iteration on the periodic tile
+    until no point is off by more than ``tolerance`` cells (undamped, it diverged on 4% of JONSWAP 256²'s
+    cells; damped by 0.7, the worst frames still had 0.003 cells to go after ``most`` steps, where the surface
+    folds). Reading G alone gives the same sea at choppiness 0. The surface's mean is below 0 (JONSWAP 256²:
+    -0.14 to -0.25 m, about half its std), since the wide troughs take more of the grid than the crests; it is
+    left as the modifier's mesh shows it.
     """
     dx, height, dy = (np.asarray(a, np.float64) for a in disp)
     rows, cols = height.shape
     yy, xx = np.mgrid[0:rows, 0:cols].astype(np.float64)
     dx, dy = dx / cell, dy / cell
     u, v = xx.copy(), yy.copy()
-    for _ in range(iterations):
+    for _ in range(most):
         at = [v, u]
-        u = 0.5 * u + 0.5 * (xx - ndi.map_coordinates(dx, at, order=1, mode="grid-wrap"))
-        v = 0.5 * v + 0.5 * (yy - ndi.map_coordinates(dy, at, order=1, mode="grid-wrap"))
+        off_x = u + ndi.map_coordinates(dx, at, order=1, mode="grid-wrap") - xx
+        off_y = v + ndi.map_coordinates(dy, at, order=1, mode="grid-wrap") - yy
+        if max(float(np.abs(off_x).max()), float(np.abs(off_y).max())) <= tolerance:
+            break
+        u, v = u - 0.7 * off_x, v - 0.7 * off_y
     at = [v, u]
     return (ndi.map_coordinates(height, at, order=1, mode="grid-wrap").astype(np.float32),
             ndi.map_coordinates(np.asarray(foam, np.float64), at, order=1, mode="grid-wrap").astype(np.float32))

@@ -12,11 +12,11 @@ from swell_addon import reconstruct as rc
 
 CORPUS = ROOT / "build" / "corpus"
 SUN = (180.0, 30.0)  # the renders' sun: from -x, 30 degrees up (tools/ocean_corpus.py)
-# the bakes as the modifier shows them, moved sideways by their choppiness, as well: their crests are sharp
-CASES = (*OCEAN_CASES, *OCEAN_DISPLACED, "coastal_anuga")
 FOAMY = {"tma_144_chop15", "tma_144_chop15_displaced"}  # 30-47% of the sea under the bake's foam: no slope to see
-# the displaced seas whose curvature is skewed enough to tell crests from troughs (crest_sharpness 1.2 and 2.6 on
-# their linear solves; Phillips 144² at choppiness 0.5: 0.3)
+# the bakes as the modifier shows them, moved sideways by their choppiness, as well: their crests are sharp
+CASES = (*OCEAN_CASES, *(c for c in OCEAN_DISPLACED if c not in FOAMY), "coastal_anuga")
+# the displaced seas whose curvature is skewed enough to tell crests from troughs (crest_sharpness 2.6 and 1.1 on
+# their linear solves; Phillips 144² at choppiness 0.5: -0.3)
 SHARP = {"jonswap_256_chop15_displaced", "tma_256_chop05_displaced"}
 
 

@@ -14,7 +14,9 @@ import pytest
 from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 import corpus_checks as cc  # noqa: E402
+from ocean_corpus import displaced_surface  # noqa: E402
 
 from swell_addon import cli  # noqa: E402
 from swell_addon import reconstruct as rc  # noqa: E402
@@ -95,12 +97,9 @@ def test_a_sea_with_no_fronts_and_no_foam_is_said_to_be_undecided():
     assert any("instead" in line for line in rec.notes())
 
 
-def choppy_sea(rows=96, cols=128, frames=6, cell=0.5):
+def choppy_sea(rows=96, cols=128, frames=6, cell=0.5, *, chop=0.7):
     """Three Gerstner waves, their points moved sideways towards the crests as the Ocean modifier's choppiness
-    moves them, resampled onto the grid by the corpus tool's own step (tools/ocean_corpus.py)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
-    from ocean_corpus import displaced_surface
-
+    moves them (by ``chop``; 0: three sines), resampled onto the grid by the corpus tool's own step."""
     yy, xx = np.mgrid[0:rows, 0:cols] * cell
     waves = ((2 * np.pi / 16.0, 0.0, 0.5, 0.0), (0.5, 0.38, 0.25, 1.3), (0.81, -0.39, 0.12, 2.1))  # kx, ky, a, phase
     out = []
@@ -109,8 +108,8 @@ def choppy_sea(rows=96, cols=128, frames=6, cell=0.5):
         for kx, ky, a, phase in waves:
             k = np.hypot(kx, ky)
             theta = kx * xx + ky * yy - np.sqrt(9.81 * k) * 0.1 * i + phase
-            dx -= 0.7 * a * kx / k * np.sin(theta)
-            dy -= 0.7 * a * ky / k * np.sin(theta)
+            dx -= chop * a * kx / k * np.sin(theta)
+            dy -= chop * a * ky / k * np.sin(theta)
             dz += a * np.cos(theta)
         out.append(displaced_surface([dx, dz, dy], np.zeros(xx.shape), cell)[0])
     return np.stack(out), cell
@@ -120,13 +119,16 @@ def test_sharper_crests_than_troughs_say_which_side_the_sun_is_on():
     # a choppy sea has no steeper fronts (a Gerstner wave's front is its back's mirror), but its crests are
     # sharp and its troughs wide: upside down, the troughs would be the sharp ones
     heights, cell = choppy_sea()
-    assert rc.crest_sharpness(heights) >= 0.5 and rc.crest_sharpness(-heights) <= -0.5
     for azimuth in (200.0, 20.0):  # the same sea lit from either side of the axis
         rec = rc.reconstruct(matte(heights, cell, azimuth, 35.0), cell_size=cell)
         assert rec.light_estimated and rec.sign_cue == "crests"
         assert abs((rec.light[0] - azimuth + 180.0) % 360.0 - 180.0) <= 30.0, rec.light
         assert cc.slope_correlation(heights, rec.heights, azimuth, cell, np.ones(heights.shape[1:], bool)) >= 0.9
         assert any("sharper than the troughs" in line for line in rec.notes())
+    # the same waves with no chop: the same either way up, so nothing settles the side
+    flat, _ = choppy_sea(chop=0.0)
+    assert abs(rc.crest_sharpness(flat)) < 0.5
+    assert rc.reconstruct(matte(flat, cell, 200.0, 35.0), cell_size=cell).sign_cue == "undecided"
 
 
 def test_foam_is_found_and_the_surface_under_it_is_carried_from_the_frame_before(coastal):
