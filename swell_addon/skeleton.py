@@ -685,16 +685,25 @@ def extract(
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
 
 
+# a choppy sea's lit slopes are wider than half its crest spacing (its troughs are wide), so their middle lies
+# farther from the crest: a quarter of the spacing left the lines 0.9-1.4 cells (median) short of the crest on
+# the displaced JONSWAP render (tools/ocean_corpus.py), and the displaced Phillips render's crest within 3 cells
+# on 0.62 of its rows when the bend completed. At 0.3: 0.77, and the TMA 256² render's 0.94 / 0.95 of its rows
+# over the shot / where its crest is (0.87 / 0.87 at a quarter); at 0.35 the TMA 144² render's changed cells
+# were 1.55x as rough as its input (1.39x at a quarter, 1.46x at 0.3)
+VIDEO_RIDGE_SEARCH = 0.3
+
+
 def _crest_lines(heights, labels, from_video, params, progress, pool, *, streamed, spacing):
     """Every wave's crest line in every frame, ``{id: (T, H) lines}``, frames worked out on ``pool``'s threads."""
     t = heights.shape[0]
     # the crest line is moved to the height ridge within ``search`` cells of the mask's middle. A video's mask
     # can sit on the sun-lit slope rather than on the crest (renders without foam): there the ridge is looked
-    # for within a quarter of the crest spacing, which never reaches the next crest (Ocean renders: the crest
-    # landed 0.8-1.3 cells from the curve instead of 1.8-3.9; a short-crested JONSWAP sea 7.4 instead of 5.2)
+    # for within VIDEO_RIDGE_SEARCH of the crest spacing, which never reaches the next crest (Ocean renders: the
+    # crest landed 0.8-1.3 cells from the curve instead of 1.8-3.9; a short-crested JONSWAP sea 7.4 instead of 5.2)
     search = max(3, 2 * params.downsample)
     if from_video:
-        search = max(search, int(round(0.25 * spacing)))
+        search = max(search, int(round(VIDEO_RIDGE_SEARCH * spacing)))
 
     def frame_lines(i):
         ridge = _smooth_ridge(heights[i])

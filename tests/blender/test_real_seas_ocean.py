@@ -7,6 +7,7 @@ is a job that outlives the operator) into build/corpus/, once; see tests/corpus_
 import numpy as np
 import pytest
 from corpus_checks import OCEAN_CASES, ROOT, ensure_corpus, load_video, run_case
+from scipy import ndimage as ndi
 
 CORPUS = ROOT / "build" / "corpus"
 
@@ -90,7 +91,8 @@ def test_the_bent_sea_does_not_pop_after_the_bend_in_video_mode(figures, case):
 def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
     # TMA 144²'s mean was 1.61x while its crest, pinned to the curve, was dragged 30 cells (a third of its
     # 72-cell swell) from where the sea carried it: the moved skirt met the next trough across a 7-cell fade.
-    # It is 1.39x since the fade widens with the mismatch of the shift (deform.fade_for_shift). The fill was
+    # It was 1.39x once the fade widened with the mismatch of the shift (deform.fade_for_shift), 1.46x since the
+    # ridge search reaches 0.3 of the crest spacing (skeleton.VIDEO_RIDGE_SEARCH). The fill was
     # 1.3-1.7x as rough as the hole's water before its texture was matched to the sea's grain. Spikes:
     # 1.1-1.6x; JONSWAP's 2.05x, its crest in the fade at
     # the edge of a lit-slope mask, went when the cells along the crest line moved in full; Phillips' 2.4x,
@@ -166,7 +168,7 @@ def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
 @pytest.mark.parametrize("case", OCEAN_CASES)
 def test_video_mode_crest_lands_near_the_curve_on_renders_without_foam(figures, case):
     # the mask sits on the sun-lit slope, its crest line at the mask's edge: the line is moved to the height
-    # ridge within a quarter of the crest spacing, and the cells within the fade's width of it move in full
+    # ridge within 0.3 of the crest spacing, and the cells within the fade's width of it move in full
     # (before, the crest lay in the cross-fade: JONSWAP 3.2 cells from the curve when the bend completed)
     f = figures[case, "video"]
     median, within = f["crest_at_end_of_bend"]
@@ -178,6 +180,37 @@ def test_video_mode_crest_lands_near_the_curve_on_renders_without_foam(figures, 
         # over the frames its crest lives in the input (TMA 144²'s dies 8 frames after the bend)
         median, within, frames = f["crest_while_alive"]
         assert frames >= 6 and median <= 1.5 and within >= 0.55, f
+
+
+def _line_on_crest(heights, sk, frames, *, min_rows=40):
+    """Median distance in cells from every crest line (of waves on at least ``min_rows`` rows) to the nearest
+    height maximum of its row, and the share within a cell, over ``frames``."""
+    near = []
+    for t in frames:
+        h = ndi.gaussian_filter1d(heights[t].astype(np.float64), 0.6, axis=-1)
+        peak = np.zeros(h.shape, bool)
+        peak[:, 1:-1] = (h[:, 1:-1] >= h[:, :-2]) & (h[:, 1:-1] >= h[:, 2:])
+        for lines in sk.skeletons.values():
+            line = np.asarray(lines[t], np.float64)
+            rows = np.flatnonzero(np.isfinite(line))
+            if rows.size >= min_rows:
+                near += [np.abs(np.flatnonzero(peak[r]) - line[r]).min() for r in rows if peak[r].any()]
+    near = np.asarray(near)
+    return float(np.median(near)), float(np.mean(near <= 1.0))
+
+
+@pytest.mark.parametrize("case, most", [("jonswap_256_chop15_displaced", 0.8), ("tma_256_chop05_displaced", 1.25)])
+def test_on_a_choppy_render_the_crest_line_finds_the_crest_past_its_wide_lit_slope(case, most):
+    # a choppy sea's lit slopes are wider than half its crest spacing, so their middle is far from the crest:
+    # searched within a quarter of the spacing the lines stayed short of it (median 0.99 and 1.65 cells, 51%
+    # and 41% within a cell); within 0.3 of it, 0.61 and 1.01 (61%, 49%)
+    from swell_addon import skeleton
+
+    folder = ensure_corpus(CORPUS, [case]) / case
+    heights = np.load(folder / "heights.npz")["heights"]
+    sk = skeleton.extract(heights, video=load_video(folder / "frames"))
+    median, within = _line_on_crest(heights, sk, (0, 6, 12, 18))
+    assert median <= most and within >= 0.45, (median, within)
 
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
