@@ -111,7 +111,7 @@ def displaced_surface(disp, foam, cell: float, *, tolerance: float = 1e-3, most:
     flipped as the heights are), in metres. With choppiness the modifier moves each point sideways as well as
     up (towards the crests, which sharpen, the troughs widening); the grid point ``X`` shows the height of the
     texture point ``u`` with ``u + d(u) = X``, found by a damped fixed-point iteration on the periodic tile
-    until no point is off by more than ``tolerance`` cells (undamped, it diverged on 4% of JONSWAP 256²'s
+    until no point is off by more than ``tolerance`` cells (undamped, it diverged on 3.6% of JONSWAP 256²'s
     cells; damped by 0.7, the worst frames still had 0.003 cells to go after ``most`` steps, where the surface
     folds). Reading G alone gives the same sea at choppiness 0. The surface's mean is below 0 (JONSWAP 256²:
     -0.14 to -0.25 m, about half its std), since the wide troughs take more of the grid than the crests; it is
