@@ -379,9 +379,7 @@ def sign_cue(heights: np.ndarray, foam: np.ndarray, travel: np.ndarray) -> tuple
         return (1 if on_foam >= 0 else -1), "foam"
     gy, gx = np.gradient(heights, axis=(1, 2))
     u = travel / max(float(np.hypot(*travel)), 1e-9)
-    s = (u[1] * gx + u[0] * gy).ravel()
-    s = s - s.mean()
-    skew = float(np.mean(s**3) / max(float(np.mean(s**2)), 1e-30) ** 1.5)
+    skew = _skewness((u[1] * gx + u[0] * gy).ravel())
     if abs(skew) >= SKEW_CUE:
         return (1 if skew < 0 else -1), "fronts"
     sharp = crest_sharpness(heights)
@@ -393,10 +391,13 @@ def sign_cue(heights: np.ndarray, foam: np.ndarray, travel: np.ndarray) -> tuple
 def crest_sharpness(heights: np.ndarray, *, sigma: float = 1.0) -> float:
     """The skewness of ``-∇²h`` over ``heights`` ((T, H, W), smoothed by ``sigma`` cells first): positive where
     the crests are sharper than the troughs, negative upside down, about 0 on a linear sea."""
-    curv = np.concatenate([-ndi.laplace(ndi.gaussian_filter(np.asarray(f, np.float64), sigma)).ravel()
-                           for f in heights])
-    curv = curv - curv.mean()
-    return float(np.mean(curv**3) / max(float(np.mean(curv**2)), 1e-30) ** 1.5)
+    return _skewness(np.concatenate([-ndi.laplace(ndi.gaussian_filter(np.asarray(f, np.float64), sigma)).ravel()
+                                     for f in heights]))
+
+
+def _skewness(values: np.ndarray) -> float:
+    centred = values - values.mean()
+    return float(np.mean(centred**3) / max(float(np.mean(centred**2)), 1e-30) ** 1.5)
 
 
 def reconstruct(video: np.ndarray, *, cell_size: float, params: ReconstructParams | None = None,

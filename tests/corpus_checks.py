@@ -96,16 +96,20 @@ def crest_distance(out_frame: np.ndarray, target: np.ndarray, *, search: float =
     Returns ``(median, share within 3 cells)`` over the rows the curve covers, or over ``rows`` of them (rows
     with no maximum within ``search`` cells count as misses).
     """
-    smooth = ndi.gaussian_filter1d(out_frame.astype(np.float64), 1.0, axis=1)
+    d = crest_distances(out_frame, target, search=search, rows=rows)
+    return float(np.median(d)), float(np.mean(d <= 3.0))
+
+
+def crest_distances(frame: np.ndarray, line: np.ndarray, *, search: float = 12.0, rows=None) -> np.ndarray:
+    """The distances :func:`crest_distance` sums up, one per row (inf: no maximum within ``search`` cells)."""
+    smooth = ndi.gaussian_filter1d(frame.astype(np.float64), 1.0, axis=1)
     peak = (smooth > np.roll(smooth, 1, axis=1)) & (smooth >= np.roll(smooth, -1, axis=1))
     peak[:, [0, -1]] = False
     d = []
-    for r in np.flatnonzero(~np.isnan(target)) if rows is None else rows:
-        cols = np.flatnonzero(peak[r])
-        near = np.abs(cols - target[r])
+    for r in np.flatnonzero(~np.isnan(line)) if rows is None else rows:
+        near = np.abs(np.flatnonzero(peak[r]) - line[r])
         d.append(near.min() if near.size and near.min() <= search else np.inf)
-    d = np.asarray(d)
-    return float(np.median(d)), float(np.mean(d <= 3.0))
+    return np.asarray(d)
 
 
 def frame_step(inp: np.ndarray, out: np.ndarray) -> float:

@@ -6,8 +6,7 @@ is a job that outlives the operator) into build/corpus/, once; see tests/corpus_
 
 import numpy as np
 import pytest
-from corpus_checks import OCEAN_CASES, ROOT, ensure_corpus, load_video, run_case
-from scipy import ndimage as ndi
+from corpus_checks import OCEAN_CASES, ROOT, crest_distances, ensure_corpus, load_video, run_case
 
 CORPUS = ROOT / "build" / "corpus"
 
@@ -184,26 +183,17 @@ def test_video_mode_crest_lands_near_the_curve_on_renders_without_foam(figures, 
 
 def _line_on_crest(heights, sk, frames, *, min_rows=40):
     """Median distance in cells from every crest line (of waves on at least ``min_rows`` rows) to the nearest
-    height maximum of its row, and the share within a cell, over ``frames``."""
-    near = []
-    for t in frames:
-        h = ndi.gaussian_filter1d(heights[t].astype(np.float64), 0.6, axis=-1)
-        peak = np.zeros(h.shape, bool)
-        peak[:, 1:-1] = (h[:, 1:-1] >= h[:, :-2]) & (h[:, 1:-1] >= h[:, 2:])
-        for lines in sk.skeletons.values():
-            line = np.asarray(lines[t], np.float64)
-            rows = np.flatnonzero(np.isfinite(line))
-            if rows.size >= min_rows:
-                near += [np.abs(np.flatnonzero(peak[r]) - line[r]).min() for r in rows if peak[r].any()]
-    near = np.asarray(near)
+    height maximum of its row (corpus_checks.crest_distances), and the share within a cell, over ``frames``."""
+    near = np.concatenate([crest_distances(heights[t], np.asarray(lines[t], np.float64)) for t in frames
+                           for lines in sk.skeletons.values() if np.isfinite(lines[t]).sum() >= min_rows])
     return float(np.median(near)), float(np.mean(near <= 1.0))
 
 
 @pytest.mark.parametrize("case, most", [("jonswap_256_chop15_displaced", 0.8), ("tma_256_chop05_displaced", 1.25)])
 def test_on_a_choppy_render_the_crest_line_finds_the_crest_past_its_wide_lit_slope(case, most):
     # a choppy sea's lit slopes are wider than half its crest spacing, so their middle is far from the crest:
-    # searched within a quarter of the spacing the lines stayed short of it (median 0.99 and 1.65 cells, 51%
-    # and 41% within a cell); within 0.3 of it, 0.61 and 1.01 (61%, 49%)
+    # searched within a quarter of the spacing the lines stayed short of it (median 1.05 and 1.73 cells, 49%
+    # and 40% within a cell); within 0.3 of it, 0.72 and 1.01 (59%, 49%)
     from swell_addon import skeleton
 
     folder = ensure_corpus(CORPUS, [case]) / case
