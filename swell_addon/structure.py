@@ -88,44 +88,60 @@ def structure_parts(out, hole, unknown, sigma, held=None):
 
 # the blurs match_grain tries, smallest first (cells)
 GRAIN_SIGMAS = (0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.4, 1.7, 2.0, 2.5)
+# the known water within this many cells of the hole is the most relief the synthesised texture may have
+RIM_RELIEF = 4
 
 
 def match_grain(texture: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
     """The synthesised texture on ``hole`` blurred just enough that its curvature per unit of relief is the
-    known water's, then scaled back to the relief it had.
+    known water's, then scaled back to the relief it had, or to the relief of the known water on the hole's rim
+    when that is less.
 
     Efros–Leung copies every cell from its own source, so neighbouring cells of the fill come from different
     windows: on a smooth sea (an Ocean bake, most of whose texture is slopes a few cells long) those seams
     show as grain, the fill's |Laplacian| 1.3-1.7x the sea's around at the same relief. Water whose own
-    texture is that fine (the sample) is left as it is.
+    texture is that fine (the sample) is left as it is. The rim's relief caps it because the candidates come
+    from the whole band around the hole: on a choppy sea the texture lives on the sharp crests, and copied onto
+    the smooth back face a bend uncovers it made that water 2.3x as curved as it was (TMA 144², the Ocean
+    modifier's displaced surface).
     """
     if not hole.any():
         return texture
-    box = bbox(hole, 8)
+    box = bbox(hole, max(8, RIM_RELIEF))
     if box is None:
         return texture
     sub = (slice(box[0], box[1]), slice(box[2], box[3]))
     t, h, k = texture[sub].astype(np.float64), hole[sub], known[sub]
-    inner_k = ndi.binary_erosion(k, structure=CROSS, iterations=2)
-    inner_h = ndi.binary_erosion(h, structure=CROSS)
-    if inner_k.sum() < 50 or inner_h.sum() < 20:
-        return texture
-    want = _grain(t, inner_k)
-    have = _grain(t, inner_h)
-    if not have > want * 1.05:
-        return texture
+    trial = _smoothed_to_grain(t, h, k)
     relief = float(t[h].std())
-    for sigma in GRAIN_SIGMAS:
-        blurred = ndi.gaussian_filter(t, sigma, mode="nearest")
-        trial = np.where(h, blurred, t)
-        if _grain(trial, inner_h) <= want * 1.05:
-            break
+    rim = ndi.binary_dilation(h, structure=CROSS, iterations=RIM_RELIEF) & k
+    if rim.sum() >= 50:
+        relief = min(relief, float(t[rim].std()))
     spread = float(trial[h].std())
+    if trial is t and not spread > relief * (1 + 1e-6):
+        return texture
     if spread > 1e-12:
-        trial[h] *= relief / spread
+        trial = np.where(h, trial * (relief / spread), trial)
     out = texture.copy()
     out[sub] = trial.astype(np.float32)
     return out
+
+
+def _smoothed_to_grain(t, h, k):
+    """``t`` (float64) with its ``h`` cells blurred by the least of :data:`GRAIN_SIGMAS` that brings their
+    grain (:func:`_grain`) to within 5% of the ``k`` cells'; ``t`` itself when it is no grainier already."""
+    inner_k = ndi.binary_erosion(k, structure=CROSS, iterations=2)
+    inner_h = ndi.binary_erosion(h, structure=CROSS)
+    if inner_k.sum() < 50 or inner_h.sum() < 20:
+        return t
+    want = _grain(t, inner_k)
+    if not _grain(t, inner_h) > want * 1.05:
+        return t
+    for sigma in GRAIN_SIGMAS:
+        trial = np.where(h, ndi.gaussian_filter(t, sigma, mode="nearest"), t)
+        if _grain(trial, inner_h) <= want * 1.05:
+            break
+    return trial
 
 
 def _grain(field, cells):

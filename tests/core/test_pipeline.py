@@ -272,6 +272,25 @@ def test_a_grainy_synthesised_texture_is_smoothed_to_the_seas_own_grain_and_keep
     np.testing.assert_array_equal(structure.match_grain(texture, hole, ~hole), texture)
 
 
+def test_water_filled_on_a_smooth_slope_between_sharp_crests_is_as_smooth_as_its_rim():
+    # a choppy sea's texture lives on its sharp crests; copied onto the smooth back face a bend uncovers, it made
+    # that water 2.3x as curved as it was (TMA 144², the Ocean modifier's displaced surface): the synthesised
+    # texture has at most the relief of the known water on the hole's rim
+    rng = np.random.default_rng(3)
+    r, c = np.mgrid[0:80, 0:120].astype(np.float64)
+    crests = sum(np.exp(-0.5 * ((c - x0 - 3 * np.sin(r / 9.0)) / 1.2) ** 2) for x0 in (20, 60, 100))
+    field = (0.02 * c + 0.3 * np.sin(r / 13.0) + crests * (1 + 0.05 * rng.normal(size=r.shape))).astype(np.float32)
+    hole = np.zeros(field.shape, bool)
+    hole[15:65, 70:90] = True  # between the crests at 60 and 100
+    out, _ = holefill.fill(field, hole, ~hole, params=holefill.FillParams(), rng=np.random.default_rng(0))
+    lap = np.abs(ndi.laplace(out.astype(np.float64)))
+    sea = np.abs(ndi.laplace(field.astype(np.float64)))
+    assert lap[ndi.binary_erosion(hole)].mean() <= 0.5 * sea.mean()  # 0.36; 1.18 with the whole sea's relief
+    rim = ndi.binary_dilation(hole, iterations=4) & ~hole
+    texture = out - structure.low_pass(out, np.ones(out.shape, bool), 2.0)
+    assert texture[hole].std() <= 1.1 * texture[rim].std()
+
+
 def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     sk = skeleton.extract(sample.seq.heights[:1])
     h = sample.seq.heights[0]
