@@ -314,7 +314,7 @@ def _crest_distance(pred: np.ndarray, line: np.ndarray, *, min_shared: int = 3) 
 
 
 def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, images: np.ndarray | None = None,
-          out=None) -> np.ndarray:
+          out=None, heights: bool = False) -> np.ndarray:
     """Label the waves of every frame with ids that persist across frames.
 
     Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
@@ -366,7 +366,7 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             preds = [tracks[w].line + (tracks[w].speed if tracks[w].speed is not None else sea) * (t - tracks[w].last)
                      for w in live]
             if images is not None:
-                lab, n = split_merged(lab, n, preds, images[t])
+                lab, n = split_merged(lab, n, preds, images[t], flanks=heights)
                 lines = row_centres(lab, n)
                 ids = np.zeros(n + 1, np.int64)
             cost = np.array([[_crest_distance(p, lines[j]) for j in range(1, n + 1)] for p in preds])
@@ -411,13 +411,17 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
     return labels
 
 
-def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min_rows: int = 8
-                 ) -> tuple[np.ndarray, int]:
+def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min_rows: int = 8,
+                 flanks: bool = False) -> tuple[np.ndarray, int]:
     """Split each region that two or more predicted crest lines run through, along the image's valleys.
 
     A predicted line runs through a region where, on at least ``min_rows`` rows (and a fifth of its own), the
     cell at its predicted column lies in the region. Those cells seed a watershed of ``-image`` inside the
-    region, so the region's cells go to the crest whose ridge they drain to. Returns the new labels and count.
+    region, so the region's cells go to the crest whose ridge they drain to. With ``flanks`` (the image is the
+    heights), a part that holds no ridge of its own goes back to the part it drains into: it is the other
+    crest's flank, where a predicted crest that has died ran on (TMA 144², the Ocean modifier's displaced
+    surface: a dying crest's id went on as slivers beside the crest that took its place, and the bend dragged
+    them 38 cells onto the curve for 7 frames). Returns the new labels and count.
     """
     from skimage.segmentation import watershed
 
@@ -442,12 +446,44 @@ def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min
         markers = np.zeros(sub.shape, np.int32)
         for k, (r, c) in enumerate(through, start=1):
             markers[r - r0, c - c0] = k
-        parts = watershed(-np.asarray(image[r0:r1, c0:c1], np.float64), markers, mask=sub, connectivity=2)
+        img = np.asarray(image[r0:r1, c0:c1], np.float64)
+        parts = watershed(-img, markers, mask=sub, connectivity=2)
+        if flanks:
+            parts = _flanks_merged(parts, img, len(through))
         view = out[r0:r1, c0:c1]
-        for k in range(2, len(through) + 1):
+        kept = [k for k in range(1, len(through) + 1) if (parts == k).any()]
+        for k in kept[1:]:  # the first part left keeps the region's label
             next_label += 1
             view[parts == k] = next_label
     return out, next_label
+
+
+FLANK_RIDGE = 0.5  # a part whose highest cell tops its row neighbours on fewer of its rows than this is a flank
+
+
+def _flanks_merged(parts, img, count):
+    """``parts`` (``(H, W)`` int, 1..``count``) with each flank (see :data:`FLANK_RIDGE`) given to the part
+    uphill of its highest cells."""
+    cols = parts.shape[1]
+    for k in range(1, count + 1):
+        cells = parts == k
+        r = np.flatnonzero(cells.any(axis=1))
+        if r.size == 0:
+            continue
+        masked = np.where(cells[r], img[r], -np.inf)
+        c = np.argmax(masked, axis=1)
+        left = img[r, np.maximum(c - 1, 0)]
+        right = img[r, np.minimum(c + 1, cols - 1)]
+        top = img[r, c]
+        ridge = ((top >= left) & (top >= right)) & (c > 0) & (c < cols - 1)
+        if ridge.mean() >= FLANK_RIDGE:
+            continue
+        # the neighbouring part on the uphill side of each row's top cell
+        up = np.where(left > right, parts[r, np.maximum(c - 1, 0)], parts[r, np.minimum(c + 1, cols - 1)])
+        up = up[(up > 0) & (up != k)]
+        if up.size:
+            parts[cells] = np.bincount(up).argmax()
+    return parts
 
 
 def _coverage(pred: np.ndarray, line: np.ndarray) -> float:
@@ -677,7 +713,7 @@ def extract(
         masks = LazyFrames(t, heights.shape[1:], bool, mask_of)
         with made:
             labels = track(masks, gate=max(4.0, 0.5 * spacing), max_gap=params.max_gap, images=source,
-                           out=labels_out)
+                           out=labels_out, heights=video is None)
         skeletons = _crest_lines(heights, labels, video is not None, params, progress, pool,
                                  streamed=labels_out is not None, spacing=spacing)
     primary = _primary_id(labels, source)

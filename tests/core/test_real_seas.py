@@ -221,6 +221,30 @@ def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
     assert lab[2, 30, 20] == lab[0, 10, 15] and lab[2, 30, 32] == lab[0, 10, 35]
 
 
+def test_a_crest_that_dies_beside_another_is_not_followed_on_as_its_flank():
+    # two crests 14 cells apart, both travelling one cell a frame; from frame 3 the right one has died and the
+    # mask is one broad region round the left one: the right one's id must not go on as a strip of that flank
+    rows, cols, frames = 40, 70, 6
+    c = np.arange(cols)[None, :].astype(np.float64)
+    images, masks = [], []
+    for t in range(frames):
+        a, b = 20 + t, 34 + t
+        right = 1.0 if t < 3 else 0.0
+        img = np.exp(-((c - a) / 4.0) ** 2) + right * np.exp(-((c - b) / 3.0) ** 2)
+        m = (np.abs(c - a) <= 3) | (np.abs(c - b) <= 2) if t < 3 else np.abs(c - a - 4) <= 10
+        images.append(np.repeat(img, rows, axis=0))
+        masks.append(np.repeat(m, rows, axis=0))
+    images, masks = np.array(images, np.float32), np.array(masks)
+    # split by brightness alone (video mode: a lit slope is a crest's mask) the dead crest's id goes on
+    lit = skeleton.track(masks, images=images)
+    left_id, right_id = lit[0, 10, 20], lit[0, 10, 34]
+    assert all(np.any(lit[t] == right_id) for t in range(3, frames))
+    lab = skeleton.track(masks, images=images, heights=True)
+    assert lab[0, 10, 20] == left_id and lab[0, 10, 34] == right_id
+    assert not np.any(lab[3:] == right_id)
+    assert np.all(lab[3:][masks[3:]] == left_id)  # the whole region is the living crest's
+
+
 def test_a_sea_between_the_waves_counts_as_crowded_but_calm_water_does_not():
     rng = np.random.default_rng(0)
     c = np.arange(200)[None, :]
