@@ -233,8 +233,10 @@ class FillPlan:
 
 
 def plan_fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, params: FillParams | None = None,
-              ignore: np.ndarray | None = None, cover: np.ndarray | None = None) -> FillPlan:
-    """The part of :func:`fill` that reads nothing of the frame before (the arguments are its own)."""
+              ignore: np.ndarray | None = None, cover: np.ndarray | None = None,
+              guide: np.ndarray | None = None) -> FillPlan:
+    """The part of :func:`fill` that reads nothing of the frame before (the arguments are its own, and ``guide``:
+    ``(H,)`` weights of the frame's own curvature kept under the hole, :func:`structure.structure_parts`)."""
     params = (params or FillParams()).validate()
     unknown = hole if ignore is None else hole | ignore
     whole = whole_windows(calm & ~unknown, params.window)
@@ -242,7 +244,7 @@ def plan_fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, params: 
     parts = None
     if params.structure > 0 and hole.any() and not unknown.all():
         held = None if cover is None or ignore is None else (ignore, cover)
-        parts = structure_parts(np.asarray(frame, np.float32), hole, unknown, params.structure, held)
+        parts = structure_parts(np.asarray(frame, np.float32), hole, unknown, params.structure, held, guide)
     return FillPlan(whole, near, onion_peels(hole, unknown), parts)
 
 

@@ -751,9 +751,24 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     mv = deform.move_wave(height, region, offsets, soft=soft, warp=warp)
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
-    fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted)
+    fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted,
+                              guide=own_skirt(offsets, soft))
     return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
                      {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces)
+
+
+def own_skirt(offsets: np.ndarray, soft: float) -> np.ndarray | None:
+    """How much of the water each row's hole uncovers is the wave's own skirt, moved a little: ``(H,)`` weights
+    in [0, 1], ``1 - |offset| / soft`` (None where no row moves less than the fade is wide).
+
+    The hole of a row moved by less than the cross-fade's width is mostly the fade's outer part, water the
+    moved skirt still almost covers: the fill's membrane keeps that much of the input's own curvature there
+    (:func:`structure.structure_parts`). Straight across it, it ran up to 0.17 m above the water, on the concave
+    back face of the displaced TMA 144² (moved 2 cells in frame 1 of the bend: the changed cells' mean
+    |Laplacian| 1.40x the input's, 1.26x kept).
+    """
+    w = np.clip(1.0 - np.abs(np.asarray(offsets, np.float64)) / max(soft, 1e-9), 0.0, 1.0)
+    return w if w.any() else None
 
 
 def fill_bend(p: _Prepared, i, plan: _Bend, *, prev_out=None, sources=None, prev_water=None):

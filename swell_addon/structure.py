@@ -71,19 +71,33 @@ def with_structure(out, hole, unknown, prev, sigma, search, held=None, parts=Non
     return out, extra
 
 
-def structure_parts(out, hole, unknown, sigma, held=None):
+def structure_parts(out, hole, unknown, sigma, held=None, guide=None):
     """``(smooth, texture, surface)`` of a frame whose ``hole`` is to be filled (see :func:`with_structure`):
     the smooth surface of the known cells, their texture (the rest; 0 elsewhere), and the membrane across the
-    hole, each ``(H, W)`` float32."""
+    hole, each ``(H, W)`` float32. ``guide``, ``(H,)`` weights in [0, 1] or None: on each row, the share of the
+    frame's own smooth curvature (its values under the hole blurred by ``sigma``) the membrane keeps."""
     known = ~unknown
     smooth = low_pass(out, known, sigma)
     texture = np.where(known, out - smooth, np.float32(0))
+    lap = None if guide is None else guided_curvature(out, hole, sigma, guide)
     if held is None:
-        surface = membrane(out, hole, known, guess=smooth)
+        surface = membrane(out, hole, known, guess=smooth, lap=lap)
     else:
         cells, heights = held
-        surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth)
+        surface = membrane(np.where(cells, heights, out), hole, known | cells, guess=smooth, lap=lap)
     return smooth, texture, surface
+
+
+def guided_curvature(field, hole, sigma, rows):
+    """``(H, W)`` float64: ``rows[r]`` times the Laplacian of ``field`` blurred by ``sigma``, on the hole's box."""
+    lap = np.zeros(field.shape)
+    box = bbox(hole, int(np.ceil(3 * sigma)) + 2)
+    if box is None:
+        return lap
+    r0, r1, c0, c1 = box
+    blurred = ndi.gaussian_filter(np.asarray(field[r0:r1, c0:c1], np.float64), sigma, mode="nearest")
+    lap[r0:r1, c0:c1] = np.asarray(rows, np.float64)[r0:r1, None] * ndi.laplace(blurred)
+    return lap
 
 
 # the blurs match_grain tries, smallest first (cells)
@@ -160,12 +174,13 @@ def low_pass(field: np.ndarray, known: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: np.ndarray | None = None,
-             rtol: float = 1e-6) -> np.ndarray:
+             rtol: float = 1e-6, lap: np.ndarray | None = None) -> np.ndarray:
     """``field`` with its ``solve`` cells replaced by the smoothest surface through the ``known`` cells around.
 
     Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
     neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
-    free. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
+    free. With ``lap`` (``(H, W)``), Poisson's equation instead: the surface's Laplacian on the ``solve`` cells is
+    ``lap``'s. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
     is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
     the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
     too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
@@ -182,6 +197,8 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     pull = 1e-4
     diag = np.full(n, pull)
     rhs = np.full(n, pull * float(field[known].mean()))
+    if lap is not None:
+        rhs -= np.asarray(lap, np.float64)[r_idx, c_idx]
     i_list, j_list = [], []
     for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
         nr, nc = r_idx + dy, c_idx + dx

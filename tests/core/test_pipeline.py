@@ -291,6 +291,29 @@ def test_water_filled_on_a_smooth_slope_between_sharp_crests_is_as_smooth_as_its
     assert texture[hole].std() <= 1.1 * texture[rim].std()
 
 
+def test_the_hole_a_crest_moved_a_little_uncovers_keeps_the_curve_of_its_water():
+    # a row moved by less than the cross-fade's width uncovers mostly its own skirt: straight across a concave
+    # back face the membrane ran up to 0.17 m above the water (the displaced TMA 144², frame 1 of the bend)
+    rng = np.random.default_rng(2)
+    r, c = np.mgrid[0:60, 0:160].astype(np.float64)
+    face = -0.004 * (c - 100.0) ** 2 + 0.01 * ndi.gaussian_filter(rng.normal(size=r.shape), 1.5)
+    field = face.astype(np.float32)
+    hole = np.zeros(field.shape, bool)
+    hole[:, 110:124] = True
+    offsets = np.full(60, 2.0)  # the crest moved 2 cells; the fade is 7.2 wide
+
+    def filled(guide):
+        plan = holefill.plan_fill(field, hole, ~hole, guide=guide)
+        return holefill.fill(field, hole, ~hole, plan=plan, rng=np.random.default_rng(0))[0]
+
+    guided = filled(pipeline.own_skirt(offsets, 7.2))
+    straight = filled(None)
+    off_guided, off_straight = (np.abs(f - face)[hole].max() for f in (guided, straight))
+    assert off_straight >= 0.2  # the membrane alone: a chord across the curve (0.25)
+    assert off_guided <= 0.4 * off_straight  # 0.09: 0.72 of the curvature kept, the crest moved 2 of 7.2
+    assert pipeline.own_skirt(np.full(60, 8.0), 7.2) is None  # moved past the fade: the membrane's as before
+
+
 def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     sk = skeleton.extract(sample.seq.heights[:1])
     h = sample.seq.heights[0]
