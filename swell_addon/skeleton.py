@@ -340,6 +340,9 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
     out : writable (T, H, W) sequence of int32, optional
         Where the labels go (a store on disk, :class:`~swell_addon.frames.DiskFrames`); masks and images are
         then read one frame at a time, so that nothing of the whole sequence is held.
+    heights : bool
+        ``images`` are the heights (not a video's brightness): a part of a split region that holds no ridge of
+        its own goes back to the crest it is the flank of (see :func:`split_merged`).
 
     Returns
     -------
@@ -418,7 +421,7 @@ def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min
     A predicted line runs through a region where, on at least ``min_rows`` rows (and a fifth of its own), the
     cell at its predicted column lies in the region. Those cells seed a watershed of ``-image`` inside the
     region, so the region's cells go to the crest whose ridge they drain to. With ``flanks`` (the image is the
-    heights), a part that holds no ridge of its own goes back to the part it drains into: it is the other
+    heights), a part that holds no ridge of its own goes to the part uphill of it: it is the other
     crest's flank, where a predicted crest that has died ran on (TMA 144², the Ocean modifier's displaced
     surface: a dying crest's id went on as slivers beside the crest that took its place, and the bend dragged
     them 38 cells onto the curve for 7 frames). Returns the new labels and count.
@@ -449,7 +452,7 @@ def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min
         img = np.asarray(image[r0:r1, c0:c1], np.float64)
         parts = watershed(-img, markers, mask=sub, connectivity=2)
         if flanks:
-            parts = _flanks_merged(parts, img, len(through))
+            parts = _flanks_merged(parts, img, len(through), edges=(c0 == 0, c1 == cols))
         view = out[r0:r1, c0:c1]
         kept = [k for k in range(1, len(through) + 1) if (parts == k).any()]
         for k in kept[1:]:  # the first part left keeps the region's label
@@ -461,9 +464,10 @@ def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min
 FLANK_RIDGE = 0.5  # a part whose highest cell tops its row neighbours on fewer of its rows than this is a flank
 
 
-def _flanks_merged(parts, img, count):
+def _flanks_merged(parts, img, count, *, edges=(False, False)):
     """``parts`` (``(H, W)`` int, 1..``count``) with each flank (see :data:`FLANK_RIDGE`) given to the part
-    uphill of its highest cells."""
+    uphill of its highest cells. ``edges``: whether the box's first and last columns are the grid's (a crest
+    whose top lies there counts as a ridge; inside the grid the box has a column of margin)."""
     cols = parts.shape[1]
     for k in range(1, count + 1):
         cells = parts == k
@@ -472,10 +476,10 @@ def _flanks_merged(parts, img, count):
             continue
         masked = np.where(cells[r], img[r], -np.inf)
         c = np.argmax(masked, axis=1)
-        left = img[r, np.maximum(c - 1, 0)]
-        right = img[r, np.minimum(c + 1, cols - 1)]
+        left = np.where(c > 0, img[r, np.maximum(c - 1, 0)], -np.inf if edges[0] else np.inf)
+        right = np.where(c < cols - 1, img[r, np.minimum(c + 1, cols - 1)], -np.inf if edges[1] else np.inf)
         top = img[r, c]
-        ridge = ((top >= left) & (top >= right)) & (c > 0) & (c < cols - 1)
+        ridge = (top >= left) & (top >= right)
         if ridge.mean() >= FLANK_RIDGE:
             continue
         # the neighbouring part on the uphill side of each row's top cell

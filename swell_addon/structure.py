@@ -3,8 +3,9 @@
 The paper synthesises the heights themselves (eq. 11–13). On a sea of long smooth slopes (a Blender Ocean
 bake) that copies windows at other levels and turns the fill grainy (19x the sea's |Laplacian|), so by default
 (``FillParams.structure > 0``) the heights are split into a smooth surface and the rest; the surface is
-continued across the hole as a membrane from its rim (Laplace's equation, :func:`membrane`), the texture is
-synthesised by the paper's search, and the two are added.
+continued across the hole as a membrane from its rim (Laplace's equation, :func:`membrane`; Poisson's where the
+hole is mostly the moved wave's own skirt, :func:`guided_curvature`), the texture is synthesised by the paper's
+search, and the two are added.
 """
 
 from __future__ import annotations
@@ -114,7 +115,7 @@ def match_grain(texture: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.
     Efros–Leung copies every cell from its own source, so neighbouring cells of the fill come from different
     windows: on a smooth sea (an Ocean bake, most of whose texture is slopes a few cells long) those seams
     show as grain, the fill's |Laplacian| 1.3-1.7x the sea's around at the same relief. Water whose own
-    texture is that fine (the sample) is left as it is. The rim's relief caps it because the candidates come
+    texture is that fine (the sample) is not blurred. The rim's relief caps it because the candidates come
     from the whole band around the hole: on a choppy sea the texture lives on the sharp crests, and copied onto
     the smooth back face a bend uncovers it made that water 2.3x as curved as it was (TMA 144², the Ocean
     modifier's displaced surface).
@@ -180,7 +181,8 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     Solves Laplace's equation on the ``solve`` cells, one sparse system with one unknown per cell: known
     neighbours hold the surface, any other neighbour (the frame's edge, cells about to be covered) leaves it
     free. With ``lap`` (``(H, W)``), Poisson's equation instead: the surface's Laplacian on the ``solve`` cells is
-    ``lap``'s. A faint pull towards the known mean keeps a part that touches no known cell well defined. The system
+    ``lap``'s, except on a part that touches no known cell (there ``lap`` has nothing to stand on, and the pull
+    below would balance its whole sum). A faint pull towards the known mean keeps such a part well defined. The system
     is symmetric positive definite. A hole left by a moved wave is a strip, so with its cells numbered across
     the strip the matrix is narrowly banded and a banded Cholesky solve (LAPACK) is exact and fastest; a hole
     too wide for that is solved by conjugate gradients started from ``guess`` (a blur of the known water),
@@ -198,7 +200,7 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     diag = np.full(n, pull)
     rhs = np.full(n, pull * float(field[known].mean()))
     if lap is not None:
-        rhs -= np.asarray(lap, np.float64)[r_idx, c_idx]
+        rhs -= np.asarray(lap, np.float64)[r_idx, c_idx] * _held_parts(solve, known)[r_idx, c_idx]
     i_list, j_list = [], []
     for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
         nr, nc = r_idx + dy, c_idx + dx
@@ -222,6 +224,13 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
     x, info = sparse_linalg.cg(a, rhs, x0=x0, rtol=rtol, maxiter=4 * n + 100)
     out[r_idx, c_idx] = x if info == 0 else sparse_linalg.spsolve(a.tocsc(), rhs)
     return out
+
+
+def _held_parts(solve, known):
+    """``(H, W)`` bool: the ``solve`` cells of the 4-connected parts that touch a ``known`` cell."""
+    parts, count = ndi.label(solve, structure=CROSS)
+    touching = np.unique(parts[ndi.binary_dilation(known, structure=CROSS) & solve])
+    return np.isin(parts, touching[touching > 0])
 
 
 BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to conjugate gradients

@@ -3,8 +3,8 @@
 The seas and their top-down Cycles renders are made by tools/ocean_corpus.py in a process of its own (the bake
 is a job that outlives the operator) into build/corpus/, once; see tests/corpus_checks.py for the figures.
 Every bake is tested twice: as its vertical displacement, and as the surface the modifier shows, moved sideways
-by its choppiness (``<case>_displaced``: sharp crests, wide troughs). The few bounds a displaced sea is held to
-more loosely say so where they are asserted.
+by its choppiness (``<case>_displaced``: sharp crests, wide troughs). The seven bounds a displaced sea is held to
+more loosely, and the one it is let off (its crest dies, as on the plain TMA 144²), say so where they are asserted.
 """
 
 import numpy as np
@@ -77,7 +77,7 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
 def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
     # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
     # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames
-    # (now 2.4-4.1x)
+    # (now 2.4-4.1x on the vertical displacement; the displaced TMA 256², 4.14x since the flank rule, 3.79x before)
     # (the displaced Phillips sea: 5.5x, its crest's tip at the grid's top rows swinging between the two
     # branches of a forked mask, frames 20-21; keeping the line on one branch cost the crest its place)
     f = figures[case, "heights"]
@@ -92,7 +92,7 @@ def test_the_bent_sea_does_not_pop_after_the_bend_in_video_mode(figures, case):
     # one frame): 6.0x (its displaced render, 5.0x). The displaced Phillips render pops 5.6x where its heights
     # do (5.5x)
     f = figures[case, "video"]
-    loose = {"tma_144_chop15": 6.5, "tma_144_chop15_displaced": 6.5, "phillips_144_chop05_displaced": 6.0}
+    loose = {"tma_144_chop15": 6.5, "tma_144_chop15_displaced": 5.5, "phillips_144_chop05_displaced": 6.0}
     assert f["frame_step_after_bend"] <= loose.get(case, 4.2), f
 
 
@@ -125,7 +125,7 @@ def test_the_moved_crest_stays_on_the_curve_while_it_lives(figures, case):
     least = 0.75 if case.startswith("jonswap") else 0.8 if case == "tma_144_chop15_displaced" else 0.9
     assert f["crest_within_3_own_rows"] >= least, f
     alive, frames = f["moved_crest_frames_after_bend"]
-    assert alive >= 1 and (alive == frames or case.startswith("tma_144")), f
+    assert alive >= 1 and (alive == frames or case.startswith("tma_144")), f  # both TMA 144² crests die
 
 
 @pytest.mark.parametrize("case", SEAS)

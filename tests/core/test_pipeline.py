@@ -312,6 +312,14 @@ def test_the_hole_a_crest_moved_a_little_uncovers_keeps_the_curve_of_its_water()
     assert off_straight >= 0.2  # the membrane alone: a chord across the curve (0.25)
     assert off_guided <= 0.4 * off_straight  # 0.09: 0.72 of the curvature kept, the crest moved 2 of 7.2
     assert pipeline.own_skirt(np.full(60, 8.0), 7.2) is None  # moved past the fade: the membrane's as before
+    # a part of a hole that touches no known water has no rim for the curvature to stand on: it stays level
+    island = np.zeros(field.shape, bool)
+    island[20:30, 40:50] = True
+    free = np.zeros(field.shape, bool)
+    free[18:32, 38:52] = True  # a ring of cells neither known nor solved (about to be covered)
+    lap = np.full(field.shape, -0.008)
+    out = structure.membrane(field, island, ~free, lap=lap)
+    assert np.abs(out[island] - field[~free].mean()).max() < 0.05  # 140 m off with the curvature kept there
 
 
 def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
