@@ -228,9 +228,15 @@ def membrane(field: np.ndarray, solve: np.ndarray, known: np.ndarray, *, guess: 
 
 def _held_parts(solve, known):
     """``(H, W)`` bool: the ``solve`` cells of the 4-connected parts that touch a ``known`` cell."""
-    parts, count = ndi.label(solve, structure=CROSS)
-    touching = np.unique(parts[ndi.binary_dilation(known, structure=CROSS) & solve])
-    return np.isin(parts, touching[touching > 0])
+    out = np.zeros(solve.shape, bool)
+    box = bbox(solve, 1)
+    if box is None:
+        return out
+    sub = (slice(box[0], box[1]), slice(box[2], box[3]))
+    parts, _ = ndi.label(solve[sub], structure=CROSS)
+    touching = np.unique(parts[ndi.binary_dilation(known[sub], structure=CROSS) & solve[sub]])
+    out[sub] = np.isin(parts, touching[touching > 0])
+    return out
 
 
 BANDED_MAX_ENTRIES = 1 << 21  # 8 MiB of float32 band storage; wider holes go to conjugate gradients
