@@ -30,6 +30,10 @@ HOLD_ALPHA, HOLD_WEIGHT = 0.5, 20.0
 # between two real crests (a video mask's lit patch spanning both), following it shears the water between into
 # chevrons (Phillips render: spike 2.4x the input's; 0.5-1.0 pulled crests off the curve elsewhere)
 MAX_SHEAR = 1.25
+# rows over which the offsets are smoothed once more after the shear limit: the limit's fit bends sharply where it
+# starts and stops, and each bend creased the water along its row (TMA 256², heights: spike 1.28x -> 1.09x; the
+# displaced Phillips 144²'s pops 5.5x -> 4.9x)
+SETTLE = 2.0
 
 
 def shape_sequence(skeletons: np.ndarray, target: np.ndarray, frames: int, *, mode: str = "absolute") -> np.ndarray:
@@ -80,7 +84,7 @@ def first_valid(s):
 
 
 def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 16.0, smooth: float = 3.0,
-                max_slope: float = 0.5, max_shear: float = MAX_SHEAR) -> np.ndarray:
+                max_slope: float = 0.5, max_shear: float = MAX_SHEAR, settle: float = SETTLE) -> np.ndarray:
     """Offsets ``D_t = S_t - T_t`` per row (eq. 9), smooth everywhere.
 
     Crest rows the target does not reach take the offset of the nearest row it does, faded to 0 (the crest
@@ -89,7 +93,9 @@ def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 1
     they move rigidly with the nearest crest row, since fading them shears that water into diagonal streaks
     (eq. 10 moves each row on its own). Everything is then smoothed along the rows (Gaussian, ``smooth`` rows),
     so there is never a step and a crest line that jitters from row to row (a choppy sea) does not tear the
-    water into streaks, and held to at most ``max_shear`` cells per row (:func:`lipschitz`).
+    water into streaks, and held to at most ``max_shear`` cells per row (:func:`lipschitz`), then smoothed
+    again by ``settle`` rows, which keeps that bound: the limit's fit bends where it starts and stops, and a
+    bend in the offsets is a crease along the row wherever the water slopes across it.
 
     Returns
     -------
@@ -108,7 +114,9 @@ def row_offsets(skeleton: np.ndarray, shape_t: np.ndarray, *, feather: float = 1
     if not crest.all():
         rows = np.flatnonzero(crest)
         d = np.interp(np.arange(d.size), rows, d[rows])  # linear across gaps, constant past the ends
-    return lipschitz(ndi.gaussian_filter1d(d, smooth, mode="nearest"), max_shear)
+    d = lipschitz(ndi.gaussian_filter1d(d, smooth, mode="nearest"), max_shear)
+    # an average of offsets that change by at most max_shear a row changes by at most that too
+    return ndi.gaussian_filter1d(d, settle, mode="nearest") if settle > 0 else d
 
 
 def lipschitz(d: np.ndarray, slope: float, *, tol: float = 1e-3, iterations: int = 200) -> np.ndarray:

@@ -78,10 +78,11 @@ def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
     # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
     # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames
     # (now 2.4-4.1x on the vertical displacement; the displaced TMA 256², 4.14x since the flank rule, 3.79x before)
-    # (the displaced Phillips sea: 5.5x, its crest's tip at the grid's top rows swinging between the two
-    # branches of a forked mask, frames 20-21; keeping the line on one branch cost the crest its place)
+    # (the displaced Phillips sea: 4.9x, 5.5x before the offsets were smoothed after the shear limit, its crest's
+    # tip at the grid's top rows swinging between the two branches of a forked mask, frames 20-21; keeping the
+    # line on one branch cost the crest its place)
     f = figures[case, "heights"]
-    assert f["frame_step_after_bend"] <= (6.0 if case == "phillips_144_chop05_displaced" else 4.2), f
+    assert f["frame_step_after_bend"] <= (5.3 if case == "phillips_144_chop05_displaced" else 4.2), f
 
 
 @pytest.mark.parametrize("case", SEAS)
@@ -107,10 +108,11 @@ def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
     # the edge of a lit-slope mask, went when the cells along the crest line moved in full; Phillips' 2.4x,
     # where the crest line jumped between two crests, went with the shear limit, and TMA 256²'s 2.3x, a crest
     # turned to a slant, with the lean stretch
-    # The displaced TMA 144² render: 1.57x in its last frames, where the tracked lit patch, no longer on a
-    # crest, is held on the curve as far from where the sea carries it as the plain render's was.
+    # The displaced TMA 144² render: 1.52x in its last frames (1.57x before the offsets were smoothed after the
+    # shear limit), where the tracked lit patch, no longer on a crest, is held on the curve as far from where
+    # the sea carries it as the plain render's was.
     f = figures[case, "video"]
-    assert f["lap_mean_max"] <= (1.6 if case == "tma_144_chop15_displaced" else 1.5), f
+    assert f["lap_mean_max"] <= (1.55 if case == "tma_144_chop15_displaced" else 1.5), f
     assert f["lap_spike_max"] <= 2.0, f
 
 

@@ -89,6 +89,27 @@ def test_a_crest_line_that_jumps_to_another_crest_is_followed_no_steeper_than_th
     assert np.allclose(off[:20], -10.0, atol=1e-6) and np.allclose(off[-20:], 15.0, atol=1e-6)
 
 
+def test_where_the_shear_limit_starts_and_stops_the_water_it_moves_is_not_creased_along_the_row():
+    # the jumping line of the test above, over water that slopes across the rows (a wave's face)
+    crest = np.r_[np.full(60, 100.0), np.linspace(100.0, 125.0, 14), np.full(60, 125.0)]
+    slope = 0.1
+    height = np.repeat(slope * np.arange(240, dtype=np.float32)[None, :], crest.size, axis=0)
+    region = np.zeros(height.shape, bool)
+    region[:, 60:180] = True
+
+    def crease(settle):
+        off = deform.row_offsets(crest, np.full(crest.size, 110.0), settle=settle)
+        moved = deform.move_wave(height, region, off, soft=4.0).shifted.astype(np.float64)
+        # a plane moved by row offsets d is curved only by d'' (times its slope): |Laplacian| = slope·|d''|
+        return np.abs(ndi.laplace(moved)[2:-2, 90:150]).max(), np.abs(np.diff(off)).max()
+
+    kinked, _ = crease(0.0)
+    smooth, steepest = crease(deform.SETTLE)
+    assert kinked >= 0.5 * slope * deform.MAX_SHEAR  # the limit's fit alone bends within a row or two
+    assert smooth <= kinked / 3  # the bend spread over a few rows (0.27 of it)
+    assert steepest <= deform.MAX_SHEAR + 1e-3  # and the smoothing keeps the limit
+
+
 def test_the_shear_limit_is_the_least_squares_fit_and_leaves_gentle_offsets_alone():
     rng = np.random.default_rng(3)
     gentle = np.cumsum(rng.uniform(-0.5, 0.5, 80))
