@@ -42,11 +42,14 @@ AUTO_ELEVATION = 45.0  # the sun's elevation assumed by ``light=None`` (the azim
 # a slope skewness along the travel this far from 0 settles the sign (linear Ocean bakes: |skew| <= 0.06 in the
 # truth, <= 0.13 in their linear solves; the shoaling coastal run: -3.4, and -2.1 in its linear solve)
 SKEW_CUE = 0.5
-# a skewness of the surface's curvature this far from 0 settles it when the fronts do not: a choppy sea's crests
-# are sharper than its troughs are round (the Ocean modifier's displaced surfaces, the linear solves of their
-# renders at the estimated axis and 45 degrees: JONSWAP 256², choppiness 1.5, 2.56; TMA 256², 0.5, 1.07;
-# Phillips 144², 0.5, -0.32; the bakes' vertical displacement alone, with no chop: |skew| <= 0.25)
-CREST_CUE = 0.5
+# a skewness of the surface's curvature (smoothed by CREST_SIGMA cells) this far from 0 settles it when the fronts
+# do not: a choppy sea's crests are sharper than its troughs are round. The Ocean modifier's displaced surfaces, the
+# linear solves of their renders at the estimated axis and 45 degrees: JONSWAP 256², choppiness 1.5, -1.79; TMA 256²,
+# 0.5, 1.05; Phillips 144², 0.5, -0.31 (each sign: which side of the axis the estimate was on). The bakes' vertical
+# displacement alone, with no chop: |skew| <= 0.14 (0.25 at 1 cell, where the renders' noise skews it more);
+# 12 random linear seas shaded as matte water in numpy: <= 0.06
+# (test_a_random_linear_sea_is_never_said_to_be_settled_by_its_crests)
+CREST_CUE, CREST_SIGMA = 0.2, 2.0
 PAD = 16  # cells of mirrored border around each frame for the Fourier solve (the sea does not repeat)
 
 
@@ -388,7 +391,7 @@ def sign_cue(heights: np.ndarray, foam: np.ndarray, travel: np.ndarray) -> tuple
     return 1, "undecided"
 
 
-def crest_sharpness(heights: np.ndarray, *, sigma: float = 1.0) -> float:
+def crest_sharpness(heights: np.ndarray, *, sigma: float = CREST_SIGMA) -> float:
     """The skewness of ``-∇²h`` over ``heights`` ((T, H, W), smoothed by ``sigma`` cells first): positive where
     the crests are sharper than the troughs, negative upside down, about 0 on a linear sea."""
     return _skewness(np.concatenate([-ndi.laplace(ndi.gaussian_filter(np.asarray(f, np.float64), sigma)).ravel()

@@ -15,9 +15,10 @@ SUN = (180.0, 30.0)  # the renders' sun: from -x, 30 degrees up (tools/ocean_cor
 FOAMY = {"tma_144_chop15", "tma_144_chop15_displaced"}  # 30-47% of the sea under the bake's foam: no slope to see
 # the bakes as the modifier shows them, moved sideways by their choppiness, as well: their crests are sharp
 CASES = (*OCEAN_CASES, *(c for c in OCEAN_DISPLACED if c not in FOAMY), "coastal_anuga")
-# the displaced seas whose curvature is skewed enough to tell crests from troughs (crest_sharpness 2.6 and 1.1 on
-# their linear solves; Phillips 144² at choppiness 0.5: -0.3)
-SHARP = {"jonswap_256_chop15_displaced", "tma_256_chop05_displaced"}
+# the displaced seas, whose curvature is skewed: crests sharp, troughs wide (crest_sharpness -1.8, 1.05 and -0.31 on
+# their linear solves, the sign saying which side of the axis the estimate was on; the vertical displacement's
+# |0.14| at most)
+SHARP = {"jonswap_256_chop15_displaced", "tma_256_chop05_displaced", "phillips_144_chop05_displaced"}
 
 
 @pytest.fixture(scope="session")

@@ -127,8 +127,33 @@ def test_sharper_crests_than_troughs_say_which_side_the_sun_is_on():
         assert any("sharper than the troughs" in line for line in rec.notes())
     # the same waves with no chop: the same either way up, so nothing settles the side
     flat, _ = choppy_sea(chop=0.0)
-    assert abs(rc.crest_sharpness(flat)) < 0.5
+    assert abs(rc.crest_sharpness(flat)) < rc.CREST_CUE
     assert rc.reconstruct(matte(flat, cell, 200.0, 35.0), cell_size=cell).sign_cue == "undecided"
+
+
+def linear_sea(seed, *, n=96, frames=8, cell=0.5, spread=4, peak=20.0):
+    """A linear sea of random phases: a Pierson-Moskowitz-like spectrum peaked at ``peak`` cells, spread about a
+    random wind direction as ``cos^spread``, travelling by the dispersion relation, std 0.6 m."""
+    rng = np.random.default_rng(seed)
+    ky, kx = np.meshgrid(*(np.fft.fftfreq(n, cell) * 2 * np.pi,) * 2, indexing="ij")
+    k = np.maximum(np.hypot(kx, ky), 1e-9)
+    towards = np.cos(np.arctan2(ky, kx) - rng.uniform(0, 2 * np.pi))
+    spectrum = np.exp(-1.25 * (2 * np.pi / (peak * cell) / k) ** 2) / k**4 * np.maximum(towards, 0) ** spread
+    spectrum[(k < 1e-6) | (k > 0.7 * np.pi / cell)] = 0
+    amplitude = np.sqrt(spectrum) * (rng.normal(size=k.shape) + 1j * rng.normal(size=k.shape))
+    out = np.stack([np.real(np.fft.ifft2(amplitude * np.exp(-0.15j * np.sqrt(9.81 * k) * i))) for i in range(frames)])
+    return (out * (0.6 / out[0].std())).astype(np.float32), cell
+
+
+def test_a_random_linear_sea_is_never_said_to_be_settled_by_its_crests():
+    # the crest cue's threshold stands on the noise of a linear sea's solve, which is the same upside down: here
+    # 12 of them, lit from anywhere, read |crest_sharpness| <= 0.06 against the threshold's 0.2
+    for seed in range(6):
+        for spread in (2, 8):
+            heights, cell = linear_sea(seed, spread=spread)
+            azimuth = float(np.random.default_rng(100 + seed).uniform(0, 360))
+            rec = rc.reconstruct(matte(heights, cell, azimuth, 30.0, ambient=0.05), cell_size=cell)
+            assert rec.sign_cue == "undecided", (seed, spread)
 
 
 def test_foam_is_found_and_the_surface_under_it_is_carried_from_the_frame_before(coastal):
