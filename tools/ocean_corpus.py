@@ -134,8 +134,9 @@ def displaced_surface(disp, foam, cell: float, *, tolerance: float = 1e-3, most:
             ndi.map_coordinates(np.asarray(foam, np.float64), at, order=1, mode="grid-wrap").astype(np.float32))
 
 
-def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path) -> None:
-    """Top-down Cycles renders: a grid carrying the heights, diffuse gray water, the bake's foam white."""
+def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path, *, sun_turn: float = 0.0) -> None:
+    """Top-down Cycles renders: a grid carrying the heights, diffuse gray water, the bake's foam white; the sun
+    30° up from -x, turned ``sun_turn`` degrees about the vertical (180: from +x)."""
     import bpy
     from PIL import Image
 
@@ -171,7 +172,7 @@ def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path) 
     me.materials.append(mat)
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
     sun.data.energy = 4.0
-    sun.rotation_euler = (np.radians(60), 0.0, np.radians(-90))  # low, from -x: wave fronts lit
+    sun.rotation_euler = (np.radians(60), 0.0, np.radians(-90 + sun_turn))  # low, from -x: wave fronts lit
     scene.collection.objects.link(sun)
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
     cam.data.type = "ORTHO"

@@ -2,6 +2,9 @@
 heights that were rendered: Blender Ocean bakes and ANUGA's coastal run (tools/ocean_corpus.py), and the
 Import Video operator on one of them."""
 
+import subprocess
+import sys
+
 import bpy
 import numpy as np
 import pytest
@@ -85,3 +88,23 @@ def test_import_video_of_a_bad_folder_says_which_file_and_changes_nothing(empty_
     with pytest.raises(RuntimeError, match="f_02.png"):
         bpy.ops.swell.import_video(filepath=str(tmp_path / "f_00.png"))
     assert (len(bpy.data.objects), len(bpy.data.meshes)) == before
+
+
+def test_a_linear_sea_upside_down_lit_from_the_other_side_renders_the_same(renders, tmp_path):
+    # why a linear bake's side stays undecided: Cycles' picture of its surface with the sun from -x and of the
+    # surface upside down with the sun from +x are the same picture, so nothing in the video can tell them apart
+    # (the same surface with the sun turned is another picture); a choppy sea's upside down is no Ocean sea
+    script = (
+        "import sys, numpy as np; from pathlib import Path; sys.path.insert(0, sys.argv[1])\n"
+        "import ocean_corpus as oc\n"
+        "z = np.load(sys.argv[2]); h = z['heights'][:2].astype(np.float32); cell = float(z['cell_size'])\n"
+        "for name, hh, turn in (('lit', h, 0.0), ('flipped', -h, 180.0), ('turned', h, 180.0)):\n"
+        "    oc.render_video(hh, np.zeros_like(hh), cell, Path(sys.argv[3]) / name, sun_turn=turn)\n"
+    )
+    case = renders / "phillips_144_chop05" / "heights.npz"
+    r = subprocess.run([sys.executable, "-c", script, str(ROOT / "tools"), str(case), str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lit, flipped, turned = (rc.read_video(tmp_path / name / "frames") for name in ("lit", "flipped", "turned"))
+    assert np.corrcoef(lit.ravel(), flipped.ravel())[0, 1] >= 0.99  # 0.998: the same but for Cycles' noise
+    assert np.corrcoef(lit.ravel(), turned.ravel())[0, 1] <= -0.9
