@@ -6,9 +6,10 @@ import threading
 import time
 from collections import deque
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy import ndimage as ndi
 
 from . import decay as decay_mod
 from . import deform, holefill, skeleton
@@ -800,6 +801,72 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
     return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, p.mine, p.pieces)
 
 
+# after the bend, each frame's change to the sea is averaged with the changes of the frames either side, each
+# weighing EASE: where a mask gains or loses a strip from one frame to the next (a lit patch, a crest tip), the
+# moved water otherwise jumps in one frame. On the corpus the worst frame-to-frame change after the bend went
+# from 6.0x the input's to 3.1x (the TMA 144² render), 4.1x to 2.1x (JONSWAP 256²), with the roughness and the
+# crest's place unchanged (bench/RESULTS.md, eighteenth session)
+EASE = 0.25
+HOLE_RIM = 2.0  # cells over which a hole's rim is eased from the hole's own water to the input's (see eased)
+EASE_FINE = 1.0  # cells: a frame keeps its own detail finer than this (see eased)
+
+
+@dataclass
+class _Layers:
+    """A composited frame's parts, for :func:`eased`: the input (``height``), the frame's change to it
+    (``change``) and how much of the input each cell no longer shows (``covered``: 1 inside the hole, the
+    moved wave's opacity elsewhere, 0 on rows that do not move), each ``(H, W)`` float32; its ``dry`` cells or
+    None."""
+
+    height: np.ndarray
+    change: np.ndarray
+    covered: np.ndarray
+    dry: np.ndarray | None = None
+
+
+def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
+    """``f`` with its change to the sea averaged with the neighbouring frames' as ``(1, 2, 1) / 4``, but for
+    detail finer than ``EASE_FINE`` cells, which stays the frame's own.
+
+    ``before``, ``after``: ``(layers, step)`` of the frames either side, or None where that frame has no bent
+    wave (this frame's own change stands in). Each neighbour's change is taken over this frame's input where
+    it hid its own, ``change + covered·(its height - this height)``: the input it hid travels with the sea, and
+    averaged in place its second difference in time stayed as a faint copy of each crest on the hole and under
+    the fade (the coastal run, whose crests move 2-3 cells a frame: the changed cells' mean |Laplacian| 1.13x
+    -> 1.32x). It is then moved on by ``step`` columns along the rows, the moved crest's
+    travel between the frames (0 where it is held on the curve; follow mode's, so a travelling crest is not
+    smeared). ``dry`` cells stay as they were.
+    """
+    def neighbour(side):
+        if side is None:
+            return here.change
+        layers, step = side
+        seen = layers.change + layers.covered * layers.height
+        return _shifted(seen, step) - _shifted(layers.covered, step) * here.height
+
+    # only what differs at more than EASE_FINE cells: the fill's fine texture differs a little from frame to
+    # frame, and averaged it lost a tenth of its relief (the sample: 0.71 -> 0.65 of calm water's detail)
+    mixed = here.change + EASE * sum(ndi.gaussian_filter(neighbour(side) - here.change, EASE_FINE, mode="nearest")
+                                     for side in (before, after))
+    if here.dry is not None:
+        mixed = np.where(here.dry, np.float32(0), mixed)
+    return replace(f, heights=(here.height + mixed).astype(np.float32))
+
+
+def _shifted(field: np.ndarray, step: float) -> np.ndarray:
+    """``field`` moved ``step`` columns along its rows (towards higher columns), 0 where it comes in from off
+    the grid."""
+    return field if step == 0 else deform.shift_rows(field, np.full(field.shape[0], -float(step)))
+
+
+def _travel(lines, i: int, j: int) -> float:
+    """A crest's median shift along the rows from frame ``i`` to frame ``j`` (0: held in place, or no row in
+    both); ``lines`` ``(T, H)``, NaN where it has none."""
+    d = np.asarray(lines[j], np.float64) - np.asarray(lines[i], np.float64)
+    d = d[np.isfinite(d)]
+    return float(np.median(d)) if d.size else 0.0
+
+
 class _Done:
     """A job already done, for when there is no worker thread: ``result()`` as a future's."""
 
@@ -815,8 +882,9 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
     ``(i, BentFrame or None, after(i, frame))``, None where the wave is not in the frame.
 
     On ``pool``'s threads (:func:`~swell_addon.frames.worker_pool`) the next frames are prepared while this one
-    is filled, and a filled frame is composited, then given to ``after`` (which must only touch frame ``i`` of
-    what it writes), while the next is filled: only the fill itself runs on the caller's thread.
+    is filled, and a filled frame is composited, eased into its neighbours once the next one is composited too
+    (after the bend, :func:`eased`), then given to ``after`` (which must only touch frame ``i`` of what it
+    writes), while the next is filled: only the fill itself runs on the caller's thread.
     """
     n = heights.shape[0]
     prev_out = sources = prev_water = None
@@ -827,10 +895,30 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         return prepare_bend(heights[i], labels, i, plan) if np.any(there) else None
 
     def finish(i, p, background, seconds):
-        f = None if p is None else compose_bend(p, plan, background, seconds)
-        return f, (None if after is None else after(i, f))
+        if p is None:
+            return None
+        f = compose_bend(p, plan, background, seconds)
+        mv, height = f.move, np.asarray(p.height, np.float32)
+        # how much of the input each cell shows no more: the moved wave's opacity, all of it on the hole, eased
+        # across the hole's rim (a step there creased the Ocean seas along the rim: spikes 1.9x -> 3.0x)
+        hole = ndi.gaussian_filter(mv.hole.astype(np.float32), HOLE_RIM)
+        covered = np.where(mv.active[:, None], np.maximum(mv.alpha, hole), np.float32(0))
+        return f, _Layers(height, f.heights - height, covered, p.dry)
 
-    waiting = deque()
+    def settle(k, before, here, after_):
+        f = None if here is None else here[0]
+        if f is not None and k > plan.params.deform_frames:
+            # each neighbour moved on by the moved crest's travel from that frame to this one
+            sides = [None if s is None else (s[1], _travel(plan.shapes, k + d, k))
+                     for s, d in ((before, -1), (after_, 1))]
+            f = eased(f, here[1], *sides)
+        return f, (None if after is None else after(k, f))
+
+    def submit(fn, *args):
+        return pool.submit(fn, *args) if pool is not None else _Done(fn(*args))
+
+    composing, settling, raw = deque(), deque(), {}
+    last = n - 1
     with ReadAhead(n, (), object, prepare, pool) as ready, one_blas_thread():
         for i in range(n):
             p = ready[i]
@@ -841,10 +929,17 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
                 prev_out, sources, took = fill_bend(p, i, plan, prev_out=prev_out, sources=sources,
                                                     prev_water=prev_water)
                 prev_water = p.calm | p.move.hole
-            job = (i, p, prev_out, took)
-            waiting.append((i, pool.submit(finish, *job) if pool is not None else _Done(finish(*job))))
-            while waiting and (len(waiting) > 1 or i == n - 1):
-                j, job = waiting.popleft()
+            composing.append((i, submit(finish, i, p, prev_out, took)))
+            # a composited frame is eased once the frame after it is composited too
+            while composing and (len(composing) > 1 or i == last):
+                j, job = composing.popleft()
+                raw[j] = job.result()
+                for k in (j - 1, j) if j == last else (j - 1,):
+                    if k >= 0:
+                        settling.append((k, submit(settle, k, raw.get(k - 1), raw[k], raw.get(k + 1))))
+                        raw.pop(k - 1, None)
+            while settling and (len(settling) > 1 or i == last):
+                j, job = settling.popleft()
                 f, extra = job.result()
                 report((j + 1) / n, f"deform + fill {j + 1}/{n}" if f is not None else f"deform {j + 1}/{n}")
                 yield j, f, extra

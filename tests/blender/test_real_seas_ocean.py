@@ -76,25 +76,23 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
 @pytest.mark.parametrize("case", SEAS)
 def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
     # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
-    # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames
-    # (now 2.4-4.1x on the vertical displacement; the displaced TMA 256², 4.14x since the flank rule, 3.79x before)
-    # (the displaced Phillips sea: 4.9x, 5.5x before the offsets were smoothed after the shear limit, its crest's
-    # tip at the grid's top rows swinging between the two branches of a forked mask, frames 20-21; keeping the
-    # line on one branch cost the crest its place)
+    # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames,
+    # 2.4-4.1x after; each frame's change to the sea is now eased into its neighbours' (pipeline.eased):
+    # 1.8-2.3x. The displaced seas: 1.3-4.0x (TMA 144², 4.0x where its crest dies; the displaced Phillips sea,
+    # 3.7x, its crest's tip at the grid's top rows swinging between the two branches of a forked mask)
     f = figures[case, "heights"]
-    assert f["frame_step_after_bend"] <= (5.3 if case == "phillips_144_chop05_displaced" else 4.2), f
+    assert f["frame_step_after_bend"] <= (4.2 if case in OCEAN_DISPLACED else 3.0), f
 
 
 @pytest.mark.parametrize("case", SEAS)
 def test_the_bent_sea_does_not_pop_after_the_bend_in_video_mode(figures, case):
     # TMA 256²'s render popped 7.9x where the crest's upper 60 rows broke off as a wave of their own and sprang
-    # back 30 cells; they go on moving with the crest now (pipeline.broken_off), 3.4x. TMA 144²'s lit patch
-    # narrows within its rows while it is held 30 cells from where the sea carries it (1608 to 1166 cells in
-    # one frame): 6.0x (its displaced render, 5.0x). The displaced Phillips render pops 5.6x where its heights
-    # do (5.5x)
+    # back 30 cells; they go on moving with the crest now (pipeline.broken_off). TMA 144²'s lit patch narrows
+    # within its rows while it is held 30 cells from where the sea carries it (1608 to 1166 cells in one frame):
+    # 6.0x, 3.1x since each frame's change is eased into its neighbours' (the others 1.6-1.8x). The displaced
+    # Phillips render's crest tip swings as its heights' does: 4.0x
     f = figures[case, "video"]
-    loose = {"tma_144_chop15": 6.5, "tma_144_chop15_displaced": 5.5, "phillips_144_chop05_displaced": 6.0}
-    assert f["frame_step_after_bend"] <= loose.get(case, 4.2), f
+    assert f["frame_step_after_bend"] <= (4.2 if case in OCEAN_DISPLACED else 3.5), f
 
 
 @pytest.mark.parametrize("case", SEAS)
@@ -108,11 +106,11 @@ def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
     # the edge of a lit-slope mask, went when the cells along the crest line moved in full; Phillips' 2.4x,
     # where the crest line jumped between two crests, went with the shear limit, and TMA 256²'s 2.3x, a crest
     # turned to a slant, with the lean stretch
-    # The displaced TMA 144² render: 1.52x in its last frames (1.57x before the offsets were smoothed after the
-    # shear limit), where the tracked lit patch, no longer on a crest, is held on the curve as far from where
-    # the sea carries it as the plain render's was.
+    # The displaced TMA 144² render was 1.57x in its last frames, where the tracked lit patch, no longer on a
+    # crest, is held on the curve as far from where the sea carries it as the plain render's was: 1.52x once the
+    # offsets were smoothed after the shear limit, 1.44x with each frame eased into its neighbours.
     f = figures[case, "video"]
-    assert f["lap_mean_max"] <= (1.55 if case == "tma_144_chop15_displaced" else 1.5), f
+    assert f["lap_mean_max"] <= 1.5, f
     assert f["lap_spike_max"] <= 2.0, f
 
 
@@ -122,7 +120,7 @@ def test_the_moved_crest_stays_on_the_curve_while_it_lives(figures, case):
     # shortens (JONSWAP: 229 rows to 114) or dies (TMA 144²: 4 frames after the bend), and the rows it has
     # left hold no crest to put there
     # (the displaced TMA 144²'s crest dies 5 frames after the bend, and over its last 3 frames, 45 to 40 rows,
-    # it leaves the curve: 0.83)
+    # it leaves the curve: 0.86)
     f = figures[case, "heights"]
     least = 0.75 if case.startswith("jonswap") else 0.8 if case == "tma_144_chop15_displaced" else 0.9
     assert f["crest_within_3_own_rows"] >= least, f
