@@ -17,6 +17,7 @@ from .errors import SwellCancelled, SwellInputError
 from .frames import ReadAhead, worker_pool
 from .heightfield import HeightSequence, validate_heights
 from .memory import check_memory
+from .morph import bbox
 from .structure import one_blas_thread
 from .target import check_overlap
 
@@ -837,20 +838,35 @@ def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
     travel between the frames (0 where it is held on the curve; follow mode's, so a travelling crest is not
     smeared). ``dry`` cells stay as they were.
     """
+    sides = [side for side in (before, after) if side is not None]
+    # only the box where any of the three frames changes anything can change (plus the reach of the shift and
+    # of the blur below)
+    touched = np.logical_or.reduce([(layers.change != 0) | (layers.covered > 0)
+                                    for layers in (here, *(side[0] for side in sides))])
+    pad = int(np.ceil(max((abs(side[1]) for side in sides), default=0.0) + 4 * EASE_FINE)) + 1
+    box = bbox(touched, pad)
+    if box is None:
+        return f
+    r0, r1, c0, c1 = box
+    win = (slice(r0, r1), slice(c0, c1))
+    height, change = here.height[win], here.change[win]
+
     def neighbour(side):
         if side is None:
-            return here.change
+            return change
         layers, step = side
-        seen = layers.change + layers.covered * layers.height
-        return _shifted(seen, step) - _shifted(layers.covered, step) * here.height
+        seen = layers.change[win] + layers.covered[win] * layers.height[win]
+        return _shifted(seen, step) - _shifted(layers.covered[win], step) * height
 
     # only what differs at more than EASE_FINE cells: the fill's fine texture differs a little from frame to
     # frame, and averaged it lost a tenth of its relief (the sample: 0.71 -> 0.65 of calm water's detail)
-    mixed = here.change + EASE * sum(ndi.gaussian_filter(neighbour(side) - here.change, EASE_FINE, mode="nearest")
-                                     for side in (before, after))
+    mixed = change + EASE * sum(ndi.gaussian_filter(neighbour(side) - change, EASE_FINE, mode="nearest")
+                                for side in (before, after))
     if here.dry is not None:
-        mixed = np.where(here.dry, np.float32(0), mixed)
-    return replace(f, heights=(here.height + mixed).astype(np.float32))
+        mixed = np.where(here.dry[win], np.float32(0), mixed)
+    out = f.heights.copy()
+    out[win] = height + mixed
+    return replace(f, heights=out)
 
 
 def _shifted(field: np.ndarray, step: float) -> np.ndarray:
@@ -901,7 +917,11 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         mv, height = f.move, np.asarray(p.height, np.float32)
         # how much of the input each cell shows no more: the moved wave's opacity, all of it on the hole, eased
         # across the hole's rim (a step there creased the Ocean seas along the rim: spikes 1.9x -> 3.0x)
-        hole = ndi.gaussian_filter(mv.hole.astype(np.float32), HOLE_RIM)
+        hole = np.zeros(mv.hole.shape, np.float32)
+        box = bbox(mv.hole, int(4 * HOLE_RIM) + 1)
+        if box is not None:
+            r0, r1, c0, c1 = box
+            hole[r0:r1, c0:c1] = ndi.gaussian_filter(mv.hole[r0:r1, c0:c1].astype(np.float32), HOLE_RIM)
         covered = np.where(mv.active[:, None], np.maximum(mv.alpha, hole), np.float32(0))
         return f, _Layers(height, f.heights - height, covered, p.dry)
 
