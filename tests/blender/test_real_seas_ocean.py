@@ -56,8 +56,9 @@ def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, 
 def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):
     f = figures["phillips_144_chop05", "heights"]
     # 0.90 of the curve's rows within 3 cells before the rows a crest's mask loses were carried for 2 frames,
-    # 0.89 since: a carried tip row is often one the crest is leaving (its worst pop went from 5.1x to 3.6x)
-    assert f["crest_median_cells"] <= 1.0 and f["crest_within_3"] >= 0.88, f
+    # 0.89 since: a carried tip row is often one the crest is leaving (its worst pop went from 5.1x to 3.6x);
+    # 0.88 with each frame eased into its neighbours (the pop 3.2x -> 2.3x)
+    assert f["crest_median_cells"] <= 1.0 and f["crest_within_3"] >= 0.87, f
     assert f["lap_mean_max"] <= 1.5, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0 and f["decay_prominence"] <= 0.25, f
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
