@@ -517,7 +517,8 @@ class BentFrame:
     Attributes
     ----------
     heights : (H, W) ndarray of float32
-        The frame with the wave moved and the water it left filled.
+        The frame with the wave moved and the water it left filled (after the bend, eased into the frames either
+        side: :func:`eased`).
     hole : (H, W) ndarray of bool
         The cells the fill synthesised.
     wave_mask : (H, W) ndarray of bool
@@ -805,8 +806,9 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
 # after the bend, each frame's change to the sea is averaged with the changes of the frames either side, each
 # weighing EASE: where a mask gains or loses a strip from one frame to the next (a lit patch, a crest tip), the
 # moved water otherwise jumps in one frame. On the corpus the worst frame-to-frame change after the bend went
-# from 6.0x the input's to 3.1x (the TMA 144² render), 4.1x to 2.1x (JONSWAP 256²), with the roughness and the
-# crest's place unchanged (bench/RESULTS.md, eighteenth session)
+# from 6.0x the input's to 3.1x (the TMA 144² render), 4.1x to 2.0x (JONSWAP 256²), the roughness and the crest's
+# place as they were within 0.01 but for the coastal run's spike, 1.31x -> 1.44x (bench/RESULTS.md, eighteenth
+# session). The video layer moved with the wave and the decay's masks are the frame's own, not eased
 EASE = 0.25
 HOLE_RIM = 2.0  # cells over which a hole's rim is eased from the hole's own water to the input's (see eased)
 EASE_FINE = 1.0  # cells: a frame keeps its own detail finer than this (see eased)
@@ -814,49 +816,94 @@ EASE_FINE = 1.0  # cells: a frame keeps its own detail finer than this (see ease
 
 @dataclass
 class _Layers:
-    """A composited frame's parts, for :func:`eased`: the input (``height``), the frame's change to it
-    (``change``) and how much of the input each cell no longer shows (``covered``: 1 inside the hole, the
-    moved wave's opacity elsewhere, 0 on rows that do not move), each ``(H, W)`` float32; its ``dry`` cells or
-    None."""
+    """A composited frame's parts, for :func:`eased`: the input (``height``, ``(H, W)``), and on ``box``
+    (``(r0, r1, c0, c1)``, where the frame changes anything; None: nowhere) its change to the input (``change``)
+    and how much of the input each cell no longer shows (``covered``: 1 inside the hole but for its rim, eased
+    over ``HOLE_RIM`` cells, the moved wave's opacity elsewhere, 0 on rows that do not move), float32; its
+    ``dry`` cells or None."""
 
     height: np.ndarray
+    box: tuple | None
     change: np.ndarray
     covered: np.ndarray
     dry: np.ndarray | None = None
+
+    def on(self, box: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """``(change, covered)`` on ``box`` (which holds this frame's), 0 outside this frame's own."""
+        r0, r1, c0, c1 = box
+        change = np.zeros((r1 - r0, c1 - c0), np.float32)
+        covered = np.zeros_like(change)
+        if self.box is not None:
+            a0, a1, b0, b1 = self.box
+            sub = (slice(a0 - r0, a1 - r0), slice(b0 - c0, b1 - c0))
+            change[sub], covered[sub] = self.change, self.covered
+        return change, covered
+
+
+def layers_of(height: np.ndarray, out: np.ndarray, move: deform.Move, dry=None) -> _Layers:
+    """The :class:`_Layers` of a composited frame: ``height`` the input, ``out`` the result, ``move`` its move."""
+    height = np.asarray(height, np.float32)
+    change = out - height
+    # how much of the input each cell shows no more: the moved wave's opacity, all of it on the hole, eased
+    # across the hole's rim (a step there creased the Ocean seas along the rim: spikes 1.9x -> 3.0x)
+    hole = np.zeros(move.hole.shape, np.float32)
+    box = bbox(move.hole, int(4 * HOLE_RIM) + 1)
+    if box is not None:
+        r0, r1, c0, c1 = box
+        hole[r0:r1, c0:c1] = ndi.gaussian_filter(move.hole[r0:r1, c0:c1].astype(np.float32), HOLE_RIM)
+    covered = np.where(move.active[:, None], np.maximum(move.alpha, hole), np.float32(0))
+    box = bbox((change != 0) | (covered > 0))
+    if box is None:
+        return _Layers(height, None, np.zeros((0, 0), np.float32), np.zeros((0, 0), np.float32), dry)
+    r0, r1, c0, c1 = box
+    return _Layers(height, box, change[r0:r1, c0:c1].copy(), covered[r0:r1, c0:c1].copy(), dry)
+
+
+def _unchanged(like: _Layers) -> _Layers:
+    """The layers of a frame that changes nothing (over ``like``'s input)."""
+    empty = np.zeros((0, 0), np.float32)
+    return _Layers(like.height, None, empty, empty)
 
 
 def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
     """``f`` with its change to the sea averaged with the neighbouring frames' as ``(1, 2, 1) / 4``, but for
     detail finer than ``EASE_FINE`` cells, which stays the frame's own.
 
-    ``before``, ``after``: ``(layers, step)`` of the frames either side, or None where that frame has no bent
-    wave (this frame's own change stands in). Each neighbour's change is taken over this frame's input where
+    ``before``, ``after``: ``(layers, step)`` of the frames either side, or None past the shot's ends (this
+    frame's own change stands in). Each neighbour's change is taken over this frame's input where
     it hid its own, ``change + covered·(its height - this height)``: the input it hid travels with the sea, and
     averaged in place its second difference in time stayed as a faint copy of each crest on the hole and under
     the fade (the coastal run, whose crests move 2-3 cells a frame: the changed cells' mean |Laplacian| 1.13x
-    -> 1.32x). It is then moved on by ``step`` columns along the rows, the moved crest's
-    travel between the frames (0 where it is held on the curve; follow mode's, so a travelling crest is not
-    smeared). ``dry`` cells stay as they were.
+    -> 1.32x). It is then moved on by ``step`` columns along the rows, the moved crest's travel between the
+    frames (0 where it is held on the curve; follow mode's, so a travelling crest is not smeared); where that
+    brings it in from past the grid's side, this frame's own change stands in. ``dry`` cells stay as they were.
     """
     sides = [side for side in (before, after) if side is not None]
-    # only the box where any of the three frames changes anything can change (plus the reach of the shift and
-    # of the blur below)
-    touched = np.logical_or.reduce([(layers.change != 0) | (layers.covered > 0)
-                                    for layers in (here, *(side[0] for side in sides))])
-    pad = int(np.ceil(max((abs(side[1]) for side in sides), default=0.0) + 4 * EASE_FINE)) + 1
-    box = bbox(touched, pad)
-    if box is None:
-        return f
-    r0, r1, c0, c1 = box
-    win = (slice(r0, r1), slice(c0, c1))
-    height, change = here.height[win], here.change[win]
+    boxes = [layers.box for layers in (here, *(side[0] for side in sides)) if layers.box is not None]
+    if not sides or not boxes:
+        return f  # (with no neighbour the average is the frame's own change)
+    # only the box where any of the three frames changes anything can change, grown by the reach of the shift
+    # (a cubic's taps reach 2 columns past it) and of the blur (gaussian_filter's default truncate, 4 sigma)
+    reach = max(abs(side[1]) for side in sides)
+    pad = int(np.ceil(reach)) + 2 + int(np.ceil(4 * EASE_FINE)) + 2
+    rows, cols = f.heights.shape
+    box = (max(min(b[0] for b in boxes) - pad, 0), min(max(b[1] for b in boxes) + pad, rows),
+           max(min(b[2] for b in boxes) - pad, 0), min(max(b[3] for b in boxes) + pad, cols))
+    win = (slice(box[0], box[1]), slice(box[2], box[3]))
+    height = here.height[win]
+    change, _ = here.on(box)
 
     def neighbour(side):
         if side is None:
             return change
         layers, step = side
-        seen = layers.change[win] + layers.covered[win] * layers.height[win]
-        return _shifted(seen, step) - _shifted(layers.covered[win], step) * height
+        other, covered = layers.on(box)
+        seen = other + covered * layers.height[win]
+        if step == 0:
+            return seen - covered * height
+        moved = _shifted(seen, step) - _shifted(covered, step) * height
+        inside = _shifted(np.ones_like(seen), step)  # 0 where the shift brings in nothing from the grid
+        return inside * moved + (1 - inside) * change
 
     # only what differs at more than EASE_FINE cells: the fill's fine texture differs a little from frame to
     # frame, and averaged it lost a tenth of its relief (the sample: 0.71 -> 0.65 of calm water's detail)
@@ -914,23 +961,19 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         if p is None:
             return None
         f = compose_bend(p, plan, background, seconds)
-        mv, height = f.move, np.asarray(p.height, np.float32)
-        # how much of the input each cell shows no more: the moved wave's opacity, all of it on the hole, eased
-        # across the hole's rim (a step there creased the Ocean seas along the rim: spikes 1.9x -> 3.0x)
-        hole = np.zeros(mv.hole.shape, np.float32)
-        box = bbox(mv.hole, int(4 * HOLE_RIM) + 1)
-        if box is not None:
-            r0, r1, c0, c1 = box
-            hole[r0:r1, c0:c1] = ndi.gaussian_filter(mv.hole[r0:r1, c0:c1].astype(np.float32), HOLE_RIM)
-        covered = np.where(mv.active[:, None], np.maximum(mv.alpha, hole), np.float32(0))
-        return f, _Layers(height, f.heights - height, covered, p.dry)
+        # (a frame before the last of the bend is neither eased nor a neighbour of one that is)
+        keep = i >= plan.params.deform_frames
+        return f, (layers_of(p.height, f.heights, f.move, p.dry) if keep else None)
 
     def settle(k, before, here, after_):
         f = None if here is None else here[0]
         if f is not None and k > plan.params.deform_frames:
-            # each neighbour moved on by the moved crest's travel from that frame to this one
-            sides = [None if s is None else (s[1], _travel(plan.shapes, k + d, k))
-                     for s, d in ((before, -1), (after_, 1))]
+            # each neighbour moved on by the moved crest's travel from that frame to this one; a frame of the shot
+            # with no bent wave in it (the wave has died) counts as one that changes nothing, so the wave fades
+            # out over two frames (the displaced TMA 144²'s pop where its crest dies 3.97x -> 3.10x); past the
+            # shot's end this frame's own change stands in
+            sides = [(None if k + d > last else (_unchanged(here[1]), 0.0)) if s is None
+                     else (s[1], _travel(plan.shapes, k + d, k)) for s, d in ((before, -1), (after_, 1))]
             f = eased(f, here[1], *sides)
         return f, (None if after is None else after(k, f))
 

@@ -172,7 +172,8 @@ def render_video(heights: np.ndarray, foam: np.ndarray, cell: float, out: Path, 
     me.materials.append(mat)
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
     sun.data.energy = 4.0
-    sun.rotation_euler = (np.radians(60), 0.0, np.radians(-90 + sun_turn))  # low, from -x: wave fronts lit
+    # low, from -x (turned by sun_turn): wave fronts lit
+    sun.rotation_euler = (np.radians(60), 0.0, np.radians(-90 + sun_turn))
     scene.collection.objects.link(sun)
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
     cam.data.type = "ORTHO"

@@ -3,8 +3,9 @@
 The seas and their top-down Cycles renders are made by tools/ocean_corpus.py in a process of its own (the bake
 is a job that outlives the operator) into build/corpus/, once; see tests/corpus_checks.py for the figures.
 Every bake is tested twice: as its vertical displacement, and as the surface the modifier shows, moved sideways
-by its choppiness (``<case>_displaced``: sharp crests, wide troughs). The seven bounds a displaced sea is held to
-more loosely, and the one it is let off (its crest dies, as on the plain TMA 144²), say so where they are asserted.
+by its choppiness (``<case>_displaced``: sharp crests, wide troughs). The bounds a displaced sea is held to more
+loosely (its pops after the bend, TMA 144²'s crest rows, the JONSWAP render's cover and its crest when the bend
+completes), and the one it is let off (its crest dies, as on the plain TMA 144²), say so where they are asserted.
 """
 
 import numpy as np
@@ -79,7 +80,7 @@ def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
     # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
     # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames,
     # 2.4-4.1x after; each frame's change to the sea is now eased into its neighbours' (pipeline.eased):
-    # 1.8-2.3x. The displaced seas: 1.3-4.0x (TMA 144², 4.0x where its crest dies; the displaced Phillips sea,
+    # 1.8-2.3x. The displaced seas: 1.3-3.7x (TMA 144², 3.1x where its crest dies; the displaced Phillips sea,
     # 3.7x, its crest's tip at the grid's top rows swinging between the two branches of a forked mask)
     f = figures[case, "heights"]
     assert f["frame_step_after_bend"] <= (4.2 if case in OCEAN_DISPLACED else 3.0), f
