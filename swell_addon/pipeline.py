@@ -692,7 +692,7 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
         shared = np.isfinite(before) & ~missing
         if not take.any() or not shared.any():
             continue
-        step = float(np.median(now[shared] - before[shared]))  # the crest's travel from frame j to frame i
+        step = _travel(own, j, i)  # the crest's travel from frame j to frame i
         line[take] = before[take] + step
         mask = skeleton.shift_columns(np.asarray(labels[j]) == wave, int(round(step)))
         mask[~take] = False
