@@ -24,6 +24,8 @@ SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
 SOFT_SMOOTH = 2  # cells: the decay weight is averaged over a box this many cells either side
 PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's detail holds the wave's own shape
 PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
+LEAN_SMOOTH = 4.0  # rows (Gaussian sigma) a crest line's lean is smoothed over before it turns the decay's distances
+LINE_JUMP = 10.0  # cells a crest line may move sideways from one row to the next and stay one crest (_line_parts)
 
 
 @dataclass
@@ -107,7 +109,8 @@ class DecayParts:
     weight : ndarray of float32
         How strongly each cell follows its wave down, in [0, 1] (eq. 17–18 with the feathered mask).
     level : ndarray of float32
-        The ring level ``h_end`` of the wave each cell belongs to (eq. 15).
+        The ring level ``h_end`` of the wave each cell belongs to (eq. 15); where waves' skirts overlap, their
+        levels averaged with their weights.
     new_base, new_detail : ndarray of float32
         The decayed base (always between ``base`` and ``level``) and the detail without the crest's tip.
     """
@@ -174,8 +177,12 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     new_detail = detail.copy()
     lab = labels[box]
     weight = np.zeros_like(base)
-    level = base.copy()
-    cgrid = np.arange(c0, c1, dtype=np.float32)[None, :]
+    # where waves' skirts overlap, their levels and crest profiles are blended by their weights: the stronger
+    # one deciding switched from one ring level to the other where the weights cross, a step all along the
+    # line two waves meet on (every wave of a JONSWAP render flattened: |Laplacian| spike 32x the sea's)
+    total = np.zeros_like(base)
+    level_sum = np.zeros_like(base)
+    profile_sum = np.zeros_like(base)
     for w in ids:
         # the wave is its mask and its crest line: on a dying or breaking crest the mask keeps only patches of
         # a crest the line still follows (coastal run: a fifth of its rows), and the rest stood up undecayed
@@ -183,48 +190,96 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         lr, lc = lines[w]
         inside = (lr >= r0) & (lr < r1) & (lc >= c0) & (lc < c1)
         core[lr[inside] - r0, lc[inside] - c0] = True
-        wbox = bbox(core, params.grow + params.ring + 2)
-        if wbox is None:
-            continue
-        y0, y1, x0, x1 = wbox
-        sub = (slice(y0, y1), slice(x0, x1))
-        # one distance map gives the grown mask (the wave's skirt), the ring around it and the feather
-        dist = ndi.distance_transform_edt(~core[sub]).astype(np.float32)
-        mask = dist <= params.grow
-        ring = (dist <= params.grow + params.ring) & ~mask
-        if not ring.any():
-            continue
-        crest = np.asarray(skeletons[w][r0 + y0 : r0 + y1], np.float64)
-        ok = ~np.isnan(crest)
-        if not ok.any():
-            continue
-        crest = np.where(ok, crest, np.interp(np.arange(crest.size), np.flatnonzero(ok), crest[ok]))
-        width = mask.sum(axis=1)
-        sigma = params.sigma if params.sigma is not None else max(float(np.median(width[width > 0])), 1.0)
-        across = cgrid[:, x0:x1] - crest[:, None].astype(np.float32)
-        h_end = _ring_level(base[sub], ring, across)  # eq. 15, per row and side
-        # the weight falls smoothly (C1) from the grown mask's inner half to the ring's outer edge: a decay that
-        # stopped within a few cells left a crease all round the flattened wave
-        reach = np.float32(0.5 * params.grow + params.ring)
-        u = np.clip((np.float32(params.grow + params.ring) - dist) / max(reach, np.float32(1.0)), 0, 1)
-        soft = u * u * (3 - 2 * u)
-        # the distance to a mask with a notch (a crest's broken end, two arms) has creases where the nearest
-        # mask cell jumps from one arm to the other; flattened, the wave kept them as sharp lines
-        soft = ndi.uniform_filter(soft, 2 * SOFT_SMOOTH + 1, mode="nearest")
-        wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
-        # where two waves' skirts overlap, the stronger one decides (weights never add up past 1)
-        stronger = wgt > weight[sub]
-        weight[sub] = np.where(stronger, wgt, weight[sub])
-        level[sub] = np.where(stronger, h_end, level[sub])
-        reach = int(np.ceil(PROFILE_REACH * params.sigma_base))
-        # over every cell the weight reaches: cut at the grown mask, the taken profile left a step round its end
-        shape = _crest_profile(detail[sub], across, soft > 0, reach=reach, along=PROFILE_ALONG)
-        new_detail[sub] -= shape * soft * np.float32(1.0 - ratio)
+        line = np.asarray(skeletons[w][r0:r1], np.float64) - c0
+        for part, part_line in _line_parts(core, line):
+            _add_wave(part, part_line, base, detail, params, (weight, total, level_sum, profile_sum))
+    reached = total > 0
+    share = np.float32(1.0) / np.where(reached, total, np.float32(1.0))
+    level = np.where(reached, level_sum * share, base)
+    new_detail -= profile_sum * share * np.float32(1.0 - ratio)
     # eq. 16 per cell: every cell of a wave moves (1 - ratio) of its way to its h_end; at the crest this is the
     # paper's h_diff, elsewhere it never overshoots h_end, so eq. 19-20's clamp holds by construction and the
     # trough in front of the crest rises as the crest falls (no dark line is left behind)
     new_base = base - weight * (base - level) * np.float32(1.0 - ratio)
     return DecayParts(box, base, detail, weight, level, new_base.astype(np.float32), new_detail)
+
+
+def _add_wave(core, crest, base, detail, params, sums) -> None:
+    """One wave's (or one stretch of its crest's) weight, level and crest profile, added to ``sums`` in place.
+
+    ``core``: ``(h, w)`` bool, the wave's cells on the decay's box; ``crest``: ``(h,)`` its crest column per
+    row on the box, NaN where absent.
+    """
+    weight, total, level_sum, profile_sum = sums
+    wbox = bbox(core, params.grow + params.ring + 2)
+    if wbox is None:
+        return
+    y0, y1, x0, x1 = wbox
+    sub = (slice(y0, y1), slice(x0, x1))
+    # one distance map gives the grown mask (the wave's skirt), the ring around it and the feather
+    dist = ndi.distance_transform_edt(~core[sub]).astype(np.float32)
+    mask = dist <= params.grow
+    ring = (dist <= params.grow + params.ring) & ~mask
+    crest = crest[y0:y1]
+    ok = ~np.isnan(crest)
+    if not ring.any() or not ok.any():
+        return
+    crest = np.where(ok, crest, np.interp(np.arange(crest.size), np.flatnonzero(ok), crest[ok]))
+    # the distance across the crest, square to it: counted along the row, a crest that leans far over (5
+    # columns a row) is as far from a cell on the next row as its whole width, and the flattened wave kept a
+    # groove along each row there (JONSWAP 256²: |Laplacian| 2.0x the sea's)
+    lean = ndi.gaussian_filter1d(np.gradient(crest) if crest.size > 1 else np.zeros(1), LEAN_SMOOTH, mode="nearest")
+    square = (1.0 / np.sqrt(1.0 + lean * lean)).astype(np.float32)[:, None]
+    width = mask.sum(axis=1)
+    sigma = params.sigma if params.sigma is not None else max(float(np.median((width * square[:, 0])[width > 0])),
+                                                                1.0)
+    across = (np.arange(x0, x1, dtype=np.float32)[None, :] - crest[:, None].astype(np.float32)) * square
+    h_end = _ring_level(base[sub], ring, across)  # eq. 15, per row and side
+    # the weight falls smoothly (C1) from the grown mask's inner half to the ring's outer edge: a decay that
+    # stopped within a few cells left a crease all round the flattened wave
+    reach = np.float32(0.5 * params.grow + params.ring)
+    u = np.clip((np.float32(params.grow + params.ring) - dist) / max(reach, np.float32(1.0)), 0, 1)
+    soft = u * u * (3 - 2 * u)
+    # the distance to a mask with a notch (a crest's broken end, two arms) has creases where the nearest
+    # mask cell jumps from one arm to the other; flattened, the wave kept them as sharp lines
+    soft = ndi.uniform_filter(soft, 2 * SOFT_SMOOTH + 1, mode="nearest")
+    wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
+    weight[sub] = np.maximum(weight[sub], wgt)  # (weights never add up past 1)
+    total[sub] += wgt
+    level_sum[sub] += wgt * h_end
+    reach = int(np.ceil(PROFILE_REACH * params.sigma_base))
+    # over every cell the weight reaches: cut at the grown mask, the taken profile left a step round its end
+    shape = _crest_profile(detail[sub], across, soft > 0, reach=reach, along=PROFILE_ALONG)
+    profile_sum[sub] += wgt * shape * soft
+
+
+def _line_parts(core, line):
+    """The stretches of a wave's crest line between its jumps, each with the wave's cells nearest to it:
+    ``[(core, line), ...]`` (one entry when the line never jumps).
+
+    A crest line that jumps sideways from one row to the next (two en-echelon crests in one mask, a crest and
+    the part that broke off it) gave every cell's distance across the crest a step there, and the flattened
+    wave a crease along the row (the TMA 256² render: 35 cells, |Laplacian| spike 4.8x the sea's). Each
+    stretch decays as a wave of its own, blended with the others where their skirts overlap.
+    """
+    rows = np.flatnonzero(np.isfinite(line))
+    if rows.size < 2:
+        return [(core, line)]
+    cuts = np.flatnonzero(np.abs(np.diff(line[rows])) > LINE_JUMP * np.diff(rows)) + 1
+    if not cuts.size:
+        return [(core, line)]
+    stretch = np.zeros(core.shape, np.int32)  # which stretch each line cell belongs to (1-based)
+    cols = np.clip(np.rint(line[rows]).astype(np.int64), 0, core.shape[1] - 1)
+    for k, part in enumerate(np.split(np.arange(rows.size), cuts), start=1):
+        stretch[rows[part], cols[part]] = k
+    _, (iy, ix) = ndi.distance_transform_edt(stretch == 0, return_indices=True)
+    nearest = stretch[iy, ix]
+    parts = []
+    for k, part in enumerate(np.split(rows, cuts), start=1):
+        own = np.full(line.shape, np.nan)
+        own[part] = line[part]
+        parts.append((core & (nearest == k), own))
+    return parts
 
 
 def _line_cells(line, cols: int):
@@ -307,3 +362,4 @@ def _crest_profile(detail, across, mask, reach: int = 3, along: float | None = N
     out = np.zeros_like(detail)
     out[near] = (taper * ((1 - u) * profile[r, lo] + u * profile[r, lo + 1])).astype(np.float32)
     return out
+

@@ -123,17 +123,21 @@ def on_a_crest(frame: np.ndarray, line: np.ndarray) -> bool:
     return bool(np.isfinite(line).any()) and crest_distance(frame, line)[1] >= 0.5
 
 
-def roughness(inp: np.ndarray, out: np.ndarray) -> tuple[float, float]:
+def roughness(inp: np.ndarray, out: np.ndarray, *, edges: bool = True) -> tuple[float, float]:
     """Over the cells a run changed in one frame: mean |Laplacian| of the output over the input's on the same
     cells, and the output's 99.9th-percentile |Laplacian| there over the input frame's own 99.9th percentile.
 
-    ``(nan, nan)`` when no cell changed.
+    ``edges=False`` leaves out the grid's outermost rows and columns, where the Laplacian (the grid mirrored
+    past its edge) is the slope into the edge, not a curvature. ``(nan, nan)`` when no cell changed.
     """
     changed = np.abs(out - inp) > 1e-4 * max(float(np.ptp(inp)), 1e-9)
-    if changed.sum() < 20:
-        return float("nan"), float("nan")
     la = np.abs(ndi.laplace(inp.astype(np.float64)))
     lb = np.abs(ndi.laplace(out.astype(np.float64)))
+    if not edges:
+        inner = (slice(1, -1), slice(1, -1))
+        changed, la, lb = changed[inner], la[inner], lb[inner]
+    if changed.sum() < 20:
+        return float("nan"), float("nan")
     return float(lb[changed].mean() / la[changed].mean()), float(np.percentile(lb[changed], 99.9)
                                                                  / np.percentile(la, 99.9))
 
@@ -278,13 +282,19 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))
+    # every wave of every frame flattened, as the decay slider at 0 does: the worst frame's roughness
+    p = decay.DecayParams(ratio=0.0)
+    every = np.array([roughness(res.deformed[i], decay.decay_frame(
+        res.deformed[i], res.out_labels[i], {w: s[i] for w, s in res.out_skeletons.items()}, 0.0, p), edges=False)
+        for i in range(n)])
+    figures["decay_every_lap_mean"] = float(np.nanmax(every[:, 0]))
+    figures["decay_every_lap_spike"] = float(np.nanmax(every[:, 1]))
     # full decay of the moved wave at its new place, on the last frame
     present = [i for i in range(frames, n) if np.any(res.out_labels[i] == wave)]
     if not present:
         return figures
     t = present[-1]
     only = np.where(res.out_labels[t] == wave, wave, 0)
-    p = decay.DecayParams(ratio=0.0)
     flat = decay.decay_frame(res.deformed[t], only, {wave: res.out_skeletons[wave][t]}, 0.0, p)
     rough_d = roughness(res.deformed[t], flat)
     if dry is not None:  # every wave of the frame flattened, the ones beside the beach too

@@ -155,6 +155,20 @@ def test_a_full_decay_keeps_the_seas_own_texture(figures, case, source):
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
 
 
+@pytest.mark.parametrize("case", SEAS)
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figures, case, source):
+    # what the decay slider at 0 does to the whole shot: each wave's ring level was the stronger wave's where
+    # two skirts met, a step along the line between them (up to 32x the sea's |Laplacian|), and a crest line
+    # jumping sideways between two en-echelon crests left a crease along the row (4.8x); the grid's outermost
+    # cells are left out, where the Laplacian is the slope into the edge. The TMA 256² render's masks hold
+    # only the lit upper half of each front face: the decay's fade ends on the face, and the water below it is
+    # left as a groove between the flattened crests (2.25x)
+    f = figures[case, source]
+    most = 2.3 if (case, source) == ("tma_256_chop05", "video") else 2.0
+    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= most, f
+
+
 def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
     """Import Height Fields reads the .npz's `land`: no wave on cells flagged dry, and a curve drawn there is
     refused. The flags here also cover wet water (a breakwater's footprint, say), which only the array can say."""

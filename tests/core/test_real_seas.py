@@ -68,6 +68,7 @@ def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     assert f["crest_median_cells"] <= 1.5 and f["crest_within_3"] >= 0.9, f
     assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
+    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= 2.0, f  # every wave, every frame
     assert f["decay_crest_prominence"] <= 0.2, f  # the crest stands no more above its sides than a fifth
     # the sea's own texture comes through the full decay (a known texture laid on the frame)
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
@@ -340,3 +341,70 @@ def test_a_broken_crest_keeps_its_id_on_its_longer_part():
     first = lab[0, 30, 20]
     assert lab[1, 10, 23] == first and lab[2, 10, 24] == first
     assert lab[1, 55, 19] != first  # the piece beside it overlaps its rows: another crest
+
+
+
+def _spike(before, after):
+    """99.9th-percentile |Laplacian| over the changed cells, over the input's, both off the grid's edge cells."""
+    inner = (slice(1, -1), slice(1, -1))
+    changed = (np.abs(after - before) > 1e-4)[inner]
+    lap_after = np.abs(ndi.laplace(after.astype(np.float64)))[inner]
+    lap_before = np.abs(ndi.laplace(before.astype(np.float64)))[inner]
+    return np.percentile(lap_after[changed], 99.9) / np.percentile(lap_before, 99.9)
+
+
+def test_neighbouring_crests_flattened_together_leave_no_step_where_their_skirts_meet():
+    from swell_addon import decay
+
+    rows, cols = 80, 90
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(11)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    # two crests 16 cells apart on water that steps up between them: their rings lie at different levels
+    sea = np.tanh((c - 45.0) / 4.0) + texture
+    height = (np.exp(-(((c - 37.0) / 3.0) ** 2)) + np.exp(-(((c - 53.0) / 3.0) ** 2)) + sea).astype(np.float32)
+    labels = np.where(np.abs(c - 37) <= 2, 1, np.where(np.abs(c - 53) <= 2, 2, 0)).repeat(rows, axis=0)
+    lines = {1: np.full(rows, 37.0), 2: np.full(rows, 53.0)}
+    flat = decay.decay_frame(height, labels.astype(np.int32), lines, 0.0, decay.DecayParams(ratio=0.0))
+    # the stronger wave's level taken where the two weights cross put a step down the middle (3.3x)
+    assert _spike(height, flat) <= 1.0, _spike(height, flat)
+
+
+def test_a_crest_line_that_jumps_sideways_is_flattened_without_a_crease_along_the_row():
+    from swell_addon import decay
+
+    rows, cols = 80, 90
+    r = np.arange(rows)[:, None]
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(12)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    # two en-echelon crests, one fading out as the other rises, in one wave's mask: its line jumps from the
+    # first (column 30) to the second (column 60) at row 40
+    upper = 0.5 - 0.5 * np.tanh((r - 40.0) / 5.0)
+    height = (upper * np.exp(-(((c - 30.0) / 3.0) ** 2)) + (1 - upper) * np.exp(-(((c - 60.0) / 3.0) ** 2))
+              + texture).astype(np.float32)
+    line = np.where(np.arange(rows) < 40, 30.0, 60.0)
+    labels = (height > 0.5).astype(np.int32)
+    labels[38:42, 30:61] = 1  # the mask joins them
+    flat = decay.decay_frame(height, labels, {1: line}, 0.0, decay.DecayParams(ratio=0.0))
+    # measured across the line's jump, the crest beside it stood up undecayed on one side of row 40 (2.3x)
+    assert _spike(height, flat) <= 1.0, _spike(height, flat)
+    assert np.abs(flat - texture)[:, 20:70].max() <= 0.2  # and both crests went (0.31 was left)
+
+
+def test_a_crest_that_leans_far_over_is_flattened_without_grooves_along_the_rows():
+    from swell_addon import decay
+
+    rows, cols = 40, 200
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(13)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    line = 20.0 + 4.0 * np.arange(rows)  # 4 columns a row: the crest runs nearly along the rows
+    square = (c - line[:, None]) / np.hypot(1.0, 4.0)  # the distance square to the crest
+    height = (np.exp(-((square / 3.0) ** 2)) + texture).astype(np.float32)
+    labels = (np.abs(square) <= 2).astype(np.int32)
+    flat = decay.decay_frame(height, labels, {1: line}, 0.0, decay.DecayParams(ratio=0.0))
+    # counted along the row, a cell's distance from the crest changed by 4 from one row to the next: a groove
+    # along every row (1.19x; 0.32x measured square to the crest)
+    assert _spike(height, flat) <= 0.6, _spike(height, flat)
+    assert np.abs(flat - texture)[5:35].max() <= 0.2  # and the crest went
