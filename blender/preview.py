@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ..swell_addon import SwellInputError, decay_frame, ratio_at
+from ..swell_addon import SwellInputError, decayed_frame
 from . import cache, grid, image_frames
 from .settings import decay_params
 from .synthesis import RUNNING
@@ -38,8 +38,8 @@ def preview_decay(ob, scene) -> bool:
     if not images and kb is None:
         return False
     params = decay_params(s)
-    frame = np.asarray(decay_frame(deformed[i], labels[i], {w: line[i] for w, line in skels.items()},
-                                   ratio_at(i, params), params))
+    # eased into the frames either side, as Synthesize writes them
+    frame = np.asarray(decayed_frame(i, deformed, labels, skels, params))
     if images:
         image_frames.write_frame(ob, i, frame)
     else:

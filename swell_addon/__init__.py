@@ -7,7 +7,7 @@ here: the whole synthesis and its parameters, and each of the paper's stages on 
 
 __version__ = "0.1.0"
 
-from .decay import SCHEDULES, DecayParams, decay_frame, ratio_at  # noqa: E402
+from .decay import SCHEDULES, DecayParams, decay_frame, decayed_frame, ratio_at  # noqa: E402
 from .deform import MODES, move_wave, row_offsets, shape_sequence, wave_region  # noqa: E402
 from .errors import SwellCancelled, SwellInputError  # noqa: E402
 from .foam import foam_and_velocity  # noqa: E402
@@ -50,7 +50,7 @@ __all__ = [
     "DecayParams", "FillParams", "Framing", "HeightSequence", "ReconstructParams", "Reconstruction",
     "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
-    "camera_pose", "check_memory", "columns_from_strokes", "decay_frame", "default", "default_margin",
+    "camera_pose", "check_memory", "columns_from_strokes", "decay_frame", "decayed_frame", "default", "default_margin",
     "ensure_writable_dir",
     "extract", "foam_and_velocity", "frame_wave", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",

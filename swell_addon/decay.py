@@ -12,6 +12,7 @@ detail, goes with the wave.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -126,7 +127,8 @@ class DecayParts:
 
 def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: float,
                 params: DecayParams) -> np.ndarray:
-    """Decay every wave of one frame by ``ratio``.
+    """Decay every wave of one frame by ``ratio``, the frame on its own (a shot's frames are decayed by
+    :func:`decayed_frame`, each eased into its neighbours).
 
     Parameters
     ----------
@@ -142,17 +144,130 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     -------
     (H, W) ndarray of float32
     """
-    parts = decay_parts(height, labels, skeletons, ratio, params)
-    if parts is None:
+    if ratio >= 1.0:
         return height
-    out = height.copy()
-    out[parts.box] = parts.new_base + parts.new_detail
+    change = decay_change(height, labels, skeletons, params)
+    return height if change is None else height + np.float32(1.0 - ratio) * change.values
+
+
+class Change(NamedTuple):
+    """A full decay's change to one frame: ``values`` ``(H, W)`` float32 (0 where nothing changes) and the
+    frame's ``dry`` cells, ``(H, W)`` bool or None."""
+
+    values: np.ndarray
+    dry: np.ndarray | None
+
+
+def decay_change(height: np.ndarray, labels: np.ndarray, skeletons: dict, params: DecayParams) -> Change | None:
+    """What a full decay (ratio 0) changes in one frame (arguments as :func:`decay_frame`'s); None when no wave
+    decays. A decay by ``ratio`` changes the frame by ``(1 - ratio)`` times as much."""
+    parts = decay_parts(height, labels, skeletons, 0.0, params)
+    if parts is None:
+        return None
+    values = np.zeros(height.shape, np.float32)
+    values[parts.box] = parts.new_base + parts.new_detail - height[parts.box]
     # a dry beach (a flat plateau) stays as it is: the wave's fade reached it (coastal run: 1410 dry cells of
     # its last frame changed, by up to 25 mm)
-    dry = plateau(height[parts.box], min_area=SkeletonParams().resolved(height.shape)[1])
-    if dry.any():
-        out[parts.box][dry] = height[parts.box][dry]
+    dry = None
+    inside = plateau(height[parts.box], min_area=SkeletonParams().resolved(height.shape)[1])
+    if inside.any():
+        values[parts.box][inside] = 0.0
+        dry = np.zeros(height.shape, bool)
+        dry[parts.box] = inside
+    return Change(values, dry)
+
+
+# a shot's decay changes each frame by its own change averaged with the neighbouring frames', each weighing
+# EASE (moved on by the sea's travel between the frames), but for detail finer than EASE_FINE cells: a wave's
+# mask gains or loses a strip from one frame to the next, or the wave is gone, and the water it held jumped
+# back in one frame (every wave flattened: the worst frame-to-frame change 2.8-4.6x the input's on the Ocean
+# seas, 1.4-2.3x eased; bench/RESULTS.md, nineteenth session)
+EASE = 0.25
+EASE_FINE = 1.0
+
+
+def sea_travel(skeletons: dict, i: int, j: int) -> float:
+    """The waves' shift along the rows from frame ``i`` to frame ``j`` (columns): the median over the waves in
+    both frames of each one's median; 0 when none is. ``skeletons``: wave id to ``(T, H)`` crest lines."""
+    steps = [s for s in (_own_travel(lines, i, j) for lines in skeletons.values()) if s is not None]
+    return float(np.median(steps)) if steps else 0.0
+
+
+def _own_travel(lines, i: int, j: int) -> float | None:
+    """A wave's median shift along the rows from frame ``i`` to ``j``; None with fewer than 3 rows in both."""
+    d = np.asarray(lines[j], np.float64) - np.asarray(lines[i], np.float64)
+    d = d[np.isfinite(d)]
+    return float(np.median(d)) if d.size >= 3 else None
+
+
+def eased_decay(height: np.ndarray, ratio: float, here: Change | None, before=None, after=None) -> np.ndarray:
+    """One frame of a shot decayed by ``ratio``, its change eased into the neighbouring frames'.
+
+    ``here``: the frame's :func:`decay_change`; ``before``, ``after``: ``(change, step)`` of the frames either
+    side (``step`` the sea's travel from there to here in columns, :func:`sea_travel`), or None where there is
+    none (past the shot's ends, or a frame that does not decay): this frame's own change stands in. A neighbour
+    whose change is None changes nothing, so a wave that is gone fades out over two frames.
+    """
+    if ratio >= 1.0:
+        return height
+    sides = [side for side in (before, after) if side is not None]
+    own = np.zeros(height.shape, np.float32) if here is None else here.values
+    changes = [own] + [np.zeros_like(own) if c is None else c.values for c, _ in sides]
+    reach = max([abs(step) for _, step in sides], default=0.0)
+    box = bbox(np.logical_or.reduce([c != 0 for c in changes]), 2 + int(np.ceil(reach)) + int(np.ceil(4 * EASE_FINE)))
+    if box is None:
+        return height
+    win = (slice(box[0], box[1]), slice(box[2], box[3]))
+    mixed = own[win].copy()
+    for change, (_, step) in zip(changes[1:], sides):
+        theirs = change[win]
+        if step:  # moved on as far as the sea travelled; nothing comes in from past the grid's side
+            theirs = _moved_along_rows(theirs, step)
+            theirs = np.where(np.isnan(theirs), own[win], theirs)
+        mixed += np.float32(EASE) * ndi.gaussian_filter(theirs - own[win], EASE_FINE, mode="nearest")
+    dry = here.dry if here is not None else None
+    if here is None and sides:
+        dry = plateau(height, min_area=SkeletonParams().resolved(height.shape)[1])
+    if dry is not None:
+        mixed[dry[win]] = 0.0
+    out = height.copy()
+    out[win] = height[win] + np.float32(1.0 - ratio) * mixed
     return out
+
+
+def _moved_along_rows(a: np.ndarray, step: float) -> np.ndarray:
+    """``a`` moved ``step`` columns along its rows (towards higher columns, linearly between two), NaN where
+    it comes in from past the edge."""
+    k = int(np.floor(step))
+    f = np.float32(step - k)
+    pad = abs(k) + 1
+    padded = np.pad(a, ((0, 0), (pad, pad)), constant_values=np.nan)
+    w = a.shape[1]
+    out = padded[:, pad - k : pad - k + w]
+    return out if f == 0 else (1 - f) * out + f * padded[:, pad - k - 1 : pad - k - 1 + w]
+
+
+def decayed_frame(i: int, heights, labels, skeletons: dict, params: DecayParams, changes=None) -> np.ndarray:
+    """Frame ``i`` of a shot after the decay: ``(H, W)`` float32.
+
+    ``heights``, ``labels``: the shot's ``(T, H, W)`` heights and wave ids, read frame by frame; ``skeletons``:
+    wave id to ``(T, H)`` crest lines. ``changes``, optional: a callable ``j -> decay_change`` for frame ``j``
+    (a cache), in place of computing them here.
+    """
+    n = len(heights)
+    ratio = ratio_at(i, params)
+    if ratio >= 1.0:
+        return np.asarray(heights[i])
+
+    def change(j):
+        if changes is not None:
+            return changes(j)
+        return decay_change(np.asarray(heights[j]), np.asarray(labels[j]), {w: s[j] for w, s in skeletons.items()},
+                            params)
+
+    sides = [(change(j), sea_travel(skeletons, j, i)) if 0 <= j < n and ratio_at(j, params) < 1.0 else None
+             for j in (i - 1, i + 1)]
+    return eased_decay(np.asarray(heights[i]), ratio, change(i), *sides)
 
 
 def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:

@@ -167,6 +167,8 @@ class DecayedFrames:
     def __init__(self, result: SynthResult):
         self._r = result
         self.shape = result.deformed.shape
+        self._changes: dict = {}  # frame -> its decay_change: each frame's is read by its neighbours' too
+        self._lock = threading.Lock()
 
     def __len__(self) -> int:
         return self.shape[0]
@@ -185,7 +187,23 @@ class DecayedFrames:
         r = self._r
         if r._heights is not None:
             return r._heights[i]
-        return _decayed(r.deformed[i], r.out_labels[i], r.out_skeletons, i, r.decay, r.seconds)
+        t0 = time.perf_counter()
+        out = decay_mod.decayed_frame(i, r.deformed, r.out_labels, r.out_skeletons, r.decay, changes=self._change)
+        with _TIMES:
+            r.seconds["decay"] += time.perf_counter() - t0
+        return out
+
+    def _change(self, j: int):
+        with self._lock:
+            if j in self._changes:
+                return self._changes[j]
+        r = self._r
+        change = decay_mod.decay_change(r.deformed[j], r.out_labels[j], _frame_skeletons(r.out_skeletons, j), r.decay)
+        with self._lock:
+            self._changes[j] = change
+            while len(self._changes) > 8:  # frames are read in order, a few at once
+                del self._changes[min(self._changes)]
+        return change
 
 
 def _tally(f, seconds) -> int:
@@ -201,14 +219,31 @@ def _decays_any(params, frames: int) -> bool:
     return params.ratio < 1.0 and any(decay_mod.ratio_at(i, params) < 1.0 for i in range(frames))
 
 
-def _decayed(height, labels, skeletons, i, params, seconds):
-    """Frame ``i`` (``height`` and its wave ``labels``) after the decay; its time added to ``seconds``."""
-    ratio = decay_mod.ratio_at(i, params)
-    if ratio >= 1.0:
+_UNDECAYED = "undecayed"  # a frame the decay leaves alone (before its start): no neighbour of the frames that decay
+
+
+def _decay_change(height, labels, skeletons, i, params, seconds):
+    """Frame ``i``'s :func:`~swell_addon.decay.decay_change` (``_UNDECAYED`` where its ratio is 1); its time
+    added to ``seconds``."""
+    if decay_mod.ratio_at(i, params) >= 1.0:
+        return _UNDECAYED
+    t0 = time.perf_counter()
+    change = decay_mod.decay_change(height, labels, _frame_skeletons(skeletons, i), params)
+    with _TIMES:  # frames are decayed on several threads at once
+        seconds["decay"] += time.perf_counter() - t0
+    return change
+
+
+def _eased_decay(height, i, here, before, after, skeletons, params, seconds):
+    """Frame ``i`` after the decay, from its own change and its neighbours' (``_decay_change``'s; ``_UNDECAYED``
+    past the shot's ends too); as :func:`~swell_addon.decay.decayed_frame` makes it."""
+    if here is _UNDECAYED:
         return height
     t0 = time.perf_counter()
-    out = decay_mod.decay_frame(height, labels, _frame_skeletons(skeletons, i), ratio, params)
-    with _TIMES:  # frames are decayed on several threads at once
+    sides = [None if c is _UNDECAYED else (c, decay_mod.sea_travel(skeletons, j, i))
+             for c, j in ((before, i - 1), (after, i + 1))]
+    out = decay_mod.eased_decay(height, decay_mod.ratio_at(i, params), here, *sides)
+    with _TIMES:
         seconds["decay"] += time.perf_counter() - t0
     return out
 
@@ -311,7 +346,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     video = None if frames is None else _video_bytes(allocate, frames)
 
     decaying = not lazy_decay and _decays_any(params.decay, n)
-    decayed = np.empty_like(deformed) if decaying else None
+    decayed = np.empty_like(deformed) if decaying else None  # each frame's decay_change first, then its result
+    kinds = [_UNDECAYED] * n  # per frame: _UNDECAYED, None (no wave decays) or ("change", its dry cells)
 
     def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
         if f is not None:
@@ -322,7 +358,10 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                 level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
                 video[i] = np.rint(np.clip(f.move.carry(video[i], level), 0, 255)).astype(np.uint8)
         if decaying:
-            decayed[i] = _decayed(deformed[i], out_labels[i], out_skel, i, params.decay, seconds)
+            change = _decay_change(deformed[i], out_labels[i], out_skel, i, params.decay, seconds)
+            if isinstance(change, decay_mod.Change):
+                decayed[i], change = change.values, ("change", change.dry)
+            kinds[i] = change
 
     with worker_pool() as pool:
         if target is not None:
@@ -340,6 +379,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                     frames_done[i]
                     report(0.3 + 0.7 * (i + 1) / n, f"decay {i + 1}/{n}")
 
+    if decaying:
+        _ease_in_place(deformed, decayed, kinds, out_skel, params.decay, seconds)
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
@@ -348,6 +389,23 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     res._heights = decayed
     seconds["total"] = time.perf_counter() - t_total
     return res
+
+
+def _ease_in_place(deformed, decayed, kinds, skeletons, params, seconds) -> None:
+    """``decayed[i]``, each frame's decay change as ``kinds`` says (see :func:`synthesize`), replaced in order
+    by the frame after the eased decay."""
+    def change(j):
+        if not 0 <= j < len(kinds) or not isinstance(kinds[j], tuple):
+            return _UNDECAYED if not 0 <= j < len(kinds) else kinds[j]
+        return decay_mod.Change(decayed[j], kinds[j][1])
+
+    before = _UNDECAYED
+    for i in range(len(kinds)):
+        here = change(i)
+        if isinstance(here, decay_mod.Change):
+            here = here._replace(values=decayed[i].copy())  # the next frame reads it once this one is replaced
+        decayed[i] = _eased_decay(deformed[i], i, here, before, change(i + 1), skeletons, params, seconds)
+        before = here
 
 
 def _own_lines(out_skel: dict, sk, plan, *, sparse: bool = False) -> None:
@@ -432,11 +490,26 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         seconds["skeleton"] = time.perf_counter() - t0
         out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
         moved = moved_frames = 0
-        def after(i, f):  # on a worker thread, while the next frame is filled: frame i decayed
+        def after(i, f):  # on a worker thread, while the next frame is filled: frame i and its decay change
             height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
                 _record_bent(f, i, wave_ids, out_skel, moved)
-            return np.asarray(_decayed(height, wave_ids, out_skel, i, params.decay, seconds), np.float32)
+            height = np.asarray(height, np.float32)
+            return height, _decay_change(height, wave_ids, out_skel, i, params.decay, seconds)
+
+        held = []  # the frame before and the one before that: a frame is written once its next one is done
+
+        def done(i, frame):
+            held.append(frame)
+            if len(held) > 3:
+                held.pop(0)
+            if i > 0:
+                ease_and_write(i - 1, held[-2], held[-3] if len(held) == 3 else None, frame)
+
+        def ease_and_write(i, this, before, after):
+            height, here = this
+            write(i, _eased_decay(height, i, here, _UNDECAYED if before is None else before[1],
+                                  _UNDECAYED if after is None else after[1], out_skel, params.decay, seconds))
 
         with worker_pool() as pool:
             if target is not None:
@@ -446,12 +519,13 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                 for i, f, frame in _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                              after=after):
                     moved_frames += _tally(f, seconds)
-                    write(i, frame)
+                    done(i, frame)
             else:
                 with ReadAhead(n, (), object, lambda i: after(i, None), pool) as frames_done:
                     for i in range(n):
-                        write(i, frames_done[i])
+                        done(i, frames_done[i])
                         report((i + 1) / n, f"frame {i + 1}/{n}")
+            ease_and_write(n - 1, held[-1], held[-2] if len(held) >= 2 else None, None)
         if target is not None and moved_frames == 0:
             raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
     seconds["total"] = time.perf_counter() - t_total

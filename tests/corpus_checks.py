@@ -282,13 +282,18 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     rough = np.array([roughness(heights[t], res.heights[t]) for t in range(n)])
     figures["lap_mean_max"] = float(np.nanmax(rough[:, 0]))
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))
-    # every wave of every frame flattened, as the decay slider at 0 does: the worst frame's roughness
+    # every wave of every frame flattened, as the decay slider at 0 does: the worst frame's roughness, and the
+    # worst frame-to-frame change over the undecayed result's
     p = decay.DecayParams(ratio=0.0)
-    every = np.array([roughness(res.deformed[i], decay.decay_frame(
-        res.deformed[i], res.out_labels[i], {w: s[i] for w, s in res.out_skeletons.items()}, 0.0, p), edges=False)
-        for i in range(n)])
+    flat = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p) for i in range(n)])
+    every = np.array([roughness(res.deformed[i], flat[i], edges=False) for i in range(n)])
     figures["decay_every_lap_mean"] = float(np.nanmax(every[:, 0]))
     figures["decay_every_lap_spike"] = float(np.nanmax(every[:, 1]))
+    figures["decay_every_step"] = float(max(frame_step(res.deformed[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
+    if dry is not None:  # the waves beside the beach flattened too, each frame eased into its neighbours
+        figures["dry_cells_changed_by_decay"] = int(sum((np.abs(flat[i] - res.deformed[i]) > 0)[dry[i]].sum()
+                                                        for i in range(n)))
+    del flat
     # full decay of the moved wave at its new place, on the last frame
     present = [i for i in range(frames, n) if np.any(res.out_labels[i] == wave)]
     if not present:
@@ -297,10 +302,6 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     only = np.where(res.out_labels[t] == wave, wave, 0)
     flat = decay.decay_frame(res.deformed[t], only, {wave: res.out_skeletons[wave][t]}, 0.0, p)
     rough_d = roughness(res.deformed[t], flat)
-    if dry is not None:  # every wave of the frame flattened, the ones beside the beach too
-        lines = {w: s[t] for w, s in res.out_skeletons.items()}
-        every = decay.decay_frame(res.deformed[t], res.out_labels[t], lines, 0.0, p)
-        figures["dry_cells_changed_by_decay"] = int((np.abs(every - res.deformed[t]) > 0)[dry[t]].sum())
     figures["decay_lap_mean"], figures["decay_lap_spike"] = rough_d
     figures["decay_prominence"], figures["decay_detail"] = decay_figures(res.deformed[t], flat, only > 0)
     reach = max(3.0, (sk.spacing or 24.0) / 4.0)  # a quarter of the crest spacing: the crest's own faces

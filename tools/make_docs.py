@@ -13,7 +13,7 @@ from swell_addon import (  # noqa: E402
     DecayParams,
     SwellParams,
     columns_from_strokes,
-    decay_frame,
+    decayed_frame,
     extract,
     formula_strokes,
     make_sample,
@@ -78,8 +78,7 @@ def main():
     frames = []
     for f in (16, 32, 47):
         r = ratio_at(f, dp)
-        out = decay_frame(res.heights[f], res.out_labels[f], {w: v[f] for w, v in res.out_skeletons.items()},
-                                r, dp)
+        out = decayed_frame(f, res.deformed, res.out_labels, res.out_skeletons, dp)
         frames.append(np.asarray(label(Image.fromarray(rgb(gray(out, lo, hi))), f"frame {f}, ratio {r:.2f}")))
     Image.fromarray(np.hstack(frames)).save(DOCS / "decay.png", optimize=True)
     for p in sorted(DOCS.glob("*.png")):

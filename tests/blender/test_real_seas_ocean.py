@@ -169,6 +169,15 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
     assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= most, f
 
 
+@pytest.mark.parametrize("case", SEAS)
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_the_flattened_shot_does_not_pop_where_a_mask_comes_and_goes(figures, case, source):
+    # every wave flattened, the worst frame-to-frame change over the undecayed result's: each frame decayed on
+    # its own, a strip a mask held in one frame only, or a wave that was gone, sprang back (1.8-5.7x; eased
+    # into the frames either side, 1.0-2.6x)
+    assert figures[case, source]["decay_every_step"] <= 3.0, figures[case, source]
+
+
 def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
     """Import Height Fields reads the .npz's `land`: no wave on cells flagged dry, and a curve drawn there is
     refused. The flags here also cover wet water (a breakwater's footprint, say), which only the array can say."""

@@ -69,6 +69,7 @@ def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
     assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= 2.0, f  # every wave, every frame
+    assert f["decay_every_step"] <= 1.5, f  # and no frame springs back (0.5x the undecayed result's change)
     assert f["decay_crest_prominence"] <= 0.2, f  # the crest stands no more above its sides than a fifth
     # the sea's own texture comes through the full decay (a known texture laid on the frame)
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
@@ -408,3 +409,22 @@ def test_a_crest_that_leans_far_over_is_flattened_without_grooves_along_the_rows
     # along every row (1.19x; 0.32x measured square to the crest)
     assert _spike(height, flat) <= 0.6, _spike(height, flat)
     assert np.abs(flat - texture)[5:35].max() <= 0.2  # and the crest went
+
+
+def test_a_wave_whose_mask_drops_out_for_a_frame_does_not_spring_back_in_the_decayed_shot():
+    from swell_addon import decay
+
+    frames, rows, cols = 9, 60, 60
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(14)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(frames, rows, cols)), (0, 1, 1))
+    heights = (np.exp(-(((c - 30.0) / 3.0) ** 2))[None] + texture).astype(np.float32)
+    labels = np.repeat((np.abs(c - 30) <= 2)[None], rows, axis=1).repeat(frames, axis=0).astype(np.int32)
+    labels[4] = 0  # the mask misses the crest in one frame, as a video's lit patch or a dying crest's does
+    lines = {1: np.where(np.arange(frames)[:, None] == 4, np.nan, np.full((frames, rows), 30.0))}
+    p = decay.DecayParams(ratio=0.0)
+    out = np.stack([decay.decayed_frame(i, heights, labels, lines, p) for i in range(frames)])
+    crest = (out - texture)[:, :, 30].mean(axis=1)
+    # on its own, frame 4 kept the whole crest (1.0) between two flattened frames; eased, half of it
+    assert crest[4] - crest[3] <= 0.6, crest
+    assert crest[[0, 1, 2, 6, 7, 8]].max() <= 0.15, crest  # and the frames around it are as flat as before
