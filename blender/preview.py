@@ -3,9 +3,31 @@
 import numpy as np
 
 from ..swell_addon import SwellInputError, decayed_frame
+from ..swell_addon.decay import decay_change
 from . import cache, grid, image_frames
 from .settings import decay_params
 from .synthesis import RUNNING
+
+# (grid, result, frame, the decay's shape settings) -> that frame's full decay change: a frame's preview eases it
+# with its neighbours', which a drag of the slider does not change (only how much of it is taken)
+_CHANGES: dict = {}
+KEEP_CHANGES = 6
+
+
+def _changes(ob, deformed, labels, skels, params):
+    """``j -> decay_change`` of frame ``j`` of the grid's current result, kept for the next previews."""
+    result = (ob.name_full, ob.swell.cache_id, ob.swell.result_token, params.sigma_base, params.sigma, params.ring,
+              params.grow)
+
+    def change(j):
+        key = (*result, j)
+        if key not in _CHANGES:
+            _CHANGES[key] = decay_change(deformed[j], labels[j], {w: line[j] for w, line in skels.items()}, params)
+            while len(_CHANGES) > KEEP_CHANGES:
+                del _CHANGES[next(iter(_CHANGES))]  # the oldest first
+        return _CHANGES[key]
+
+    return change
 
 
 def cached_result(ob):
@@ -39,7 +61,8 @@ def preview_decay(ob, scene) -> bool:
         return False
     params = decay_params(s)
     # eased into the frames either side, as Synthesize writes them
-    frame = np.asarray(decayed_frame(i, deformed, labels, skels, params))
+    frame = np.asarray(decayed_frame(i, deformed, labels, skels, params,
+                                     changes=_changes(ob, deformed, labels, skels, params)))
     if images:
         image_frames.write_frame(ob, i, frame)
     else:

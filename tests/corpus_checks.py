@@ -240,6 +240,14 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
                                                                    (0, 100))]
     figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
                                                                  (0, 100))]
+    # every wave of the input flattened, as a decay without a bend does: the worst frame's 99.9th-percentile
+    # |Laplacian| (the grid's outermost cells left out) and frame-to-frame change over the input's
+    flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, decay.DecayParams(ratio=0.0))
+                     for i in range(n)])
+    figures["decay_input_lap_spike"] = float(np.nanmax([roughness(heights[i], flat[i], edges=False)[1]
+                                                        for i in range(n)]))
+    figures["decay_input_step"] = float(max(frame_step(heights[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
+    del flat
     if wave == 0:
         return figures
     target = target_for(sk.skeletons, wave)

@@ -270,9 +270,8 @@ def test_undo_of_a_synthesis_brings_back_the_result_the_slider_decays():
     data = cache().load(ob)
     np.testing.assert_array_equal(data["deformed"][5], first_deformed)
     params = addon_module("blender.settings").decay_params(ob.swell)
-    skels = {int(i): data["out_skeleton_lines"][k][5] for k, i in enumerate(data["out_skeleton_ids"])}
-    expected = decay_core.decay_frame(first_deformed, data["out_labels"][5], skels, decay_core.ratio_at(5, params),
-                                      params)
+    skels = {int(i): data["out_skeleton_lines"][k] for k, i in enumerate(data["out_skeleton_ids"])}
+    expected = decay_core.decayed_frame(5, data["deformed"], data["out_labels"], skels, params)
     np.testing.assert_allclose(key_z(ob, 6), expected, atol=1e-5)
 
 

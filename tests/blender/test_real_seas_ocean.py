@@ -170,6 +170,15 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
 
 
 @pytest.mark.parametrize("case", SEAS)
+def test_a_decay_without_a_bend_flattens_every_wave_without_a_crease(figures, case):
+    # the input's own masks (heights mode) and crest lines; the renders' masks (the lit upper half of each
+    # front face) leave the water below the fade as a groove between the crests, up to 4.3x on the TMA 144²
+    # render: reported in bench/RESULTS.md, not held to this bound
+    f = figures[case, "heights"]
+    assert f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 3.0, f
+
+
+@pytest.mark.parametrize("case", SEAS)
 @pytest.mark.parametrize("source", ["heights", "video"])
 def test_the_flattened_shot_does_not_pop_where_a_mask_comes_and_goes(figures, case, source):
     # every wave flattened, the worst frame-to-frame change over the undecayed result's: each frame decayed on
