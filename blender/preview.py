@@ -22,6 +22,8 @@ def _changes(ob, deformed, labels, skels, params):
     def change(j):
         key = (*result, j)
         if key not in _CHANGES:
+            for old in [k for k in _CHANGES if k[:-1] != result]:  # another grid's or an older result's
+                del _CHANGES[old]
             _CHANGES[key] = decay_change(deformed[j], labels[j], {w: line[j] for w, line in skels.items()}, params)
             while len(_CHANGES) > KEEP_CHANGES:
                 del _CHANGES[next(iter(_CHANGES))]  # the oldest first

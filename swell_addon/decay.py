@@ -188,16 +188,18 @@ EASE_FINE = 1.0
 
 def sea_travel(skeletons: dict, i: int, j: int) -> float:
     """The waves' shift along the rows from frame ``i`` to frame ``j`` (columns): the median over the waves in
-    both frames of each one's median; 0 when none is. ``skeletons``: wave id to ``(T, H)`` crest lines."""
-    steps = [s for s in (_own_travel(lines, i, j) for lines in skeletons.values()) if s is not None]
+    both frames (on 3 rows or more) of each one's :func:`crest_travel`; 0 when none is. ``skeletons``: wave id
+    to ``(T, H)`` crest lines."""
+    steps = [s for s in (crest_travel(lines, i, j, rows=3) for lines in skeletons.values()) if s is not None]
     return float(np.median(steps)) if steps else 0.0
 
 
-def _own_travel(lines, i: int, j: int) -> float | None:
-    """A wave's median shift along the rows from frame ``i`` to ``j``; None with fewer than 3 rows in both."""
+def crest_travel(lines, i: int, j: int, *, rows: int = 1) -> float | None:
+    """A crest's median shift along the rows from frame ``i`` to frame ``j`` (columns); None when it has fewer
+    than ``rows`` rows in both. ``lines``: ``(T, H)``, NaN where it has none."""
     d = np.asarray(lines[j], np.float64) - np.asarray(lines[i], np.float64)
     d = d[np.isfinite(d)]
-    return float(np.median(d)) if d.size >= 3 else None
+    return float(np.median(d)) if d.size >= rows else None
 
 
 def eased_decay(height: np.ndarray, ratio: float, here: Change | None, before=None, after=None) -> np.ndarray:
@@ -225,11 +227,12 @@ def eased_decay(height: np.ndarray, ratio: float, here: Change | None, before=No
             theirs = _moved_along_rows(theirs, step)
             theirs = np.where(np.isnan(theirs), own[win], theirs)
         mixed += np.float32(EASE) * ndi.gaussian_filter(theirs - own[win], EASE_FINE, mode="nearest")
-    dry = here.dry if here is not None else None
-    if here is None and sides:
-        dry = plateau(height, min_area=SkeletonParams().resolved(height.shape)[1])
-    if dry is not None:
-        mixed[dry[win]] = 0.0
+    # a dry beach stays as it is, whatever the neighbours' changes bring onto it: the frame's own dry cells and
+    # a plateau found on the window itself, wherever any of the three frames has one
+    if here is not None and here.dry is not None:
+        mixed[here.dry[win]] = 0.0
+    if any(c is not None and c.dry is not None for c, _ in sides) or (here is None and sides):
+        mixed[plateau(height[win], min_area=SkeletonParams().resolved(height.shape)[1])] = 0.0
     out = height.copy()
     out[win] = height[win] + np.float32(1.0 - ratio) * mixed
     return out
@@ -308,10 +311,10 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         line = np.asarray(skeletons[w][r0:r1], np.float64) - c0
         for part, part_line in _line_parts(core, line):
             _add_wave(part, part_line, base, detail, params, (weight, total, level_sum, profile_sum))
-    reached = total > 0
-    share = np.float32(1.0) / np.where(reached, total, np.float32(1.0))
-    level = np.where(reached, level_sum * share, base)
-    new_detail -= profile_sum * share * np.float32(1.0 - ratio)
+    # (where every weight has underflowed, far across a narrow wave's crest, nothing moves: no level is needed)
+    reached = total > np.float32(1e-12)
+    level = np.divide(level_sum, total, out=base.copy(), where=reached)
+    new_detail -= np.divide(profile_sum, total, out=np.zeros_like(base), where=reached) * np.float32(1.0 - ratio)
     # eq. 16 per cell: every cell of a wave moves (1 - ratio) of its way to its h_end; at the crest this is the
     # paper's h_diff, elsewhere it never overshoots h_end, so eq. 19-20's clamp holds by construction and the
     # trough in front of the crest rises as the crest falls (no dark line is left behind)

@@ -201,8 +201,8 @@ class DecayedFrames:
         change = decay_mod.decay_change(r.deformed[j], r.out_labels[j], _frame_skeletons(r.out_skeletons, j), r.decay)
         with self._lock:
             self._changes[j] = change
-            while len(self._changes) > 8:  # frames are read in order, a few at once
-                del self._changes[min(self._changes)]
+            while len(self._changes) > 8:  # frames are read a few at once: the oldest read goes first
+                del self._changes[next(iter(self._changes))]
         return change
 
 
@@ -380,7 +380,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                     report(0.3 + 0.7 * (i + 1) / n, f"decay {i + 1}/{n}")
 
     if decaying:
-        _ease_in_place(deformed, decayed, kinds, out_skel, params.decay, seconds)
+        _ease_in_place(deformed, decayed, kinds, out_skel, params.decay, seconds,
+                       lambda i: report(1.0, f"decay {i + 1}/{n}"))
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
@@ -391,9 +392,9 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     return res
 
 
-def _ease_in_place(deformed, decayed, kinds, skeletons, params, seconds) -> None:
+def _ease_in_place(deformed, decayed, kinds, skeletons, params, seconds, report) -> None:
     """``decayed[i]``, each frame's decay change as ``kinds`` says (see :func:`synthesize`), replaced in order
-    by the frame after the eased decay."""
+    by the frame after the eased decay; ``report(i)`` after each (it raises to cancel)."""
     def change(j):
         if not 0 <= j < len(kinds) or not isinstance(kinds[j], tuple):
             return _UNDECAYED if not 0 <= j < len(kinds) else kinds[j]
@@ -406,6 +407,7 @@ def _ease_in_place(deformed, decayed, kinds, skeletons, params, seconds) -> None
             here = here._replace(values=decayed[i].copy())  # the next frame reads it once this one is replaced
         decayed[i] = _eased_decay(deformed[i], i, here, before, change(i + 1), skeletons, params, seconds)
         before = here
+        report(i)
 
 
 def _own_lines(out_skel: dict, sk, plan, *, sparse: bool = False) -> None:
@@ -468,8 +470,9 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         temporary folder). They are removed when the run ends.
 
     The other arguments and the errors are :func:`synthesize`'s; the frames written equal its ``heights``.
-    Held in memory: a frame's working arrays and the fill's previous frame, plus every wave's crest line in the
-    frames it is in (8 bytes per row).
+    Held in memory: a frame's working arrays and the fill's previous frame, the last three frames done with their
+    decay changes (a frame's decay is eased with the next one's), plus every wave's crest line in the frames it
+    is in (8 bytes per row).
     """
     from .frames import DiskFrames
 
@@ -497,7 +500,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
             height = np.asarray(height, np.float32)
             return height, _decay_change(height, wave_ids, out_skel, i, params.decay, seconds)
 
-        held = []  # the frame before and the one before that: a frame is written once its next one is done
+        held = []  # the last three frames done, with their decay changes: a frame is written once the next is
 
         def done(i, frame):
             held.append(frame)
@@ -506,10 +509,11 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
             if i > 0:
                 ease_and_write(i - 1, held[-2], held[-3] if len(held) == 3 else None, frame)
 
-        def ease_and_write(i, this, before, after):
+        def ease_and_write(i, this, before, following):
             height, here = this
             write(i, _eased_decay(height, i, here, _UNDECAYED if before is None else before[1],
-                                  _UNDECAYED if after is None else after[1], out_skel, params.decay, seconds))
+                                  _UNDECAYED if following is None else following[1], out_skel, params.decay,
+                                  seconds))
 
         with worker_pool() as pool:
             if target is not None:
@@ -883,9 +887,8 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
 # from 6.0x the input's to 3.1x (the TMA 144² render), 4.1x to 2.0x (JONSWAP 256²), the roughness and the crest's
 # place as they were within 0.01 but for the coastal run's spike, 1.31x -> 1.44x (bench/RESULTS.md, eighteenth
 # session). The video layer moved with the wave and the decay's masks are the frame's own, not eased
-EASE = 0.25
+EASE, EASE_FINE = decay_mod.EASE, decay_mod.EASE_FINE  # (the decay eases its frames with the same weights)
 HOLE_RIM = 2.0  # cells over which a hole's rim is eased from the hole's own water to the input's (see eased)
-EASE_FINE = 1.0  # cells: a frame keeps its own detail finer than this (see eased)
 
 
 @dataclass
@@ -999,9 +1002,7 @@ def _shifted(field: np.ndarray, step: float) -> np.ndarray:
 def _travel(lines, i: int, j: int) -> float:
     """A crest's median shift along the rows from frame ``i`` to frame ``j`` (0: held in place, or no row in
     both); ``lines`` ``(T, H)``, NaN where it has none."""
-    d = np.asarray(lines[j], np.float64) - np.asarray(lines[i], np.float64)
-    d = d[np.isfinite(d)]
-    return float(np.median(d)) if d.size else 0.0
+    return decay_mod.crest_travel(lines, i, j) or 0.0
 
 
 class _Done:

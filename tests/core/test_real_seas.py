@@ -429,3 +429,17 @@ def test_a_wave_whose_mask_drops_out_for_a_frame_does_not_spring_back_in_the_dec
     # on its own, frame 4 kept the whole crest (1.0) between two flattened frames; eased, half of it
     assert crest[4] - crest[3] <= 0.6, crest
     assert crest[[0, 1, 2, 6, 7, 8]].max() <= 0.15, crest  # and the frames around it are as flat as before
+
+
+def test_a_narrow_decay_far_from_the_crest_stays_finite():
+    from swell_addon import decay
+
+    rows, cols = 40, 80
+    c = np.arange(cols)[None, :]
+    height = np.repeat(np.exp(-(((c - 40.0) / 3.0) ** 2)), rows, axis=0).astype(np.float32)
+    labels = (np.abs(c - 40) <= 2).repeat(rows, axis=0).astype(np.int32)
+    for sigma in (1.0, 0.8, 0.5):  # far across, every weight underflows: its share of the level was 0/0
+        p = decay.DecayParams(ratio=0.0, sigma=sigma)
+        flat = decay.decay_frame(height, labels, {1: np.full(rows, 40.0)}, 0.0, p)
+        assert np.isfinite(flat).all(), sigma
+        assert flat[:, 40].max() <= 0.2, sigma  # and the crest went

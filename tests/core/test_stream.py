@@ -135,3 +135,22 @@ def test_a_coastal_run_with_its_sequences_on_files_gives_the_same_result_bit_for
     np.testing.assert_array_equal(filed.heights, whole.heights)
     np.testing.assert_array_equal(filed.out_labels, whole.out_labels)
     assert filed.moved == whole.moved and filed.moved_frames == whole.moved_frames > 0
+
+
+@pytest.mark.parametrize("bend, start, frames", [(True, 3, None), (False, 0, None), (False, 3, None), (False, 0, 1)])
+def test_the_stream_eases_the_decay_as_the_whole_pipeline_and_its_lazy_frames_do(small_sample, bend, start, frames):
+    # each frame's decay is eased with the frames either side: the stream writes a frame once the next is done,
+    # the lazy frames decay their neighbours too, and frames before the decay's start are no one's neighbour
+    heights = small_sample.seq.heights[:frames]
+    tgt = _arc(heights.shape[1:], 80.0) if bend else None
+    decay = pipeline.decay_mod.DecayParams(ratio=0.2, start=start, end=start + 3)
+    params = pipeline.SwellParams(deform_frames=min(5, len(heights)), decay=decay)
+    whole = pipeline.synthesize(heights, params, target=tgt)
+    lazy = pipeline.synthesize(heights, params, target=tgt, lazy_decay=True).frames
+    got = {}
+    pipeline.synthesize_stream(_Counted(heights), got.__setitem__, params, target=tgt)
+    assert sorted(got) == list(range(len(heights)))
+    for i in range(len(heights)):
+        np.testing.assert_array_equal(got[i], whole.heights[i])
+        np.testing.assert_array_equal(lazy[i], whole.heights[i])
+    np.testing.assert_array_equal(whole.heights[:start], whole.deformed[:start])  # not decayed before the start
