@@ -180,8 +180,8 @@ def decay_change(height: np.ndarray, labels: np.ndarray, skeletons: dict, params
 # a shot's decay changes each frame by its own change averaged with the neighbouring frames', each weighing
 # EASE (moved on by the sea's travel between the frames), but for detail finer than EASE_FINE cells: a wave's
 # mask gains or loses a strip from one frame to the next, or the wave is gone, and the water it held jumped
-# back in one frame (every wave flattened: the worst frame-to-frame change 2.8-4.6x the input's on the Ocean
-# seas, 1.4-2.3x eased; bench/RESULTS.md, nineteenth session)
+# back in one frame (every wave of the bent corpus flattened: the worst frame-to-frame change 1.8-5.7x the
+# undecayed result's on the Ocean seas, 1.0-2.6x eased; bench/RESULTS.md, nineteenth session)
 EASE = 0.25
 EASE_FINE = 1.0
 
@@ -250,7 +250,7 @@ def _moved_along_rows(a: np.ndarray, step: float) -> np.ndarray:
     return out if f == 0 else (1 - f) * out + f * padded[:, pad - k - 1 : pad - k - 1 + w]
 
 
-def decayed_frame(i: int, heights, labels, skeletons: dict, params: DecayParams, changes=None) -> np.ndarray:
+def decayed_frame(i: int, heights, labels, skeletons: dict, params: DecayParams, *, changes=None) -> np.ndarray:
     """Frame ``i`` of a shot after the decay: ``(H, W)`` float32.
 
     ``heights``, ``labels``: the shot's ``(T, H, W)`` heights and wave ids, read frame by frame; ``skeletons``:
