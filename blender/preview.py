@@ -3,33 +3,25 @@
 import numpy as np
 
 from ..swell_addon import SwellInputError, decayed_frame
-from ..swell_addon.decay import decay_change
+from ..swell_addon.decay import ChangeCache, decay_change
 from . import cache, grid, image_frames
 from .settings import decay_params
 from .synthesis import RUNNING
 
-# (grid, result, frame, the decay's shape settings) -> that frame's full decay change: a frame's preview eases it
-# with its neighbours', which a drag of the slider does not change (only how much of it is taken)
-_CHANGES: dict = {}
+# the current result's frames' full decay changes (ChangeCache): a frame's preview eases its change with its
+# neighbours', which a drag of the slider does not change (only how much of it is taken)
+_CHANGES = {"result": None, "cache": None}
 KEEP_CHANGES = 6
 
 
-def _changes(ob, deformed, labels, skels, params):
-    """``j -> decay_change`` of frame ``j`` of the grid's current result, kept for the next previews."""
+def _changes(ob, deformed, labels, skels, params) -> ChangeCache:
+    """The cached changes of the grid's current result (a new cache for another grid, result or decay shape)."""
     result = (ob.name_full, ob.swell.cache_id, ob.swell.result_token, params.sigma_base, params.sigma, params.ring,
               params.grow)
-
-    def change(j):
-        key = (*result, j)
-        if key not in _CHANGES:
-            for old in [k for k in _CHANGES if k[:-1] != result]:  # another grid's or an older result's
-                del _CHANGES[old]
-            _CHANGES[key] = decay_change(deformed[j], labels[j], {w: line[j] for w, line in skels.items()}, params)
-            while len(_CHANGES) > KEEP_CHANGES:
-                del _CHANGES[next(iter(_CHANGES))]  # the oldest first
-        return _CHANGES[key]
-
-    return change
+    if _CHANGES["result"] != result:
+        _CHANGES["result"], _CHANGES["cache"] = result, ChangeCache(lambda j: decay_change(
+            deformed[j], labels[j], {w: line[j] for w, line in skels.items()}, params), keep=KEEP_CHANGES)
+    return _CHANGES["cache"]
 
 
 def cached_result(ob):

@@ -11,6 +11,7 @@ detail, goes with the wave.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -255,22 +256,46 @@ def decayed_frame(i: int, heights, labels, skeletons: dict, params: DecayParams,
 
     ``heights``, ``labels``: the shot's ``(T, H, W)`` heights and wave ids, read frame by frame; ``skeletons``:
     wave id to ``(T, H)`` crest lines. ``changes``, optional: a callable ``j -> decay_change`` for frame ``j``
-    (a cache), in place of computing them here.
+    (a :class:`ChangeCache`), in place of computing them here.
     """
-    n = len(heights)
-    ratio = ratio_at(i, params)
-    if ratio >= 1.0:
-        return np.asarray(heights[i])
-
     def change(j):
-        if changes is not None:
-            return changes(j)
         return decay_change(np.asarray(heights[j]), np.asarray(labels[j]), {w: s[j] for w, s in skeletons.items()},
                             params)
 
+    return eased_frame(i, len(heights), np.asarray(heights[i]), changes or change, skeletons, params)
+
+
+def eased_frame(i: int, n: int, height: np.ndarray, change, skeletons: dict, params: DecayParams) -> np.ndarray:
+    """Frame ``i`` of an ``n``-frame shot after the decay, from ``height`` (the frame) and ``change`` (a callable
+    ``j -> decay_change`` of frame ``j``, asked only for this frame and its neighbours that decay)."""
+    ratio = ratio_at(i, params)
+    if ratio >= 1.0:
+        return height
     sides = [(change(j), sea_travel(skeletons, j, i)) if 0 <= j < n and ratio_at(j, params) < 1.0 else None
              for j in (i - 1, i + 1)]
-    return eased_decay(np.asarray(heights[i]), ratio, change(i), *sides)
+    return eased_decay(height, ratio, change(i), *sides)
+
+
+class ChangeCache:
+    """``cache(j)``: frame ``j``'s :func:`decay_change`, made once by ``compute(j)`` and kept for the last
+    ``keep`` frames asked for (a frame's neighbours read it too); safe across threads (a change may be made
+    twice at once, never a different one)."""
+
+    def __init__(self, compute, keep: int = 8):
+        self._compute, self._keep = compute, keep
+        self._kept: dict = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, j: int):
+        with self._lock:
+            if j in self._kept:
+                return self._kept[j]
+        change = self._compute(j)
+        with self._lock:
+            self._kept[j] = change
+            while len(self._kept) > self._keep:
+                del self._kept[next(iter(self._kept))]  # the oldest first
+        return change
 
 
 def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:

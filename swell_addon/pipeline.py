@@ -167,8 +167,9 @@ class DecayedFrames:
     def __init__(self, result: SynthResult):
         self._r = result
         self.shape = result.deformed.shape
-        self._changes: dict = {}  # frame -> its decay_change: each frame's is read by its neighbours' too
-        self._lock = threading.Lock()
+        r = result
+        self._changes = decay_mod.ChangeCache(lambda j: decay_mod.decay_change(
+            r.deformed[j], r.out_labels[j], _frame_skeletons(r.out_skeletons, j), r.decay))
 
     def __len__(self) -> int:
         return self.shape[0]
@@ -187,23 +188,8 @@ class DecayedFrames:
         r = self._r
         if r._heights is not None:
             return r._heights[i]
-        t0 = time.perf_counter()
-        out = decay_mod.decayed_frame(i, r.deformed, r.out_labels, r.out_skeletons, r.decay, changes=self._change)
-        with _TIMES:
-            r.seconds["decay"] += time.perf_counter() - t0
-        return out
-
-    def _change(self, j: int):
-        with self._lock:
-            if j in self._changes:
-                return self._changes[j]
-        r = self._r
-        change = decay_mod.decay_change(r.deformed[j], r.out_labels[j], _frame_skeletons(r.out_skeletons, j), r.decay)
-        with self._lock:
-            self._changes[j] = change
-            while len(self._changes) > 8:  # frames are read a few at once: the oldest read goes first
-                del self._changes[next(iter(self._changes))]
-        return change
+        return _timed(r.seconds, decay_mod.decayed_frame, i, r.deformed, r.out_labels, r.out_skeletons, r.decay,
+                      changes=self._changes)
 
 
 def _tally(f, seconds) -> int:
@@ -219,30 +205,17 @@ def _decays_any(params, frames: int) -> bool:
     return params.ratio < 1.0 and any(decay_mod.ratio_at(i, params) < 1.0 for i in range(frames))
 
 
-_UNDECAYED = "undecayed"  # a frame the decay leaves alone (before its start): no neighbour of the frames that decay
-
-
 def _decay_change(height, labels, skeletons, i, params, seconds):
-    """Frame ``i``'s :func:`~swell_addon.decay.decay_change` (``_UNDECAYED`` where its ratio is 1); its time
-    added to ``seconds``."""
+    """Frame ``i``'s :func:`~swell_addon.decay.decay_change` (None where its ratio is 1: no frame reads it then)."""
     if decay_mod.ratio_at(i, params) >= 1.0:
-        return _UNDECAYED
-    t0 = time.perf_counter()
-    change = decay_mod.decay_change(height, labels, _frame_skeletons(skeletons, i), params)
-    with _TIMES:  # frames are decayed on several threads at once
-        seconds["decay"] += time.perf_counter() - t0
-    return change
+        return None
+    return _timed(seconds, decay_mod.decay_change, height, labels, _frame_skeletons(skeletons, i), params)
 
 
-def _eased_decay(height, i, here, before, after, skeletons, params, seconds):
-    """Frame ``i`` after the decay, from its own change and its neighbours' (``_decay_change``'s; ``_UNDECAYED``
-    past the shot's ends too); as :func:`~swell_addon.decay.decayed_frame` makes it."""
-    if here is _UNDECAYED:
-        return height
+def _timed(seconds, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)``, its time added to ``seconds["decay"]`` (frames are decayed on several threads)."""
     t0 = time.perf_counter()
-    sides = [None if c is _UNDECAYED else (c, decay_mod.sea_travel(skeletons, j, i))
-             for c, j in ((before, i - 1), (after, i + 1))]
-    out = decay_mod.eased_decay(height, decay_mod.ratio_at(i, params), here, *sides)
+    out = fn(*args, **kwargs)
     with _TIMES:
         seconds["decay"] += time.perf_counter() - t0
     return out
@@ -347,7 +320,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
 
     decaying = not lazy_decay and _decays_any(params.decay, n)
     decayed = np.empty_like(deformed) if decaying else None  # each frame's decay_change first, then its result
-    kinds = [_UNDECAYED] * n  # per frame: _UNDECAYED, None (no wave decays) or ("change", its dry cells)
+    changes = [None] * n  # each frame's decay_change, its values kept in ``decayed``
 
     def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
         if f is not None:
@@ -359,9 +332,9 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                 video[i] = np.rint(np.clip(f.move.carry(video[i], level), 0, 255)).astype(np.uint8)
         if decaying:
             change = _decay_change(deformed[i], out_labels[i], out_skel, i, params.decay, seconds)
-            if isinstance(change, decay_mod.Change):
-                decayed[i], change = change.values, ("change", change.dry)
-            kinds[i] = change
+            if change is not None:
+                decayed[i] = change.values
+                changes[i] = change._replace(values=decayed[i])
 
     with worker_pool() as pool:
         if target is not None:
@@ -380,7 +353,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                     report(0.3 + 0.7 * (i + 1) / n, f"decay {i + 1}/{n}")
 
     if decaying:
-        _ease_in_place(deformed, decayed, kinds, out_skel, params.decay, seconds,
+        _ease_in_place(deformed, decayed, changes, out_skel, params.decay, seconds,
                        lambda i: report(1.0, f"decay {i + 1}/{n}"))
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
@@ -392,20 +365,18 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     return res
 
 
-def _ease_in_place(deformed, decayed, kinds, skeletons, params, seconds, report) -> None:
-    """``decayed[i]``, each frame's decay change as ``kinds`` says (see :func:`synthesize`), replaced in order
-    by the frame after the eased decay; ``report(i)`` after each (it raises to cancel)."""
-    def change(j):
-        if not 0 <= j < len(kinds) or not isinstance(kinds[j], tuple):
-            return _UNDECAYED if not 0 <= j < len(kinds) else kinds[j]
-        return decay_mod.Change(decayed[j], kinds[j][1])
+def _ease_in_place(deformed, decayed, changes, skeletons, params, seconds, report) -> None:
+    """``decayed[i]``, frame ``i``'s decay change (``changes[i]``, whose values it holds), replaced in order by
+    the frame after the eased decay; ``report(i)`` after each (it raises to cancel)."""
+    n = len(changes)
+    before = None  # the frame before's change, kept once its place in ``decayed`` holds its result
+    for i in range(n):
+        here = changes[i] if changes[i] is None else changes[i]._replace(values=decayed[i].copy())
 
-    before = _UNDECAYED
-    for i in range(len(kinds)):
-        here = change(i)
-        if isinstance(here, decay_mod.Change):
-            here = here._replace(values=decayed[i].copy())  # the next frame reads it once this one is replaced
-        decayed[i] = _eased_decay(deformed[i], i, here, before, change(i + 1), skeletons, params, seconds)
+        def change(j, i=i, here=here, before=before):
+            return before if j == i - 1 else here if j == i else changes[j]
+
+        decayed[i] = _timed(seconds, decay_mod.eased_frame, i, n, deformed[i], change, skeletons, params)
         before = here
         report(i)
 
@@ -500,20 +471,17 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
             height = np.asarray(height, np.float32)
             return height, _decay_change(height, wave_ids, out_skel, i, params.decay, seconds)
 
-        held = []  # the last three frames done, with their decay changes: a frame is written once the next is
+        held = {}  # the last three frames done, with their decay changes: a frame is written once the next is
 
         def done(i, frame):
-            held.append(frame)
-            if len(held) > 3:
-                held.pop(0)
+            held[i] = frame
+            held.pop(i - 3, None)
             if i > 0:
-                ease_and_write(i - 1, held[-2], held[-3] if len(held) == 3 else None, frame)
+                ease_and_write(i - 1)
 
-        def ease_and_write(i, this, before, following):
-            height, here = this
-            write(i, _eased_decay(height, i, here, _UNDECAYED if before is None else before[1],
-                                  _UNDECAYED if following is None else following[1], out_skel, params.decay,
-                                  seconds))
+        def ease_and_write(i):
+            write(i, _timed(seconds, decay_mod.eased_frame, i, n, held[i][0], lambda j: held[j][1], out_skel,
+                            params.decay))
 
         with worker_pool() as pool:
             if target is not None:
@@ -529,7 +497,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                     for i in range(n):
                         done(i, frames_done[i])
                         report((i + 1) / n, f"frame {i + 1}/{n}")
-            ease_and_write(n - 1, held[-1], held[-2] if len(held) >= 2 else None, None)
+            ease_and_write(n - 1)
         if target is not None and moved_frames == 0:
             raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
     seconds["total"] = time.perf_counter() - t_total
