@@ -109,7 +109,8 @@ class DecayParts:
     base, detail : ndarray of float32
         The split of eq. 14 on ``box``.
     weight : ndarray of float32
-        How strongly each cell follows its wave down, in [0, 1] (eq. 17–18 with the feathered mask).
+        How strongly each cell follows its wave down, in [0, 1] (eq. 17–18 with the feathered mask); where waves'
+        skirts overlap, ``1 - prod(1 - w)`` of their weights.
     level : ndarray of float32
         The ring level ``h_end`` of the wave each cell belongs to (eq. 15); where waves' skirts overlap, their
         levels averaged with their weights.
@@ -224,9 +225,8 @@ def eased_decay(height: np.ndarray, ratio: float, here: Change | None, before=No
     mixed = own[win].copy()
     for change, (_, step) in zip(changes[1:], sides):
         theirs = change[win]
-        if step:  # moved on as far as the sea travelled; nothing comes in from past the grid's side
+        if step:  # moved on as far as the sea travelled
             theirs = _moved_along_rows(theirs, step)
-            theirs = np.where(np.isnan(theirs), own[win], theirs)
         mixed += np.float32(EASE) * ndi.gaussian_filter(theirs - own[win], EASE_FINE, mode="nearest")
     # a dry beach stays as it is, whatever the neighbours' changes bring onto it: the frame's own dry cells and
     # a plateau found on the window itself, wherever any of the three frames has one
@@ -240,12 +240,17 @@ def eased_decay(height: np.ndarray, ratio: float, here: Change | None, before=No
 
 
 def _moved_along_rows(a: np.ndarray, step: float) -> np.ndarray:
-    """``a`` moved ``step`` columns along its rows (towards higher columns, linearly between two), NaN where
-    it comes in from past the edge."""
+    """``a`` moved ``step`` columns along its rows (towards higher columns, linearly between two), its edge
+    column carried on where it comes in from past the edge.
+
+    (This frame's own change stood in there: the ease stopped dead at the grid's side, and where a wave entered
+    through it the flattened sea curled down in the last cells, |Laplacian| 2.3x the sea's on the TMA 144²
+    render.)
+    """
     k = int(np.floor(step))
     f = np.float32(step - k)
     pad = abs(k) + 1
-    padded = np.pad(a, ((0, 0), (pad, pad)), constant_values=np.nan)
+    padded = np.pad(a, ((0, 0), (pad, pad)), mode="edge")
     w = a.shape[1]
     out = padded[:, pad - k : pad - k + w]
     return out if f == 0 else (1 - f) * out + f * padded[:, pad - k - 1 : pad - k - 1 + w]
@@ -319,7 +324,10 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     base, detail = split(height[box], params.sigma_base)
     new_detail = detail.copy()
     lab = labels[box]
-    weight = np.zeros_like(base)
+    # a cell follows the waves down by 1 - prod(1 - weight): the larger of two weights has a kink where they
+    # cross, a crease all down the trough between two waves whose skirts meet there (every wave of the TMA 144²
+    # render flattened: |Laplacian| spike 4.3x the sea's, 2.3x with the product)
+    stays = np.ones_like(base)
     # where waves' skirts overlap, their levels and crest profiles are blended by their weights: the stronger
     # one deciding switched from one ring level to the other where the weights cross, a step all along the
     # line two waves meet on (every wave of a JONSWAP render flattened: |Laplacian| spike 32x the sea's)
@@ -335,9 +343,10 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         core[lr[inside] - r0, lc[inside] - c0] = True
         line = np.asarray(skeletons[w][r0:r1], np.float64) - c0
         for part, part_line in _line_parts(core, line):
-            _add_wave(part, part_line, base, detail, params, (weight, total, level_sum, profile_sum))
+            _add_wave(part, part_line, base, detail, params, (stays, total, level_sum, profile_sum))
     # (where every weight has underflowed, far across a narrow wave's crest, nothing moves: no level is needed)
     reached = total > np.float32(1e-12)
+    weight = 1 - stays
     level = np.divide(level_sum, total, out=base.copy(), where=reached)
     new_detail -= np.divide(profile_sum, total, out=np.zeros_like(base), where=reached) * np.float32(1.0 - ratio)
     # eq. 16 per cell: every cell of a wave moves (1 - ratio) of its way to its h_end; at the crest this is the
@@ -353,7 +362,7 @@ def _add_wave(core, crest, base, detail, params, sums) -> None:
     ``core``: ``(h, w)`` bool, the wave's cells on the decay's box; ``crest``: ``(h,)`` its crest column per
     row on the box, NaN where absent.
     """
-    weight, total, level_sum, profile_sum = sums
+    stays, total, level_sum, profile_sum = sums
     wbox = bbox(core, params.grow + params.ring + 2)
     if wbox is None:
         return
@@ -387,7 +396,7 @@ def _add_wave(core, crest, base, detail, params, sums) -> None:
     # mask cell jumps from one arm to the other; flattened, the wave kept them as sharp lines
     soft = ndi.uniform_filter(soft, 2 * SOFT_SMOOTH + 1, mode="nearest")
     wgt = soft * np.exp(-(across * across) / np.float32(2 * sigma * sigma))  # eq. 17-18
-    weight[sub] = np.maximum(weight[sub], wgt)  # (weights never add up past 1)
+    stays[sub] *= 1 - wgt
     total[sub] += wgt
     level_sum[sub] += wgt * h_end
     reach = int(np.ceil(PROFILE_REACH * params.sigma_base))

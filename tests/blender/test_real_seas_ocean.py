@@ -159,23 +159,23 @@ def test_a_full_decay_keeps_the_seas_own_texture(figures, case, source):
 @pytest.mark.parametrize("source", ["heights", "video"])
 def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figures, case, source):
     # what the decay slider at 0 does to the whole shot: each wave's ring level was the stronger wave's where
-    # two skirts met, a step along the line between them (up to 32x the sea's |Laplacian|), and a crest line
-    # jumping sideways between two en-echelon crests left a crease along the row (4.8x); the grid's outermost
-    # cells are left out, where the Laplacian is the slope into the edge. The TMA 256² render's masks hold
-    # only the lit upper half of each front face: the decay's fade ends on the face, and the water below it is
-    # left as a groove between the flattened crests (2.25x)
+    # two skirts met, a step along the line between them (up to 32x the sea's |Laplacian|), a crest line
+    # jumping sideways between two en-echelon crests left a crease along the row (4.8x), and the larger of two
+    # waves' weights a crease down the trough between them (the TMA 256² render: 2.2x); the grid's outermost
+    # cells are left out, where the Laplacian is the slope into the edge
     f = figures[case, source]
-    most = 2.3 if (case, source) == ("tma_256_chop05", "video") else 2.0
-    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= most, f
+    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= 2.0, f
 
 
 @pytest.mark.parametrize("case", SEAS)
-def test_a_decay_without_a_bend_flattens_every_wave_without_a_crease(figures, case):
-    # the input's own masks (heights mode) and crest lines; the renders' masks (the lit upper half of each
-    # front face) leave the water below the fade as a groove between the crests, up to 4.3x on the TMA 144²
-    # render: reported in bench/RESULTS.md, not held to this bound
-    f = figures[case, "heights"]
-    assert f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 3.0, f
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_a_decay_without_a_bend_flattens_every_wave_without_a_crease(figures, case, source):
+    # the input's own masks and crest lines. A render's masks hold lit patches, up to half the sea, and on the
+    # TMA 144² render a crest at the grid's side decays to the trough beside it while the next wave decays to
+    # its own higher ring: the level between them turns within a few cells (2.2x)
+    f = figures[case, source]
+    most = 2.3 if (case, source) == ("tma_144_chop15", "video") else 2.0
+    assert f["decay_input_lap_spike"] <= most and f["decay_input_step"] <= 3.0, f
 
 
 @pytest.mark.parametrize("case", SEAS)

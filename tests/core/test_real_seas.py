@@ -372,6 +372,25 @@ def test_neighbouring_crests_flattened_together_leave_no_step_where_their_skirts
     assert _spike(height, flat) <= 1.0, _spike(height, flat)
 
 
+def test_two_crests_flattened_together_leave_no_crease_in_the_trough_between_them():
+    from swell_addon import decay
+
+    rows, cols = 80, 120
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(14)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    # crests at columns 48 and 72, the trough midway; each mask holds only its crest's top, so the two waves'
+    # weights meet in the trough, where neither wave's mask is
+    height = (np.cos(2 * np.pi * (c - 48.0) / 24.0) + texture).astype(np.float32)
+    labels = np.where(np.abs(c - 48) <= 4, 1, np.where(np.abs(c - 72) <= 4, 2, 0)).repeat(rows, axis=0)
+    lines = {1: np.full(rows, 48.0), 2: np.full(rows, 72.0)}
+    flat = decay.decay_frame(height, labels.astype(np.int32), lines, 0.0, decay.DecayParams(ratio=0.0))
+    # the larger of the two weights has a kink where they cross: a crease all down the trough (1.99x)
+    assert _spike(height, flat) <= 1.3, _spike(height, flat)
+    lap = np.abs(ndi.laplace(flat.astype(np.float64)))[5:-5]
+    assert lap[:, 60].mean() <= 2 * lap[:, 56:65].mean(), lap[:, 56:65].mean(axis=0)
+
+
 def test_a_crest_line_that_jumps_sideways_is_flattened_without_a_crease_along_the_row():
     from swell_addon import decay
 
@@ -429,6 +448,23 @@ def test_a_wave_whose_mask_drops_out_for_a_frame_does_not_spring_back_in_the_dec
     # on its own, frame 4 kept the whole crest (1.0) between two flattened frames; eased, half of it
     assert crest[4] - crest[3] <= 0.6, crest
     assert crest[[0, 1, 2, 6, 7, 8]].max() <= 0.15, crest  # and the frames around it are as flat as before
+
+
+def test_a_wave_entering_through_the_grids_side_is_flattened_without_a_curl_at_the_edge():
+    from swell_addon import decay
+
+    rows, cols = 40, 60
+    c = np.arange(cols, dtype=np.float32)[None, :].repeat(rows, 0)
+    # a wave coming in through the right side, 0.7 columns a frame: each frame holds more of it, so each frame's
+    # full decay changes the edge more than the frame before's
+    here = decay.Change(-1.0 * np.exp(-(((c - 62.0) / 8.0) ** 2)), None)
+    before = decay.Change(-0.5 * np.exp(-(((c - 62.7) / 8.0) ** 2)), None)
+    after = decay.Change(-1.6 * np.exp(-(((c - 61.3) / 8.0) ** 2)), None)
+    flat = decay.eased_decay(np.zeros((rows, cols), np.float32), 0.0, here, (before, 0.7), (after, -0.7))
+    bend = np.abs(np.diff(flat[rows // 2], 2))
+    # where the neighbour, moved on, came in from past the side, this frame's own change stood in: the ease
+    # stopped dead in the last column and the flattened sea curled there (2.9x the row's bend inside)
+    assert bend[-3:].max() <= 1.5 * bend[-10:-3].max(), bend[-10:]
 
 
 def test_a_narrow_decay_far_from_the_crest_stays_finite():
