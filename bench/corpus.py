@@ -16,7 +16,11 @@ crest itself, detail kept, and how much of a known texture laid on the sea comes
 correlation), the frames the moved crest still lies on a crest of the input (``crest_while_alive``: median,
 share within 3, frames), and the worst pop after the bend (``frame_step_after_bend``: the output's
 99.9th-percentile change from one frame to the next over the input's), and how much of the sea's relief the
-filled hole has (``fill_relief``: its high-pass std over the sea's, lowest and median frame).
+filled hole has (``fill_relief``: its high-pass std over the sea's, lowest and median frame). Every wave of
+every frame decayed (``decay_every_*``: to 0; ``decay_half_*``: to 0.5; ``decay_over_shot_*``: to 0 over the
+whole shot; ``decay_input_*``: to 0 on the input's own masks, as without a bend): the worst frame's
+99.9th-percentile |Laplacian| over the changed cells (the grid's outermost cells left out) and the worst
+frame-to-frame change, over the undecayed sea's.
 """
 
 from __future__ import annotations

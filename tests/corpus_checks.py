@@ -301,7 +301,16 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     if dry is not None:  # the waves beside the beach flattened too, each frame eased into its neighbours
         figures["dry_cells_changed_by_decay"] = int(sum((np.abs(flat[i] - res.deformed[i]) > 0)[dry[i]].sum()
                                                         for i in range(n)))
-    del flat
+    # the same at half height, and dying down over the whole shot (the slider's default smooth schedule)
+    for key, p_other in (("half", decay.DecayParams(ratio=0.5)),
+                         ("over_shot", decay.DecayParams(ratio=0.0, end=n - 1))):
+        other = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p_other)
+                          for i in range(n)])
+        figures[f"decay_{key}_lap_spike"] = float(np.nanmax([roughness(res.deformed[i], other[i], edges=False)[1]
+                                                             for i in range(n)]))
+        figures[f"decay_{key}_step"] = float(max(frame_step(res.deformed[t : t + 2], other[t : t + 2])
+                                                 for t in range(n - 1)))
+    del flat, other
     # full decay of the moved wave at its new place, on the last frame
     present = [i for i in range(frames, n) if np.any(res.out_labels[i] == wave)]
     if not present:
