@@ -28,6 +28,7 @@ PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's 
 PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
 LEAN_SMOOTH = 4.0  # rows (Gaussian sigma) a crest line's lean is smoothed over before it turns the decay's distances
 LINE_JUMP = 10.0  # cells a crest line may move sideways from one row to the next and stay one crest (_line_parts)
+RING_CLEAR = 0.1  # the share of a wave's ring off the other waves' masks that its level is taken from alone
 
 
 @dataclass
@@ -342,8 +343,9 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         inside = (lr >= r0) & (lr < r1) & (lc >= c0) & (lc < c1)
         core[lr[inside] - r0, lc[inside] - c0] = True
         line = np.asarray(skeletons[w][r0:r1], np.float64) - c0
+        others = (lab > 0) & ~core
         for part, part_line in _line_parts(core, line):
-            _add_wave(part, part_line, base, detail, params, (stays, total, level_sum, profile_sum))
+            _add_wave(part, part_line, base, detail, params, (stays, total, level_sum, profile_sum), others)
     # (where every weight has underflowed, far across a narrow wave's crest, nothing moves: no level is needed)
     reached = total > np.float32(1e-12)
     weight = 1 - stays
@@ -356,11 +358,11 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     return DecayParts(box, base, detail, weight, level, new_base.astype(np.float32), new_detail)
 
 
-def _add_wave(core, crest, base, detail, params, sums) -> None:
+def _add_wave(core, crest, base, detail, params, sums, others=None) -> None:
     """One wave's (or one stretch of its crest's) weight, level and crest profile, added to ``sums`` in place.
 
     ``core``: ``(h, w)`` bool, the wave's cells on the decay's box; ``crest``: ``(h,)`` its crest column per
-    row on the box, NaN where absent.
+    row on the box, NaN where absent; ``others``: ``(h, w)`` bool or None, the other waves' cells.
     """
     stays, total, level_sum, profile_sum = sums
     wbox = bbox(core, params.grow + params.ring + 2)
@@ -386,7 +388,11 @@ def _add_wave(core, crest, base, detail, params, sums) -> None:
     sigma = params.sigma if params.sigma is not None else max(float(np.median((width * square[:, 0])[width > 0])),
                                                                 1.0)
     across = (np.arange(x0, x1, dtype=np.float32)[None, :] - crest[:, None].astype(np.float32)) * square
-    h_end = _ring_level(base[sub], ring, across)  # eq. 15, per row and side
+    # the level is the water's around the wave, not the next waves': on a crowded sea the ring lies on their
+    # crests, and a wave decayed towards a neighbour's crest while that one was flattened (every wave of the
+    # TMA 144² render flattened: the level turned 0.6 within a few cells, |Laplacian| 2.2x the sea's, 1.6x now)
+    clear = ring if others is None else ring & ~others[sub]
+    h_end = _ring_level(base[sub], clear if clear.sum() >= RING_CLEAR * ring.sum() else ring, across)  # eq. 15
     # the weight falls smoothly (C1) from the grown mask's inner half to the ring's outer edge: a decay that
     # stopped within a few cells left a crease all round the flattened wave
     reach = np.float32(0.5 * params.grow + params.ring)

@@ -172,7 +172,7 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
 def test_every_wave_decayed_part_way_or_over_the_shot_leaves_no_crease_and_no_pop(figures, case, source):
     # the slider at 0.5, and at 0 reached over the whole shot (the smooth schedule): each frame's change is
     # (1 - ratio) times its full one, eased into its neighbours' at their own ratios (spikes 0.64-1.30x,
-    # steps 0.97-2.11x)
+    # steps 0.96-2.08x)
     f = figures[case, source]
     assert f["decay_half_lap_spike"] <= 1.5 and f["decay_half_step"] <= 2.0, f
     assert f["decay_over_shot_lap_spike"] <= 1.5 and f["decay_over_shot_step"] <= 2.5, f
@@ -181,12 +181,11 @@ def test_every_wave_decayed_part_way_or_over_the_shot_leaves_no_crease_and_no_po
 @pytest.mark.parametrize("case", SEAS)
 @pytest.mark.parametrize("source", ["heights", "video"])
 def test_a_decay_without_a_bend_flattens_every_wave_without_a_crease(figures, case, source):
-    # the input's own masks and crest lines. A render's masks hold lit patches, up to half the sea, and on the
-    # TMA 144² render a crest at the grid's side decays to the trough beside it while the next wave decays to
-    # its own higher ring: the level between them turns within a few cells (2.2x)
+    # the input's own masks and crest lines. A render's masks hold lit patches, up to half the sea, so a wave's
+    # ring lay on the next waves' crests: decayed towards them as they were flattened, the level turned within
+    # a few cells (the TMA 144² render: 2.2x; its level is now taken off the other waves' masks, 1.6x)
     f = figures[case, source]
-    most = 2.3 if (case, source) == ("tma_144_chop15", "video") else 2.0
-    assert f["decay_input_lap_spike"] <= most and f["decay_input_step"] <= 3.0, f
+    assert f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 3.0, f
 
 
 @pytest.mark.parametrize("case", SEAS)

@@ -393,6 +393,24 @@ def test_two_crests_flattened_together_leave_no_crease_in_the_trough_between_the
     assert lap[:, 60].mean() <= 2 * lap[:, 56:65].mean(), lap[:, 56:65].mean(axis=0)
 
 
+def test_a_crest_whose_ring_lies_on_the_next_crest_is_flattened_to_the_water_between_them():
+    from swell_addon import decay
+
+    rows, cols = 80, 110
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(16)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    # a crest at column 40 and a taller, wider one at 60, whose mask holds most of the first one's ring
+    crests = np.exp(-(((c - 40.0) / 3.0) ** 2)) + 1.5 * np.exp(-(((c - 60.0) / 5.0) ** 2))
+    height = (crests + texture).astype(np.float32)
+    labels = np.where(np.abs(c - 40) <= 2, 1, np.where(np.abs(c - 60) <= 6, 2, 0)).repeat(rows, axis=0)
+    lines = {1: np.full(rows, 40.0), 2: np.full(rows, 60.0)}
+    flat = decay.decay_frame(height, labels.astype(np.int32), lines, 0.0, decay.DecayParams(ratio=0.0))
+    # its level taken on the next crest, the first one decayed towards that crest's height as the next one was
+    # flattened: 0.54 of its height was left
+    assert (flat - texture)[:, 20:80].max() <= 0.2, (flat - texture)[:, 20:80].max()
+
+
 def test_a_crest_line_that_jumps_sideways_is_flattened_without_a_crease_along_the_row():
     from swell_addon import decay
 
