@@ -116,7 +116,8 @@ def main(argv=None) -> int:
         if not args.json:
             print(name, out[name], flush=True)
     if args.pictures and not args.displaced:
-        foam_picture([cases[0][1], cases[-2][1]], args.pictures)  # the coastal run and the last Ocean sea
+        sea = dict((name, h) for name, h, _, _ in cases)
+        foam_picture([sea["coastal_anuga"], sea["tma_256_chop05"]], args.pictures)
     print(json.dumps(out))
     return 0
 

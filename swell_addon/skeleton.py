@@ -381,7 +381,15 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             # short broken-off end would otherwise take the id and leave the rest of the crest a new wave
             covered = np.array([[_coverage(p, lines[j]) for j in range(1, n + 1)] for p in preds])
             big = 1e6
-            rows_i, cols_j = linear_sum_assignment(np.where(cost <= limit, cost + 0.5 * limit * (1 - covered), big))
+            pairs = np.where(cost <= limit, cost + 0.5 * limit * (1 - covered), big)
+            # a prediction may also stay unmatched, at the gate's price: made to match as many as it could, the
+            # assignment gave a crest's id to a branch of it 27 cells off so that a small piece's prediction could
+            # take the crest itself (a Pierson-Moskowitz bake, 196², whose spectral spacing reads 98 cells)
+            alone = np.full((len(preds), len(preds)), big)
+            np.fill_diagonal(alone, limit)
+            rows_i, cols_j = linear_sum_assignment(np.hstack([pairs, alone]))
+            inside = cols_j < n
+            rows_i, cols_j = rows_i[inside], cols_j[inside]
             for i, j in zip(rows_i, cols_j):
                 if cost[i, j] <= limit:
                     ids[j + 1] = live[i]

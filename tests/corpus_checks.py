@@ -13,10 +13,10 @@ from scipy import ndimage as ndi
 
 ROOT = Path(__file__).resolve().parents[1]
 COASTAL = ROOT / "tests" / "corpus" / "coastal_anuga.npz"
-OCEAN_CASES = ("phillips_144_chop05", "jonswap_256_chop15", "tma_144_chop15", "tma_256_chop05")
+# (the last, a Pierson-Moskowitz bake, was held out while the code was tuned on the others)
+OCEAN_CASES = ("phillips_144_chop05", "jonswap_256_chop15", "tma_144_chop15", "tma_256_chop05", "pm_196_chop10")
 # the same bakes as the surface the modifier shows, moved sideways by their choppiness (tools/ocean_corpus.py):
-# the reconstruction is tested on their renders; the synthesis is measured by bench/corpus.py --displaced, not
-# yet held to test_real_seas_ocean.py's bounds
+# the reconstruction and the synthesis are tested on them too (test_real_seas_ocean.py, its bounds)
 OCEAN_DISPLACED = tuple(case + "_displaced" for case in OCEAN_CASES)
 
 

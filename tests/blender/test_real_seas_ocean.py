@@ -1,4 +1,4 @@
-"""The core stages on Blender Ocean-modifier seas (three spectra, two choppiness settings, two resolutions).
+"""The core stages on Blender Ocean-modifier seas (four spectra, three choppiness settings, three resolutions).
 
 The seas and their top-down Cycles renders are made by tools/ocean_corpus.py in a process of its own (the bake
 is a job that outlives the operator) into build/corpus/, once; see tests/corpus_checks.py for the figures.
@@ -122,9 +122,11 @@ def test_the_moved_crest_stays_on_the_curve_while_it_lives(figures, case):
     # shortens (JONSWAP: 229 rows to 114) or dies (TMA 144²: 4 frames after the bend), and the rows it has
     # left hold no crest to put there
     # (the displaced TMA 144²'s crest dies 5 frames after the bend, and over its last 3 frames, 45 to 40 rows,
-    # it leaves the curve: 0.86)
+    # it leaves the curve: 0.86; the Pierson-Moskowitz crest shortens from 132 rows to 53, its ends hooking
+    # off the curve, and a part that broke off it lies 32 cells away: 0.82)
     f = figures[case, "heights"]
-    least = 0.75 if case.startswith("jonswap") else 0.8 if case == "tma_144_chop15_displaced" else 0.9
+    short_crested = case.startswith(("jonswap", "pm_"))
+    least = 0.75 if short_crested else 0.8 if case == "tma_144_chop15_displaced" else 0.9
     assert f["crest_within_3_own_rows"] >= least, f
     alive, frames = f["moved_crest_frames_after_bend"]
     assert alive >= 1 and (alive == frames or case.startswith("tma_144")), f  # both TMA 144² crests die

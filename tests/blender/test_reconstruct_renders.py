@@ -21,7 +21,9 @@ CASES = (*OCEAN_CASES, *(c for c in OCEAN_DISPLACED if c not in FOAMY), "coastal
 # the displaced seas, whose curvature is skewed: crests sharp, troughs wide (crest_sharpness -1.8, 1.05 and -0.31 on
 # their linear solves, the sign saying which side of the axis the estimate was on; the vertical displacement's
 # |0.14| at most)
-SHARP = {"jonswap_256_chop15_displaced", "tma_256_chop05_displaced", "phillips_144_chop05_displaced"}
+# (the held-out Pierson-Moskowitz bake's displaced surface, choppiness 1, too: "crests", slope correlation 0.76)
+SHARP = {"jonswap_256_chop15_displaced", "tma_256_chop05_displaced", "phillips_144_chop05_displaced",
+         "pm_196_chop10_displaced"}
 
 
 @pytest.fixture(scope="session")

@@ -226,6 +226,21 @@ def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
     assert lab[2, 30, 20] == lab[0, 10, 15] and lab[2, 30, 32] == lab[0, 10, 35]
 
 
+def test_a_crest_keeps_its_id_when_a_piece_beside_it_merges_into_it():
+    # frame 0: a long crest at column 50 and a short piece of crest 6 cells off it; frame 1: the piece has merged
+    # into the crest, and another crest lies 20 cells away, within the gate of the first but not of the piece
+    rows, cols = 100, 100
+    masks = np.zeros((2, rows, cols), bool)
+    masks[:, :, 48:53] = True
+    masks[0, 40:51, 55:58] = True
+    masks[1, :, 28:33] = True
+    lab = skeleton.track(masks, gate=24.0)
+    # made to match both predictions, the assignment moved the crest's id onto the other crest, 20 cells off,
+    # and let the piece take the crest
+    assert lab[1, 10, 50] == lab[0, 10, 50], (lab[0, 10, 50], lab[1, 10, 50])
+    assert lab[1, 10, 30] not in (lab[0, 10, 50], lab[0, 45, 56])
+
+
 def test_a_crest_that_dies_beside_another_is_not_followed_on_as_its_flank():
     # two crests 14 cells apart, both travelling one cell a frame; from frame 3 the right one has died and the
     # mask is one broad region round the left one: the right one's id must not go on as a strip of that flank
