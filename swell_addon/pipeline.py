@@ -509,6 +509,7 @@ def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
     target = np.asarray(target, np.float64)
     if target.shape != (heights.shape[1],):
         raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
+    check_crests_cross_rows(heights)
     first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
     check_on_water(target, skeleton.dry_cells(np.asarray(heights[:1]), first_land, params.skeleton))
     moved = nearest_wave(sk.skeletons, target)
@@ -517,6 +518,22 @@ def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
     check_overlap(target, deform.first_valid(sk.skeletons[moved]))
     check_followed(sk, moved, params.deform_frames)
     return target, moved
+
+
+# a crest is bent one row at a time (a column per row): the Ocean corpus turned by 50 degrees still lands within 3
+# cells of the curve on 82-100% of its rows when the bend completes, by 60 degrees on 3-20%
+MAX_TRAVEL_ANGLE = 55.0
+
+
+def check_crests_cross_rows(heights) -> None:
+    """Refuse a sea whose crests run along the grid's ``x`` axis: its crest lines and the curve, a column per row,
+    could not follow them, and a run would bend the wrong water and report success."""
+    angle, coherence = skeleton.travel_direction(heights)
+    if angle > MAX_TRAVEL_ANGLE and coherence >= 0.3:
+        raise SwellInputError(
+            f"the crests run along the grid's x axis: the sea travels {angle:.0f} degrees from it, and a bend needs "
+            f"crests that cross the grid's rows (travel within {MAX_TRAVEL_ANGLE:.0f} degrees of x); turn the height "
+            f"fields a quarter turn (numpy.rot90(heights, axes=(1, 2))), import them again and draw the curve")
 
 
 def check_on_water(target: np.ndarray, dry: np.ndarray | None) -> None:

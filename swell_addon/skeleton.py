@@ -165,6 +165,23 @@ def wavelength(images: np.ndarray, valid: np.ndarray | None = None) -> float:
     return float(cols / k[usable][np.argmax(power[usable])])
 
 
+def travel_direction(images: np.ndarray) -> tuple[float, float]:
+    """``(angle, coherence)``: the sea's dominant slope direction, in degrees from the grid's ``x`` axis folded
+    into [0, 90] (the way the crests face, so the way the sea travels), and how much of the slope lies along it,
+    in [0, 1] (0: no direction stands out). From the structure tensor of the first 4 frames' gradients.
+
+    ``images``: ``(T, H, W)`` heights (or a video's brightness).
+    """
+    frames = np.asarray(images[: min(len(images), 4)], np.float64)
+    gy, gx = np.gradient(frames, axis=(1, 2))
+    jxx, jyy, jxy = float((gx * gx).mean()), float((gy * gy).mean()), float((gx * gy).mean())
+    total = jxx + jyy
+    if total <= 0:
+        return 0.0, 0.0
+    angle = abs(0.5 * float(np.degrees(np.arctan2(2 * jxy, jxx - jyy))))
+    return angle, float(np.hypot(jxx - jyy, 2 * jxy) / total)
+
+
 def wave_mask(image: np.ndarray, *, radius: int, h: float = 0.6, level: float = 0.5, window: float | None = None,
               valid: np.ndarray | None = None, calm: float = 0.25) -> np.ndarray:
     """The wave mask of one gray frame (paper eq. 2–4), with the dynamic ``h`` taken locally.

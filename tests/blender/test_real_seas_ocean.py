@@ -225,6 +225,27 @@ def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
     assert addon_module("blender.grid").state_hash(ob) == before
 
 
+def test_a_sea_whose_crests_run_along_the_rows_is_refused_and_the_grid_left_as_it_was(empty_scene, tmp_path):
+    """The coastal run turned a quarter: its crests run along the grid's x axis, which a bend (a column per row)
+    cannot follow. Synthesize says so and changes nothing, where it used to bend the wrong water."""
+    import bpy
+    from blender_helpers import addon_module
+    from corpus_checks import COASTAL
+
+    z = np.load(COASTAL)
+    path = tmp_path / "turned.npz"
+    np.savez(path, heights=np.rot90(z["heights"], axes=(1, 2)), cell_size=z["cell_size"],
+             land=np.rot90(z["land"], axes=(1, 2)))
+    assert bpy.ops.swell.import_height_fields(filepath=str(path)) == {"FINISHED"}
+    ob = bpy.context.active_object
+    s = ob.swell
+    s.target_source, s.formula, s.formula_amplitude, s.formula_column = "FORMULA", "LINE", 0.0, 0.5
+    before = addon_module("blender.grid").state_hash(ob)
+    with pytest.raises(RuntimeError, match="crests run along the grid's x axis"):
+        bpy.ops.swell.synthesize()
+    assert addon_module("blender.grid").state_hash(ob) == before
+
+
 @pytest.mark.parametrize("case", SEAS)
 def test_video_mode_crest_lands_near_the_curve_on_renders_without_foam(figures, case):
     # the mask sits on the sun-lit slope, its crest line at the mask's edge: the line is moved to the height

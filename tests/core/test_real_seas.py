@@ -98,6 +98,20 @@ def test_a_run_that_would_bend_nothing_is_an_error(coastal):
         pipeline.synthesize(heights, short, target=on_the_crest + 3, skeleton_result=res_sk)
 
 
+def test_a_sea_whose_crests_run_along_the_rows_is_refused_not_bent_wrongly(coastal):
+    heights, land = coastal
+    # the coastal run travels 8 degrees from x; turned a quarter, its crests run along the rows, and a bend (a
+    # column per row) moved the wrong water and reported success: the crest within 3 cells of the curve on 7%
+    # of the rows of an Ocean bake turned so
+    turned, turned_land = np.ascontiguousarray(heights.transpose(0, 2, 1)), land.transpose(0, 2, 1)
+    angle, coherence = skeleton.travel_direction(turned)
+    assert angle > 80 and coherence > 0.9, (angle, coherence)
+    with pytest.raises(SwellInputError, match="crests run along the grid's x axis: the sea travels 82 degrees"):
+        pipeline.synthesize(turned, pipeline.SwellParams(deform_frames=12), target=np.full(turned.shape[1], 70.0),
+                            land=turned_land)
+    assert skeleton.travel_direction(heights)[0] < 10
+
+
 def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, coastal):
     from swell_addon.cli import main
 
