@@ -1,6 +1,6 @@
 """The real-seas figures for every corpus case, as JSON, and one picture per case for docs/.
 
-    python bench/corpus.py [--pictures docs] [--json] [--displaced]
+    python bench/corpus.py [--pictures docs] [--json] [--displaced] [--turned DEG]
 
 Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). ``--displaced``
 runs the same bakes as the surface the modifier shows, moved sideways by their choppiness, instead (made into
@@ -88,20 +88,33 @@ def foam_picture(cases, out_dir: Path, frames=(10, 20, -1)):
     Image.fromarray(pic).save(out_dir / "foam_corpus.png", optimize=True)
 
 
+def turned(heights: np.ndarray, degrees: float) -> np.ndarray:
+    """``(T, H, W)`` heights with each frame turned about its centre (an Ocean bake tiles, so it wraps)."""
+    from scipy import ndimage as ndi
+
+    return np.stack([ndi.rotate(f, degrees, reshape=False, order=3, mode="grid-wrap") for f in heights]).astype(
+        np.float32)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pictures", type=Path)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--displaced", action="store_true")
+    ap.add_argument("--turned", type=float, metavar="DEG",
+                    help="only the Ocean bakes' heights, each frame turned DEG degrees (the bake's own wrap)")
     args = ap.parse_args(argv)
     z = np.load(COASTAL)
-    cases = [] if args.displaced else [("coastal_anuga", z["heights"], z["land"], None)]
+    cases = [] if args.displaced or args.turned is not None else [("coastal_anuga", z["heights"], z["land"], None)]
     oceans = OCEAN_DISPLACED if args.displaced else OCEAN_CASES
     if args.displaced:
         ensure_corpus(ROOT / "build" / "corpus", oceans)
     for case in oceans:
         folder = ROOT / "build" / "corpus" / case
         h = np.load(folder / "heights.npz")["heights"]
+        if args.turned is not None:
+            cases.append((f"{case}_turned{args.turned:g}", turned(h, args.turned), None, None))
+            continue
         cases.append((case, h, None, None))
         cases.append((case + "_video", h, None, load_video(folder / "frames")))
     out = {}
