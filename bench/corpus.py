@@ -128,7 +128,7 @@ def main(argv=None) -> int:
             picture(name, h, kept, args.pictures)
         if not args.json:
             print(name, out[name], flush=True)
-    if args.pictures and not args.displaced:
+    if args.pictures and not args.displaced and args.turned is None:
         sea = dict((name, h) for name, h, _, _ in cases)
         foam_picture([sea["coastal_anuga"], sea["tma_256_chop05"]], args.pictures)
     print(json.dumps(out))

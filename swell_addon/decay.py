@@ -28,7 +28,7 @@ PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's 
 PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
 LEAN_SMOOTH = 4.0  # rows (Gaussian sigma) a crest line's lean is smoothed over before it turns the decay's distances
 LINE_JUMP = 10.0  # cells a crest line may move sideways from one row to the next and stay one crest (_line_parts)
-RING_CLEAR = 0.1  # the share of a wave's ring off the other waves' masks that its level is taken from alone
+RING_CLEAR = 0.1  # ring share off other waves' masks below which a level uses the whole ring (from 2x: the clear part)
 
 
 @dataclass
@@ -345,7 +345,9 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
         line = np.asarray(skeletons[w][r0:r1], np.float64) - c0
         others = (lab > 0) & ~core
         for part, part_line in _line_parts(core, line):
-            _add_wave(part, part_line, base, detail, params, (stays, total, level_sum, profile_sum), others)
+            # (a stretch's ring may lie on the wave's other stretches' crests as well)
+            _add_wave(part, part_line, base, detail, params, (stays, total, level_sum, profile_sum),
+                      others | (core & ~part))
     # (where every weight has underflowed, far across a narrow wave's crest, nothing moves: no level is needed)
     reached = total > np.float32(1e-12)
     weight = 1 - stays
@@ -391,8 +393,16 @@ def _add_wave(core, crest, base, detail, params, sums, others=None) -> None:
     # the level is the water's around the wave, not the next waves': on a crowded sea the ring lies on their
     # crests, and a wave decayed towards a neighbour's crest while that one was flattened (every wave of the
     # TMA 144² render flattened: the level turned 0.6 within a few cells, |Laplacian| 2.2x the sea's, 1.6x now)
-    clear = ring if others is None else ring & ~others[sub]
-    h_end = _ring_level(base[sub], clear if clear.sum() >= RING_CLEAR * ring.sum() else ring, across)  # eq. 15
+    # (a ring with less than RING_CLEAR of it clear keeps them all, and between one and two RING_CLEAR the two
+    # levels are blended: a hard switch from one frame to the next would be a pop)
+    h_end = _ring_level(base[sub], ring, across)  # eq. 15
+    if others is not None:
+        clear = ring & ~others[sub]
+        share = float(clear.sum()) / float(ring.sum())
+        use = min(max((share - RING_CLEAR) / RING_CLEAR, 0.0), 1.0)
+        if use > 0:
+            half = _half_width(ring, across)
+            h_end = use * _ring_level(base[sub], clear, across, half=half) + (1 - use) * h_end
     # the weight falls smoothly (C1) from the grown mask's inner half to the ring's outer edge: a decay that
     # stopped within a few cells left a crease all round the flattened wave
     reach = np.float32(0.5 * params.grow + params.ring)
@@ -446,7 +456,12 @@ def _line_cells(line, cols: int):
     return rows, np.clip(np.rint(np.asarray(line)[rows]).astype(np.int64), 0, cols - 1)
 
 
-def _ring_level(base, ring, across, smooth: float = 4.0):
+def _half_width(ring, across) -> float:
+    """A wave's half-width across its crest: the farthest ring cell's distance (at least 1)."""
+    return max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
+
+
+def _ring_level(base, ring, across, smooth: float = 4.0, *, half: float | None = None):
     """The level a wave decays to (eq. 15), taken per row and per side of the crest and blended across it.
 
     One mean over the whole ring flattens the wave to a plane, a plateau on a sea that slopes or swells
@@ -472,7 +487,7 @@ def _ring_level(base, ring, across, smooth: float = 4.0):
     front_or_whole = wf * front + (1 - wf) * whole
     back, front = wb * back + (1 - wb) * front_or_whole, wf * front + (1 - wf) * back_or_whole
     # the blend runs across the crest over the wave's half-width, from the back's level to the front's
-    half = max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
+    half = _half_width(ring, across) if half is None else half
     t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
     # smoothed again after the hand-over: where the ring bends round the crest's end its two sides change fast
     # from row to row, and a kink in the level is a crease in the flattened wave

@@ -302,6 +302,8 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         if progress is not None and progress(min(max(fraction, 0.0), 1.0), message) is False:
             raise SwellCancelled("cancelled")
 
+    if target is not None:  # (before the skeleton, which takes a while)
+        check_crests_cross_rows(heights, land)
     t0 = time.perf_counter()
     if skeleton_result is None:
         skeleton_result = skeleton.extract(heights, video=frames, land=land, params=params.skeleton,
@@ -457,6 +459,8 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         if progress is not None and progress(min(max(fraction, 0.0), 1.0), message) is False:
             raise SwellCancelled("cancelled")
 
+    if target is not None:
+        check_crests_cross_rows(source, land)
     with DiskFrames(source.shape, np.int32, folder=workdir) as labels:
         t0 = time.perf_counter()
         sk = skeleton.extract(source, video=frames, land=land, params=params.skeleton, labels_out=labels,
@@ -509,7 +513,6 @@ def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
     target = np.asarray(target, np.float64)
     if target.shape != (heights.shape[1],):
         raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
-    check_crests_cross_rows(heights)
     first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
     check_on_water(target, skeleton.dry_cells(np.asarray(heights[:1]), first_land, params.skeleton))
     moved = nearest_wave(sk.skeletons, target)
@@ -520,15 +523,17 @@ def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
     return target, moved
 
 
-# a crest is bent one row at a time (a column per row): the Ocean corpus turned by 50 degrees still lands within 3
-# cells of the curve on 82-100% of its rows when the bend completes, by 60 degrees on 3-20%
-MAX_TRAVEL_ANGLE = 55.0
+# a crest is bent one row at a time (a column per row): the Ocean bakes turned 45 degrees (reading 40-49) still
+# have the crest within 3 cells of the curve on 25-88% of the rows when the bend completes, one turned 60
+# (reading 55) on 20% (bench/corpus.py --turned)
+MAX_TRAVEL_ANGLE = 50.0
 
 
-def check_crests_cross_rows(heights) -> None:
+def check_crests_cross_rows(heights, land=None) -> None:
     """Refuse a sea whose crests run along the grid's ``x`` axis: its crest lines and the curve, a column per row,
-    could not follow them, and a run would bend the wrong water and report success."""
-    angle, coherence = skeleton.travel_direction(heights)
+    could not follow them, and a run would bend the wrong water and report success. ``land``: dry cells, as
+    :func:`synthesize` takes them."""
+    angle, coherence = skeleton.slope_direction(heights, land)
     if angle > MAX_TRAVEL_ANGLE and coherence >= 0.3:
         raise SwellInputError(
             f"the crests run along the grid's x axis: the sea travels {angle:.0f} degrees from it, and a bend needs "

@@ -165,16 +165,31 @@ def wavelength(images: np.ndarray, valid: np.ndarray | None = None) -> float:
     return float(cols / k[usable][np.argmax(power[usable])])
 
 
-def travel_direction(images: np.ndarray) -> tuple[float, float]:
+def slope_direction(images, dry=None, *, samples: int = 8) -> tuple[float, float]:
     """``(angle, coherence)``: the sea's dominant slope direction, in degrees from the grid's ``x`` axis folded
     into [0, 90] (the way the crests face, so the way the sea travels), and how much of the slope lies along it,
-    in [0, 1] (0: no direction stands out). From the structure tensor of the first 4 frames' gradients.
+    in [0, 1] (0: no direction stands out).
 
-    ``images``: ``(T, H, W)`` heights (or a video's brightness).
+    From the structure tensor of the slopes of ``samples`` frames spread over the shot, one frame at a time.
+    Each frame's mean slope (a tilt of the whole surface) is taken off, and the slopes are smoothed over 2 cells
+    first (fine chop weighs as the square of its wavenumber); ``dry``, ``(T, H, W)`` or ``(H, W)`` bool or None:
+    cells left out, with 2 cells of their rim (a beach's step is no crest).
+
+    ``images``: ``(T, H, W)`` heights, any sequence whose frames index as arrays.
     """
-    frames = np.asarray(images[: min(len(images), 4)], np.float64)
-    gy, gx = np.gradient(frames, axis=(1, 2))
-    jxx, jyy, jxy = float((gx * gx).mean()), float((gy * gy).mean()), float((gx * gy).mean())
+    n = len(images)
+    jxx = jyy = jxy = 0.0
+    for i in np.unique(np.rint(np.linspace(0, n - 1, min(n, samples))).astype(np.int64)):
+        frame = ndi.gaussian_filter(np.asarray(images[i], np.float32), 2.0, mode="nearest")
+        gy, gx = np.gradient(frame)
+        if dry is not None:
+            wet = ~ndi.binary_dilation(np.asarray(dry[i] if np.ndim(dry) == 3 else dry, bool), iterations=2)
+            gy, gx = gy[wet], gx[wet]
+        if gx.size == 0:
+            continue
+        gx, gy = gx - gx.mean(), gy - gy.mean()
+        jxx, jyy, jxy = jxx + float(np.dot(gx.ravel(), gx.ravel())), jyy + float(np.dot(gy.ravel(), gy.ravel())), \
+            jxy + float(np.dot(gx.ravel(), gy.ravel()))
     total = jxx + jyy
     if total <= 0:
         return 0.0, 0.0
@@ -399,11 +414,14 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             covered = np.array([[_coverage(p, lines[j]) for j in range(1, n + 1)] for p in preds])
             big = 1e6
             pairs = np.where(cost <= limit, cost + 0.5 * limit * (1 - covered), big)
-            # a prediction may also stay unmatched, at the gate's price: made to match as many as it could, the
-            # assignment gave a crest's id to a branch of it 27 cells off so that a small piece's prediction could
-            # take the crest itself (a Pierson-Moskowitz bake, 196², whose spectral spacing reads 98 cells)
+            # a prediction may also stay unmatched, at the price of a pair at the gate with its best coverage: made
+            # to match as many as it could, the assignment gave a crest's id to a branch of it 27 cells off so that
+            # a small piece's prediction could take the crest itself (a Pierson-Moskowitz bake, 196², whose
+            # spectral spacing reads 98 cells)
+            admissible = np.where(cost <= limit, covered, 0.0)
+            best = admissible.max(axis=1) if n else np.zeros(len(preds))
             alone = np.full((len(preds), len(preds)), big)
-            np.fill_diagonal(alone, limit)
+            np.fill_diagonal(alone, limit + 0.5 * limit * (1 - best))
             rows_i, cols_j = linear_sum_assignment(np.hstack([pairs, alone]))
             inside = cols_j < n
             rows_i, cols_j = rows_i[inside], cols_j[inside]

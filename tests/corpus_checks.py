@@ -293,7 +293,12 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     # every wave of every frame flattened, as the decay slider at 0 does: the worst frame's roughness, and the
     # worst frame-to-frame change over the undecayed result's
     p = decay.DecayParams(ratio=0.0)
-    flat = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p) for i in range(n)])
+    # (a frame's full change does not depend on the ratio: made once, it serves the three decays below)
+    changes = decay.ChangeCache(lambda j: decay.decay_change(res.deformed[j], res.out_labels[j],
+                                                             {w: s[j] for w, s in res.out_skeletons.items()}, p),
+                                keep=n)
+    flat = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p, changes=changes)
+                     for i in range(n)])
     every = np.array([roughness(res.deformed[i], flat[i], edges=False) for i in range(n)])
     figures["decay_every_lap_mean"] = float(np.nanmax(every[:, 0]))
     figures["decay_every_lap_spike"] = float(np.nanmax(every[:, 1]))
@@ -304,8 +309,8 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     # the same at half height, and dying down over the whole shot (the slider's default smooth schedule)
     for key, p_other in (("half", decay.DecayParams(ratio=0.5)),
                          ("over_shot", decay.DecayParams(ratio=0.0, end=n - 1))):
-        other = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p_other)
-                          for i in range(n)])
+        other = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p_other,
+                                              changes=changes) for i in range(n)])
         figures[f"decay_{key}_lap_spike"] = float(np.nanmax([roughness(res.deformed[i], other[i], edges=False)[1]
                                                              for i in range(n)]))
         figures[f"decay_{key}_step"] = float(max(frame_step(res.deformed[t : t + 2], other[t : t + 2])

@@ -100,16 +100,16 @@ def test_a_run_that_would_bend_nothing_is_an_error(coastal):
 
 def test_a_sea_whose_crests_run_along_the_rows_is_refused_not_bent_wrongly(coastal):
     heights, land = coastal
-    # the coastal run travels 8 degrees from x; turned a quarter, its crests run along the rows, and a bend (a
+    # the coastal run travels 10 degrees from x; turned a quarter, its crests run along the rows, and a bend (a
     # column per row) moved the wrong water and reported success: the crest within 3 cells of the curve on 7%
     # of the rows of an Ocean bake turned so
-    turned, turned_land = np.ascontiguousarray(heights.transpose(0, 2, 1)), land.transpose(0, 2, 1)
-    angle, coherence = skeleton.travel_direction(turned)
-    assert angle > 80 and coherence > 0.9, (angle, coherence)
-    with pytest.raises(SwellInputError, match="crests run along the grid's x axis: the sea travels 82 degrees"):
+    turned, turned_land = np.rot90(heights, axes=(1, 2)), np.rot90(land, axes=(1, 2))
+    angle, coherence = skeleton.slope_direction(turned, turned_land)
+    assert angle > 75 and coherence > 0.9, (angle, coherence)
+    with pytest.raises(SwellInputError, match="crests run along the grid's x axis: the sea travels [78][0-9] degrees"):
         pipeline.synthesize(turned, pipeline.SwellParams(deform_frames=12), target=np.full(turned.shape[1], 70.0),
                             land=turned_land)
-    assert skeleton.travel_direction(heights)[0] < 10
+    assert skeleton.slope_direction(heights, land)[0] < 15
 
 
 def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, coastal):
@@ -241,8 +241,8 @@ def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
 
 
 def test_a_crest_keeps_its_id_when_a_piece_beside_it_merges_into_it():
-    # frame 0: a long crest at column 50 and a short piece of crest 6 cells off it; frame 1: the piece has merged
-    # into the crest, and another crest lies 20 cells away, within the gate of the first but not of the piece
+    # frame 0: a long crest at column 50 and a short piece of crest 6 cells off it; frame 1: the piece is gone
+    # (into the crest), and another crest lies 20 cells away, within the gate of the first but not of the piece
     rows, cols = 100, 100
     masks = np.zeros((2, rows, cols), bool)
     masks[:, :, 48:53] = True
@@ -419,7 +419,8 @@ def test_two_crests_flattened_together_leave_no_crease_in_the_trough_between_the
     # the larger of the two weights has a kink where they cross: a crease all down the trough (1.99x)
     assert _spike(height, flat) <= 1.3, _spike(height, flat)
     lap = np.abs(ndi.laplace(flat.astype(np.float64)))[5:-5]
-    assert lap[:, 60].mean() <= 2 * lap[:, 56:65].mean(), lap[:, 56:65].mean(axis=0)
+    beside = np.concatenate([lap[:, 56:59], lap[:, 62:65]], axis=1)
+    assert lap[:, 60].mean() <= 2 * beside.mean(), lap[:, 56:65].mean(axis=0)
 
 
 def test_a_crest_whose_ring_lies_on_the_next_crest_is_flattened_to_the_water_between_them():
