@@ -13,7 +13,11 @@ MASK_ATTRIBUTE = "swell_mask"
 def video_for(ob, shape):
     s = ob.swell
     if s.video_dir:
-        return load_video(bpy.path.abspath(s.video_dir), shape)
+        # the frames are as the file's heights were: a grid imported turned a quarter turns them too
+        k = s.quarter_turns
+        file_shape = (shape[0], shape[2], shape[1]) if k % 2 else tuple(shape)
+        video = load_video(bpy.path.abspath(s.video_dir), file_shape)
+        return np.ascontiguousarray(np.rot90(video, k, axes=(1, 2))) if k else video
     data = cache.load(ob)
     if "video" in data:
         return data["video"].astype(np.float32) / np.float32(255.0)

@@ -45,6 +45,8 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
                 self.report({"INFO"}, f"Exported {ob.swell.frames} frames to {out}")
                 return {"FINISHED"}
             heights = result_heights(ob)
+            if ob.swell.quarter_turns and self.format in ("EXR", "NPZ"):  # as the file the grid came from
+                heights = np.ascontiguousarray(np.rot90(heights, -ob.swell.quarter_turns, axes=(1, 2)))
             if self.format == "EXR":
                 out = save_exr_sequence(folder / name, heights, prefix="height_", start=ob.swell.frame_start)[0].parent
             elif self.format == "NPZ":

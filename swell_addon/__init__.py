@@ -23,6 +23,7 @@ from .heightfield import (  # noqa: E402
     save_exr_sequence,
     save_npz,
     save_pc2,
+    turned,
     write_exr_channels,
 )
 from .holefill import FillParams, fill  # noqa: E402
@@ -36,7 +37,7 @@ from .memory import (  # noqa: E402
     release_freed_memory,
 )
 from .params import default, help_text  # noqa: E402
-from .pipeline import SwellParams, SynthResult, default_margin, nearest_wave, synthesize  # noqa: E402
+from .pipeline import SwellParams, SynthResult, crests_run_along_x, default_margin, nearest_wave, synthesize  # noqa: E402
 from .reconstruct import Reconstruction, ReconstructParams, read_video  # noqa: E402
 from .reconstruct import reconstruct as reconstruct_video  # noqa: E402  (the name ``reconstruct`` is the module)
 from .samples import make_sample  # noqa: E402
@@ -50,13 +51,14 @@ __all__ = [
     "DecayParams", "FillParams", "Framing", "HeightSequence", "ReconstructParams", "Reconstruction",
     "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",
-    "camera_pose", "check_memory", "columns_from_strokes", "decay_frame", "decayed_frame", "default", "default_margin",
+    "camera_pose", "check_memory", "columns_from_strokes", "crests_run_along_x", "decay_frame", "decayed_frame",
+    "default", "default_margin",
     "ensure_writable_dir",
     "extract", "foam_and_velocity", "frame_wave", "help_text",
     "fill", "formula_strokes", "move_wave", "nearest_wave", "row_offsets", "shape_sequence", "wave_region",
     "free_memory", "grid_coords", "load_heights", "load_target_json", "load_video", "make_sample", "ratio_at",
     "read_exr_channel", "read_video", "reconstruct_video", "release_freed_memory",
-    "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize",
+    "ring_mesh", "robust_std", "save_exr_sequence", "save_npz", "save_pc2", "synthesize", "turned",
     "vertical_fov", "worker_threads",
     "write_exr_channels",
     "__version__",

@@ -104,6 +104,17 @@ def validate_land(land, shape, *, source: str = "<memory>") -> np.ndarray:
     return a
 
 
+def turned(seq: HeightSequence, quarter_turns: int) -> HeightSequence:
+    """``seq`` turned ``quarter_turns`` quarter turns over its rows and columns (``numpy.rot90``, from the rows
+    towards the columns): its heights and its dry land."""
+    k = quarter_turns % 4
+    if k == 0:
+        return seq
+    land = None if seq.land is None else np.ascontiguousarray(np.rot90(seq.land, k, axes=(-2, -1)))
+    return HeightSequence(np.ascontiguousarray(np.rot90(seq.heights, k, axes=(1, 2))), cell_size=seq.cell_size,
+                          fps=seq.fps, source=seq.source, land=land)
+
+
 def load_heights(path, *, cell_size: float | None = None, height_scale: float = 1.0, fps: float = 24.0):
     """Read a height-field sequence from a file or a folder.
 

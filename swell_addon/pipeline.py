@@ -529,16 +529,26 @@ def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
 MAX_TRAVEL_ANGLE = 50.0
 
 
-def check_crests_cross_rows(heights, land=None) -> None:
-    """Refuse a sea whose crests run along the grid's ``x`` axis: its crest lines and the curve, a column per row,
-    could not follow them, and a run would bend the wrong water and report success. ``land``: dry cells, as
-    :func:`synthesize` takes them."""
+def crests_run_along_x(heights, land=None) -> tuple[bool, float]:
+    """``(along, angle)``: whether the sea's crests run along the grid's ``x`` axis (it travels more than
+    ``MAX_TRAVEL_ANGLE`` degrees from it, with a clear direction), and that angle. ``land``: dry cells, as
+    :func:`synthesize` takes them. A quarter turn (``numpy.rot90(heights, axes=(1, 2))``) makes them cross the
+    rows."""
     angle, coherence = skeleton.slope_direction(heights, land)
-    if angle > MAX_TRAVEL_ANGLE and coherence >= 0.3:
+    return angle > MAX_TRAVEL_ANGLE and coherence >= 0.3, angle
+
+
+def check_crests_cross_rows(heights, land=None) -> None:
+    """Refuse a sea whose crests run along the grid's ``x`` axis (:func:`crests_run_along_x`): its crest lines and
+    the curve, a column per row, could not follow them, and a run would bend the wrong water and report
+    success."""
+    along, angle = crests_run_along_x(heights, land)
+    if along:
         raise SwellInputError(
             f"the crests run along the grid's x axis: the sea travels {angle:.0f} degrees from it, and a bend needs "
-            f"crests that cross the grid's rows (travel within {MAX_TRAVEL_ANGLE:.0f} degrees of x); turn the height "
-            f"fields a quarter turn (numpy.rot90(heights, axes=(1, 2))), import them again and draw the curve")
+            f"crests that cross the grid's rows (travel within {MAX_TRAVEL_ANGLE:.0f} degrees of x); import them with "
+            f"Turn Crests Across Rows on (Blender), or turn the height fields a quarter turn "
+            f"(numpy.rot90(heights, axes=(1, 2))) and draw the curve again")
 
 
 def check_on_water(target: np.ndarray, dry: np.ndarray | None) -> None:

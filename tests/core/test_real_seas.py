@@ -112,6 +112,19 @@ def test_a_sea_whose_crests_run_along_the_rows_is_refused_not_bent_wrongly(coast
     assert skeleton.slope_direction(heights, land)[0] < 15
 
 
+def test_a_turned_sequence_turns_its_dry_land_with_it():
+    from swell_addon.heightfield import HeightSequence, turned
+
+    rng = np.random.default_rng(17)
+    heights = rng.normal(size=(3, 8, 12)).astype(np.float32)
+    for land in (rng.random((8, 12)) > 0.7, rng.random((3, 8, 12)) > 0.7):
+        seq = turned(HeightSequence(heights, cell_size=0.5, land=land), 1)
+        assert seq.heights.shape == (3, 12, 8) and seq.cell_size == 0.5 and seq.heights.flags.c_contiguous
+        np.testing.assert_array_equal(seq.heights, np.rot90(heights, axes=(1, 2)))
+        np.testing.assert_array_equal(seq.land, np.rot90(land, axes=(-2, -1)))
+        assert turned(seq, 3).heights.tobytes() == heights.tobytes()  # a whole turn gives the file back
+
+
 def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, coastal):
     from swell_addon.cli import main
 
