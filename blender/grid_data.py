@@ -94,6 +94,7 @@ def turn_back(ob, quarter_turns: int) -> None:
     towards the columns) back, so the sea sits in the scene as in its file: the object turns a quarter about z and
     moves by the file's width, and the grid remembers the turn (``Object.swell.quarter_turns``)."""
     if quarter_turns not in (0, 1):
+        remove_object(ob)
         raise ValueError(f"quarter_turns must be 0 or 1, got {quarter_turns!r}")
     s = ob.swell
     s.quarter_turns = quarter_turns

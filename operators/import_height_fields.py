@@ -17,6 +17,8 @@ from ..swell_addon import (
 )
 from .common import fail
 
+TURN_BYTES_PER_CELL = 5  # the turned float32 copy of the heights, and its finite check
+
 
 class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
     """Import a height-field sequence (.npz, .npy, or a folder of EXR / 16-bit PNG frames) as an animated grid"""
@@ -45,17 +47,20 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
             path = path.parent
         try:
             seq = load_heights(path, cell_size=self.cell_size or None)
+            file_rows, file_cols = seq.grid_shape
             turns = int(self.turn_crests and crests_run_along_x(seq.heights, seq.land)[0])
-            seq = turned(seq, turns)
             images = resolve(self.storage, seq.heights.shape) == "IMAGE_SEQUENCE"  # frames to files, one by one
+            # (a turn holds a turned copy of the heights beside the file's while it is made)
             check_memory(seq.heights.shape, what="import",
-                         bytes_per_cell=IMPORT_IMAGES_BYTES_PER_CELL if images else IMPORT_BYTES_PER_CELL)
+                         bytes_per_cell=(IMPORT_IMAGES_BYTES_PER_CELL if images else IMPORT_BYTES_PER_CELL)
+                         + TURN_BYTES_PER_CELL * turns)
+            seq = turned(seq, turns)
             ob = make_grid(context, seq, name=path.stem or "Swell Grid", frame_start=self.frame_start,
                            height_scale=self.height_scale, storage=self.storage)
             turn_back(ob, turns)
         except (SwellInputError, MemoryError) as e:
             return fail(self, e, subject=str(path))
-        turn_note = "; its crests ran along x, so the grid was turned a quarter (the object turned back)" if turns \
-            else ""
-        self.report({"INFO"}, f"Imported {seq.frames} frames of {seq.grid_shape[0]}x{seq.grid_shape[1]}{turn_note}")
+        turn_note = (f"; its crests ran along x, so the grid ({seq.grid_shape[0]}x{seq.grid_shape[1]}) was turned a "
+                     f"quarter and the object turned back") if turns else ""
+        self.report({"INFO"}, f"Imported {seq.frames} frames of {file_rows}x{file_cols}{turn_note}")
         return {"FINISHED"}

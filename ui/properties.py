@@ -44,10 +44,11 @@ class SWELL_PG_settings(bpy.types.PropertyGroup):
                                                           "unique to the grid")
     result_token: StringProperty(name="Result", description="Which synthesis result in the cache the shape keys "
                                                             "show (undo restores it with them)")
-    quarter_turns: IntProperty(name="Quarter Turns", default=0, min=0, max=3,
-                               description="Quarter turns the imported heights were given so that their crests "
-                                           "cross the grid's rows; the object is turned back, so the sea sits as "
-                                           "in the file, and Export Heights (EXR, .npz) turns the heights back")
+    quarter_turns: IntProperty(name="Quarter Turns", default=0, min=0, max=1,
+                               description="Set by Import Height Fields (do not change it): 1 when the file's "
+                                           "heights were turned a quarter so that their crests cross the grid's "
+                                           "rows; the object is turned back, so the sea sits as in the file, and "
+                                           "Export Heights (EXR, .npz) turns the heights back")
     video_dir: StringProperty(name="Video Frames", subtype="DIR_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
                               description="Optional folder of gray video frames (foam bright) for the wave mask")
     storage: EnumProperty(
