@@ -88,7 +88,7 @@ def foam_picture(cases, out_dir: Path, frames=(10, 20, -1)):
     Image.fromarray(pic).save(out_dir / "foam_corpus.png", optimize=True)
 
 
-def turned(heights: np.ndarray, degrees: float) -> np.ndarray:
+def rotated(heights: np.ndarray, degrees: float) -> np.ndarray:
     """``(T, H, W)`` heights with each frame turned about its centre (an Ocean bake tiles, so it wraps)."""
     from scipy import ndimage as ndi
 
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         folder = ROOT / "build" / "corpus" / case
         h = np.load(folder / "heights.npz")["heights"]
         if args.turned is not None:
-            cases.append((f"{case}_turned{args.turned:g}", turned(h, args.turned), None, None))
+            cases.append((f"{case}_turned{args.turned:g}", rotated(h, args.turned), None, None))
             continue
         cases.append((case, h, None, None))
         cases.append((case + "_video", h, None, load_video(folder / "frames")))

@@ -89,16 +89,13 @@ def make_grid(context, seq, *, name: str, frame_start: int, height_scale: float,
     return ob
 
 
-def turn_back(ob, quarter_turns: int) -> None:
-    """Turn a grid made from heights given ``quarter_turns`` (0 or 1) quarter turns (``numpy.rot90`` from the rows
-    towards the columns) back, so the sea sits in the scene as in its file: the object turns a quarter about z and
-    moves by the file's width, and the grid remembers the turn (``Object.swell.quarter_turns``)."""
-    if quarter_turns not in (0, 1):
-        remove_object(ob)
-        raise ValueError(f"quarter_turns must be 0 or 1, got {quarter_turns!r}")
+def turn_back(ob, turned: bool) -> None:
+    """Turn a grid made from heights turned a quarter (``numpy.rot90`` from the rows towards the columns) back, so
+    the sea sits in the scene as in its file: the object turns a quarter about z and moves by the file's width,
+    and the grid remembers the turn (``Object.swell.quarter_turns``)."""
     s = ob.swell
-    s.quarter_turns = quarter_turns
-    if quarter_turns:
+    s.quarter_turns = int(turned)
+    if turned:
         # the turned grid's cell (i, j) is the file's (j, W - 1 - i): a quarter turn back about z, and the file's
         # width (the turned grid's rows) along x, put it where the file's cell lies
         ob.rotation_euler.z += math.pi / 2

@@ -9,6 +9,7 @@ from ..blender.storage import STORAGE_ITEMS, resolve
 from ..swell_addon import (
     IMPORT_BYTES_PER_CELL,
     IMPORT_IMAGES_BYTES_PER_CELL,
+    TURN_BYTES_PER_CELL,
     SwellInputError,
     check_memory,
     crests_run_along_x,
@@ -16,8 +17,6 @@ from ..swell_addon import (
     turned,
 )
 from .common import fail
-
-TURN_BYTES_PER_CELL = 5  # the turned float32 copy of the heights, and its finite check
 
 
 class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
@@ -50,7 +49,6 @@ class SWELL_OT_import_height_fields(bpy.types.Operator, ImportHelper):
             file_rows, file_cols = seq.grid_shape
             turns = int(self.turn_crests and crests_run_along_x(seq.heights, seq.land)[0])
             images = resolve(self.storage, seq.heights.shape) == "IMAGE_SEQUENCE"  # frames to files, one by one
-            # (a turn holds a turned copy of the heights beside the file's while it is made)
             check_memory(seq.heights.shape, what="import",
                          bytes_per_cell=(IMPORT_IMAGES_BYTES_PER_CELL if images else IMPORT_BYTES_PER_CELL)
                          + TURN_BYTES_PER_CELL * turns)

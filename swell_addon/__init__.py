@@ -33,6 +33,7 @@ from .memory import (  # noqa: E402
     IMPORT_BYTES_PER_CELL,
     IMPORT_IMAGES_BYTES_PER_CELL,
     LOAD_BYTES_PER_CELL,
+    TURN_BYTES_PER_CELL,
     check_memory,
     release_freed_memory,
 )
@@ -47,7 +48,7 @@ from .video import load_video  # noqa: E402
 
 __all__ = [
     "BYTES_PER_CELL", "FRAME_DATA_BYTES_PER_CELL", "IMPORT_BYTES_PER_CELL",
-    "IMPORT_IMAGES_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES",
+    "IMPORT_IMAGES_BYTES_PER_CELL", "LOAD_BYTES_PER_CELL", "MODES", "SCHEDULES", "TURN_BYTES_PER_CELL",
     "DecayParams", "FillParams", "Framing", "HeightSequence", "ReconstructParams", "Reconstruction",
     "SkeletonParams", "SkeletonResult", "SwellCancelled",
     "SwellInputError", "SwellParams", "SynthResult",

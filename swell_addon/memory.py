@@ -21,6 +21,9 @@ IMPORT_BYTES_PER_CELL = 34
 # the same import into an image sequence (the frames written to EXR files one by one, the cache mapped): 5.4 B at
 # its peak over the empty file, the 4 B of the heights already loaded when the check is made included
 IMPORT_IMAGES_BYTES_PER_CELL = 4
+# an import turned a quarter (its crests ran along x) holds the turned float32 copy beside the file's heights
+# while it is made, and its finite check (counted, not measured: 4 + 1 B)
+TURN_BYTES_PER_CELL = 5
 # a shot's foam and velocity (Set Up Shot; Synthesize again once a grid has them), at their peak: the heights
 # read (4 B), the values (12 B), the new holder mesh (12.8 B measured: 3.19x the sequence in Blender 4.5) and
 # the old one until it is swapped out (12.8 B)
