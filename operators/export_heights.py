@@ -5,6 +5,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..blender.export import SCENE_FORMATS, export_scene_file, result_heights, use_mesh_cache
+from ..blender.grid_data import dry_land
 from ..swell_addon import SwellInputError, ensure_writable_dir, save_exr_sequence, save_npz, save_pc2
 from .common import NeedsGrid, active_grid, fail
 
@@ -46,11 +47,15 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
                 return {"FINISHED"}
             heights = result_heights(ob)
             if ob.swell.quarter_turns and self.format in ("EXR", "NPZ"):  # as the file the grid came from
-                heights = np.ascontiguousarray(np.rot90(heights, -ob.swell.quarter_turns, axes=(1, 2)))
+                heights = as_in_file(heights, ob)
             if self.format == "EXR":
                 out = save_exr_sequence(folder / name, heights, prefix="height_", start=ob.swell.frame_start)[0].parent
             elif self.format == "NPZ":
-                out = save_npz(folder / f"{name}.npz", heights, cell_size=np.float32(ob.swell.cell_size))
+                land = dry_land(ob)  # a coastal run's dry cells go out with it, so a re-import keeps the beach
+                extra = {} if land is None else {"land": as_in_file(land, ob)}
+                out = save_npz(folder / f"{name}.npz", heights, cell_size=np.float32(ob.swell.cell_size),
+                               fps=np.float32(context.scene.render.fps / (context.scene.render.fps_base or 1.0)),
+                               **extra)
             else:
                 out = folder / f"{name}.pc2"
                 s = ob.swell
@@ -61,3 +66,10 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
             return fail(self, e)
         self.report({"INFO"}, f"Exported {heights.shape[0]} frames to {out}")
         return {"FINISHED"}
+
+
+def as_in_file(a, ob):
+    """``a`` (``(T, H, W)`` or ``(H, W)``) turned back to the order of the file the grid was imported from."""
+    if not ob.swell.quarter_turns:
+        return a
+    return np.ascontiguousarray(np.rot90(a, -ob.swell.quarter_turns, axes=(-2, -1)))

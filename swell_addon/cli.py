@@ -219,8 +219,9 @@ def cmd_synth(args) -> int:
         except SwellInputError as e:
             raise SwellInputError(f"{args.target}: {e}") from None
     res = synthesize(seq, params, frames=frames, target=target)
+    land = {} if seq.land is None else {"land": seq.land}  # the output can be the next run's input
     _save(args.out, heights=res.heights, masks=res.masks, skeletons=res.skeletons,
-          cell_size=np.float32(seq.cell_size))
+          cell_size=np.float32(seq.cell_size), fps=np.float32(seq.fps), **land)
     return _report_synth(args, seq.heights.shape, res, t_load)
 
 

@@ -277,10 +277,11 @@ def test_a_sea_whose_crests_run_along_the_rows_is_turned_on_import_sits_as_in_it
     np.testing.assert_allclose(world[:, 0], file_c * cell, atol=1e-4)
     np.testing.assert_allclose(world[:, 1], file_r * cell, atol=1e-4)
     np.testing.assert_allclose(world[:, 2], heights[0][file_r, file_c], atol=1e-5)
-    # the heights export as the file holds them
+    # the heights and the beach export as the file holds them
     assert bpy.ops.swell.export_heights(directory=str(tmp_path / "out"), format="NPZ") == {"FINISHED"}
-    np.testing.assert_array_equal(load_heights(tmp_path / "out" / f"{bpy.path.clean_name(ob.name)}.npz").heights,
-                                  heights)
+    exported = load_heights(tmp_path / "out" / f"{bpy.path.clean_name(ob.name)}.npz")
+    np.testing.assert_array_equal(exported.heights, heights)
+    np.testing.assert_array_equal(exported.land, z["land"])
     # a video of the file's sea, as the file is, is turned with it for the mask
     from blender_helpers import addon_module
     from PIL import Image

@@ -145,6 +145,10 @@ def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, c
     report = json.loads(out.getvalue().strip().splitlines()[-1])
     assert report["moved"] == wave and report["moved_frames"] >= 40
     assert {"frames", "shape", "seconds"} <= set(report)
+    saved = np.load(tmp_path / "o.npz")  # the result can be the next run's input: the beach goes with it
+    np.testing.assert_array_equal(saved["land"], land)
+    assert saved["heights"].shape == heights.shape
+    assert float(saved["cell_size"]) == float(np.load(cc.COASTAL)["cell_size"])
     (tmp_path / "b.json").write_text(json.dumps({"points": [[173.0, 0.0], [173.0, 143.0]]}))
     args[4] = str(tmp_path / "b.json")
     assert main(args) == 2
