@@ -805,7 +805,113 @@ def _crest_lines(heights, labels, from_video, params, progress, pool, *, streame
                                                                                            np.nan)
                 skeletons[w][i] = line
             _report(progress, 0.7 + 0.3 * (i + 1) / t, f"skeleton {i + 1}/{t}")
+    keep_branches(skeletons, labels, heights, max_gap=params.max_gap)
     return skeletons
+
+
+BRANCH_JUMP = 4.0  # cells off the crest's own move from the frame before: a row's line went to another branch
+SWING_FRAMES = 3  # a row back on its branch within this many frames swung (one that stays has moved on)
+
+
+def keep_branches(skeletons: dict, labels, heights, *, max_gap: int = 2, jump: float = BRANCH_JUMP,
+                  frames: int = SWING_FRAMES) -> None:
+    """Put each crest line's rows that swing to another branch of a forked mask for a frame or two back on the
+    branch they were on (:func:`on_its_branch`), frame by frame, in place.
+
+    ``skeletons`` as :func:`extract` gives them, ``labels`` ``(T, H, W)`` and ``heights`` ``(T, H, W)`` (read one
+    frame at a time, and only in the frames where a line swings).
+    """
+    last: dict[int, tuple[int, np.ndarray]] = {}  # each wave's latest frame and line, as kept
+    for i in range(len(heights)):
+        frame = ridge = None
+        for w, sk in skeletons.items():
+            line = sk[i]
+            if np.isnan(line).all():
+                continue
+            seen = last.get(w)
+            if seen is not None and i - seen[0] <= max_gap + 1:
+                ahead = [sk[j] for j in range(i + 1, min(i + frames, len(heights)))]
+                if frame is None and swinging(line, seen[1], ahead, jump=jump).any():
+                    frame, ridge = np.asarray(labels[i]), _smooth_ridge(np.asarray(heights[i], np.float32))
+                if frame is not None:
+                    kept = on_its_branch(line, seen[1], ahead, frame == w, ridge, jump=jump)
+                    if kept is not line:
+                        sk[i] = line = kept
+            last[w] = (i, line)
+
+
+def swinging(line: np.ndarray, before: np.ndarray, ahead: list, *, jump: float = BRANCH_JUMP) -> np.ndarray:
+    """``(H,)`` bool: the rows of ``line`` more than ``jump`` cells off where the crest's own move from ``before``
+    (the median over the rows both cross) takes them, that come back there in one of the ``ahead`` frames."""
+    both = np.isfinite(line) & np.isfinite(before)
+    if both.sum() < 3:
+        return np.zeros(line.shape, bool)
+    off = both & (np.abs(line - before - float(np.median(line[both] - before[both]))) > jump)
+    back = np.zeros(line.shape, bool)
+    for later in ahead:
+        shared = np.isfinite(later) & np.isfinite(before)
+        if not off.any() or shared.sum() < 3:
+            break
+        near = shared & (np.abs(later - before - float(np.median(later[shared] - before[shared]))) <= jump)
+        back |= off & near
+    return back
+
+
+def on_its_branch(line: np.ndarray, before: np.ndarray, ahead: list, region: np.ndarray, ridge: np.ndarray, *,
+                  jump: float = BRANCH_JUMP, smooth: float = 2.0) -> np.ndarray:
+    """``line`` with its rows that swing off the branch they were on in ``before`` (see :func:`swinging`) put back.
+
+    Where a crest forks, the longest path through the thinned mask takes whichever branch is the longer in
+    that frame, so the rows of a forked tip can swing to the other branch and back (the displaced Phillips
+    sea: 15 cells for two frames, a pop of 3.7x the sea's own change once the bent crest followed). Such a row
+    goes to the ridge top nearest the place the crest's own move takes it, if ``region`` holds one within
+    ``jump`` cells of it on that row, and the rows round it are smoothed again (``smooth``, sigma in rows). A
+    row that stays on the other branch is left there: the crest has moved on to it (on the Phillips sea,
+    holding such rows on the old branch for the rest of the shot put the bent crest on the curve on 0.88 of
+    its rows instead of 0.92).
+
+    Parameters
+    ----------
+    line, before : (H,) ndarray of float64
+        The crest's column per row in this frame and in the last one it was seen in (NaN: not on that row).
+    ahead : list of (H,) ndarray of float64
+        Its lines in the next frames, as found.
+    region : (H, W) ndarray of bool
+        The wave's mask in this frame.
+    ridge : (H, W) ndarray of float
+        The field whose ridge is the crest (as :func:`skeleton_columns` takes it).
+
+    Returns
+    -------
+    (H,) ndarray of float64: ``line`` itself when no row is put back
+    """
+    off = np.flatnonzero(swinging(line, before, ahead, jump=jump))
+    if off.size == 0:
+        return line
+    both = np.isfinite(line) & np.isfinite(before)
+    pred = before + float(np.median(line[both] - before[both]))
+    cols = ridge.shape[1]
+    reach = int(np.ceil(jump))
+    offs = np.arange(-reach, reach + 1)
+    cc = np.rint(pred[off]).astype(np.int64)[:, None] + offs[None, :]
+    inside = (cc >= 1) & (cc <= cols - 2)  # a top needs a neighbour either side to be one
+    c = np.clip(cc, 1, cols - 2)
+    r = off[:, None]
+    top = inside & region[r, c] & (ridge[r, c] >= ridge[r, c - 1]) & (ridge[r, c] >= ridge[r, c + 1])
+    if not top.any():
+        return line
+    k = np.argmin(np.where(top, np.abs(offs)[None, :] + 0.0, np.inf), axis=1)  # the top nearest the place
+    got = top[np.arange(off.size), k]
+    rows = off[got]
+    at = np.full(line.shape, np.nan)
+    at[rows] = c[got, k[got]]
+    out = line.copy()
+    out[rows] = refine_to_ridge(at, ridge, region, search=1)[rows]
+    near = np.zeros(line.shape, bool)
+    near[rows] = True
+    near = ndi.binary_dilation(near, iterations=int(np.ceil(3 * smooth))) & np.isfinite(out)
+    out[near] = smooth_along_rows(out, sigma=smooth)[near]
+    return out
 
 
 def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = None) -> None:

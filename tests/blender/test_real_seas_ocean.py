@@ -80,10 +80,11 @@ def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
     # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
     # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames,
     # 2.4-4.1x after; each frame's change to the sea is now eased into its neighbours' (pipeline.eased):
-    # 1.8-2.3x. The displaced seas: 1.3-3.7x (TMA 144², 3.1x where its crest dies; the displaced Phillips sea,
-    # 3.7x, its crest's tip at the grid's top rows swinging between the two branches of a forked mask)
+    # 1.8-2.3x. The displaced seas: 1.2-3.2x (TMA 144², 3.1x where its crest dies; the Pierson-Moskowitz sea,
+    # 3.2x, where its tip's hook, on another branch for 5 frames, goes; the displaced Phillips sea's crest tip
+    # swung between the two branches of a forked mask, 3.7x, until skeleton.keep_branches kept it on its own)
     f = figures[case, "heights"]
-    assert f["frame_step_after_bend"] <= (4.2 if case in OCEAN_DISPLACED else 3.0), f
+    assert f["frame_step_after_bend"] <= (3.5 if case in OCEAN_DISPLACED else 3.0), f
 
 
 @pytest.mark.parametrize("case", SEAS)
@@ -92,9 +93,9 @@ def test_the_bent_sea_does_not_pop_after_the_bend_in_video_mode(figures, case):
     # back 30 cells; they go on moving with the crest now (pipeline.broken_off). TMA 144²'s lit patch narrows
     # within its rows while it is held 30 cells from where the sea carries it (1608 to 1166 cells in one frame):
     # 6.0x, 3.1x since each frame's change is eased into its neighbours' (the others 1.6-1.8x). The displaced
-    # Phillips render's crest tip swings as its heights' does: 4.0x
+    # Phillips render's crest tip swung as its heights' did (4.0x); 2.9x once eased
     f = figures[case, "video"]
-    assert f["frame_step_after_bend"] <= (4.2 if case in OCEAN_DISPLACED else 3.5), f
+    assert f["frame_step_after_bend"] <= 3.5, f
 
 
 @pytest.mark.parametrize("case", SEAS)

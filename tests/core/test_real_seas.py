@@ -257,6 +257,35 @@ def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
     assert lab[2, 30, 20] == lab[0, 10, 15] and lab[2, 30, 32] == lab[0, 10, 35]
 
 
+def _forked_crest(frames=5, rows=60, cols=80):
+    """A crest travelling a column a frame, forked at its top: its main ridge and, on rows 0-14, a second one
+    16 columns ahead; labels, heights and the main line per frame."""
+    c = np.arange(cols)[None, :]
+    labels = np.zeros((frames, rows, cols), np.int32)
+    heights = np.zeros((frames, rows, cols), np.float32)
+    for t in range(frames):
+        heights[t] = np.exp(-(((c - 30.0 - t) / 2.0) ** 2))
+        heights[t, :15] = np.maximum(heights[t, :15], np.exp(-(((c - 46.0 - t) / 2.0) ** 2))[0])
+        labels[t][np.abs(c - 30 - t).repeat(rows, 0) <= 3] = 1
+        labels[t, :15][np.abs(c - 46 - t).repeat(15, 0) <= 3] = 1
+    return labels, heights, np.array([np.full(rows, 30.0 + t) for t in range(frames)])
+
+
+def test_a_forked_crests_line_does_not_swing_to_the_other_branch_and_back():
+    labels, heights, lines = _forked_crest()
+    swung = lines.copy()
+    swung[2, :15] += 16.0  # frame 2 only: the longest path took the other branch of the tip
+    skeletons = {1: swung.copy()}
+    skeleton.keep_branches(skeletons, labels, heights)
+    np.testing.assert_allclose(skeletons[1][2], lines[2], atol=0.25)  # back on the branch it was on
+    np.testing.assert_array_equal(np.delete(skeletons[1], 2, axis=0), np.delete(swung, 2, axis=0))
+    moved_on = lines.copy()
+    moved_on[2:, :15] += 16.0  # from frame 2 on: the crest has gone over to that branch, and is left there
+    skeletons = {1: moved_on.copy()}
+    skeleton.keep_branches(skeletons, labels, heights)
+    np.testing.assert_array_equal(skeletons[1], moved_on)
+
+
 def test_a_crest_keeps_its_id_when_a_piece_beside_it_merges_into_it():
     # frame 0: a long crest at column 50 and a short piece of crest 6 cells off it; frame 1: the piece is gone
     # (into the crest), and another crest lies 20 cells away, within the gate of the first but not of the piece
