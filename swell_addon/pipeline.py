@@ -328,7 +328,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
         if f is not None:
             deformed[i], holes[i] = f.heights, f.hole
             _record_bent(f, i, out_labels[i], out_skel, moved)
-            if video is not None:
+            if video is not None and f.move is not None:  # (a frame letting go of a dead crest moves nothing)
                 calm = sk.labels[i] == 0
                 level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
                 video[i] = np.rint(np.clip(f.move.carry(video[i], level), 0, 255)).astype(np.uint8)
@@ -942,6 +942,42 @@ def _unchanged(like: _Layers) -> _Layers:
     return _Layers(like.height, None, empty, empty)
 
 
+# frames over which the bend lets go of a moved crest that has died (is in no frame of the input any more):
+# each goes on with the last bent frame's change, fading by a quarter a frame. Before, the change stopped at
+# once and only the ease of the frame before spread it: the displaced TMA 144², whose crest dies 5 frames after
+# the bend, popped 3.1x the sea's own change where it did
+LET_GO = 3
+
+
+def let_go(last: _Layers, height: np.ndarray, frames: int, step: float, dry=None) -> tuple[BentFrame, _Layers]:
+    """The frame ``frames`` after the last bent one (``last``, its layers), whose moved crest has died: over
+    ``height``, its input, that frame's change to the sea moved on by ``step`` columns and faded to
+    ``1 - frames / (LET_GO + 1)``, ``dry`` cells left as they are. Returns the frame (nothing in it moved, it
+    has no wave) and its layers.
+
+    The change is added as it was: what the last frame hid is not taken over this frame's input, as
+    :func:`eased` takes it, since the crest it hid is gone; blending the two surfaces there made the changed
+    cells 1.33x as rough as the input's on TMA 144², against 1.0x this way."""
+    height = np.asarray(height, np.float32)
+    rows, cols = height.shape
+    empty = np.zeros((rows, cols), bool)
+    alpha = np.float32(max(0.0, 1.0 - frames / (LET_GO + 1)))
+    if last.box is None or alpha == 0:
+        return BentFrame(height.copy(), empty, empty, np.full(rows, np.nan), False, {}, None, empty), _unchanged(last)
+    r0, r1, c0, c1 = last.box
+    pad = int(np.ceil(abs(step))) + 2  # (a cubic's taps reach 2 columns past the shift)
+    box = (r0, r1, max(c0 - pad, 0), min(c1 + pad, cols))
+    change, _ = last.on(box)
+    faded = alpha * _shifted(change, step)
+    if dry is not None:
+        faded = np.where(dry[box[0] : box[1], box[2] : box[3]], np.float32(0), faded)
+    faded = faded.astype(np.float32)
+    out = height.copy()
+    out[box[0] : box[1], box[2] : box[3]] += faded
+    frame = BentFrame(out, empty, empty, np.full(rows, np.nan), False, {}, None, empty)
+    return frame, _Layers(height, box, faded, np.zeros_like(faded), dry)
+
+
 def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
     """``f`` with its change to the sea averaged with the neighbouring frames' as ``(1, 2, 1) / 4``, but for
     detail finer than ``EASE_FINE`` cells, which stays the frame's own.
@@ -1057,6 +1093,7 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
 
     composing, settling, raw = deque(), deque(), {}
     last = n - 1
+    bent_last = None  # the last frame after the bend with the wave in it: (index, its layers)
     with ReadAhead(n, (), object, prepare, pool) as ready, one_blas_thread():
         for i in range(n):
             p = ready[i]
@@ -1072,6 +1109,13 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
             while composing and (len(composing) > 1 or i == last):
                 j, job = composing.popleft()
                 raw[j] = job.result()
+                if raw[j] is not None and raw[j][1] is not None:
+                    bent_last = (j, raw[j][1])
+                elif raw[j] is None and bent_last is not None and j - bent_last[0] <= LET_GO:
+                    # the moved crest has died: the bend lets go of it over a few frames
+                    k, layers = bent_last
+                    raw[j] = let_go(layers, heights[j], j - k, _travel(plan.shapes, k, j),
+                                    None if plan.dry is None else np.asarray(plan.dry[j]))
                 for k in (j - 1, j) if j == last else (j - 1,):
                     if k >= 0:
                         settling.append((k, submit(settle, k, raw.get(k - 1), raw[k], raw.get(k + 1))))

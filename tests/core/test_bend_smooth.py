@@ -343,3 +343,32 @@ def test_a_crowded_seas_bend_uses_the_fade_its_shift_needs():
         return int(((mv.alpha > 0) & (mv.alpha < 1)).sum())
 
     assert fade_cells(p.move) > 1.15 * fade_cells(narrow)
+
+
+def _dying_crest_sea(frames=12, rows=80, cols=100, dies=7):
+    """One straight crest at column 40, fading, whose mask and line end in frame ``dies`` while it still stands
+    half its height (as the displaced TMA 144²'s crest does, 5 frames after the bend)."""
+    rng = np.random.default_rng(11)
+    c = np.arange(cols)[None, :]
+    amp = np.linspace(1.0, 0.2, frames)
+    heights = np.stack([a * np.exp(-(((c - 40.0) / 4.0) ** 2)) * np.ones((rows, 1))
+                        + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5) for a in amp]).astype(
+        np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    labels[:dies, :, 36:45] = 1
+    lines = {1: np.full((frames, rows), 40.0)}
+    lines[1][dies:] = np.nan
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+
+
+def test_a_bent_crest_that_dies_is_let_go_over_frames_not_at_once():
+    heights, sk = _dying_crest_sea()
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), target=np.full(80, 52.0),
+                              skeleton_result=sk)
+    change = np.abs(res.heights - heights).max(axis=(1, 2))
+    # the change fades over the frames after the last the crest is in (6), and is gone 4 frames on
+    assert np.all(np.diff(change[5:11]) < 0) and np.all(change[10:] == 0), change
+    # before: the moved crest (half the held one's height) went back to where the sea has it in one frame, a
+    # step of 0.7 of the change the frame before
+    steps = np.abs(np.diff(res.heights - heights, axis=0)).max(axis=(1, 2))
+    assert steps[5:].max() <= 0.35 * change[5], (steps, change)
