@@ -206,8 +206,9 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     ----------
     field : (H, W) ndarray
     offsets : (H,) ndarray of float
-    fill : float
-        Value for samples that fall off the grid.
+    fill : float or None
+        Value for samples that fall off the grid; None: the nearest edge cell's (the field carried on past its
+        sides).
     warp : tuple, optional
         ``(centre, stretch, reach)``: each row also widened about its crest (:func:`_source_columns`).
 
@@ -230,7 +231,7 @@ def shift_rows(field: np.ndarray, offsets: np.ndarray, *, fill: float = 0.0, cub
     out = np.zeros(src.shape, np.float32)
     for k, wk in zip(taps, weights):
         out += wk * flat.take(row_start + np.clip(left + k, 0, cols - 1))
-    return np.where(inside, out, np.float32(fill))
+    return out if fill is None else np.where(inside, out, np.float32(fill))
 
 
 def _keys_weights(u):
@@ -548,7 +549,11 @@ def move_wave(height: np.ndarray, region: np.ndarray, offsets: np.ndarray, *, so
     win = (slice(r0, r1), slice(c0, c1))
     local = None if warp is None else (np.asarray(warp[0])[r0:r1] - c0, np.asarray(warp[1])[r0:r1], warp[2])
     shifted = height.copy()
-    shifted[win] = shift_rows(height[win], offsets[r0:r1], warp=local)
+    # past the grid's side the water is carried on from its edge, not 0: the wave fades out before its source
+    # leaves the grid (below), but the fade's curvature fit reads the moved surface a cell beyond, and a 0 there
+    # put a spike at the fade's outer edge as high as the water (TMA 144² turned 30°, a crest moved in from the
+    # left side: the changed cells' |Laplacian| 3.1x the sea's)
+    shifted[win] = shift_rows(height[win], offsets[r0:r1], warp=local, fill=None)
     alpha = np.zeros(region.shape, np.float32)
     alpha[win] = np.clip(shift_rows(feather(region[win], soft), offsets[r0:r1], cubic=False, warp=local), 0.0, 1.0)
     alpha[win] *= _fade_before_the_grid_ends(offsets[r0:r1], c0, c1, region.shape[1], soft)

@@ -200,6 +200,27 @@ def test_a_crest_moved_in_from_the_grid_edge_ends_without_a_cliff():
     assert np.abs(ndi.laplace(out)).max() <= 0.05
 
 
+def test_a_crest_moved_in_from_the_grids_side_on_a_crowded_sea_leaves_no_spike_at_the_side():
+    from scipy import ndimage as ndi
+
+    from swell_addon.deform import move_wave
+
+    rows, cols = 40, 80
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(2)
+    swell = np.exp(-(((c - 6.0) / 5.0) ** 2)) + 0.3 * np.cos(2 * np.pi * c / 14.0)
+    height = (swell.repeat(rows, 0) + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)).astype(
+        np.float32)
+    region = np.zeros(height.shape, bool)
+    region[:, :10] = True  # the wave reaches the grid's left side and moves 1.7 cells in from it
+    mv = move_wave(height, region, np.full(rows, -1.7), soft=4.0)
+    out = mv.composite(height, height, fit=True)  # a crowded sea's fade has its curvature fitted
+    changed = np.abs(out - height) > 1e-6
+    spike = np.abs(ndi.laplace(out.astype(np.float64)))[changed].max()
+    # before: the moved surface was 0 past the side, and the fit read it there: 2.5x the sea's 99.9th percentile
+    assert spike <= 1.2 * np.percentile(np.abs(ndi.laplace(height.astype(np.float64))), 99.9), spike
+
+
 def test_a_wave_decays_without_a_crease_where_its_ring_runs_off_the_grid():
     from scipy import ndimage as ndi
 
