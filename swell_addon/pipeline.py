@@ -818,6 +818,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
     region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
                                 reach=int(np.ceil(1.5 * soft)) + KEEP_CREST)
+    region |= enclaves(region)
     dry = None if plan.dry is None else np.asarray(plan.dry[i])
     if dry is not None and dry.any():
         region &= ~dry  # the beach is never carried along with the wave
@@ -836,6 +837,30 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
                               guide=own_skirt(offsets, soft))
     return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
                      {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces)
+
+
+ENCLAVE = 25  # cells: a patch of the water the moved wave leaves that it closes round moves with it
+
+
+def enclaves(region: np.ndarray, *, size: int = ENCLAVE) -> np.ndarray:
+    """``(H, W)`` bool: the patches of up to ``size`` cells that ``region`` closes round (4-connected).
+
+    Where a neighbour's mask meets the moved wave's in a ragged seam (a watershed split of two crests that
+    touched), a few of its cells lie inside the moved wave's region; kept as they were, each stood in the
+    filled hole as a speck of the old water (JONSWAP 256², the changed cells' |Laplacian| 2.3x the sea's)."""
+    box = bbox(region, 1)
+    out = np.zeros(region.shape, bool)
+    if box is None:
+        return out
+    r0, r1, c0, c1 = box
+    sub = region[r0:r1, c0:c1]
+    inside = ndi.binary_fill_holes(sub) & ~sub
+    if not inside.any():
+        return out
+    lab, n = ndi.label(inside)
+    small = np.flatnonzero(np.bincount(lab.ravel())[1:] <= size) + 1
+    out[r0:r1, c0:c1] = np.isin(lab, small)
+    return out
 
 
 def own_skirt(offsets: np.ndarray, soft: float) -> np.ndarray | None:

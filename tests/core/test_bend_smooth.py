@@ -372,3 +372,24 @@ def test_a_bent_crest_that_dies_is_let_go_over_frames_not_at_once():
     # step of 0.7 of the change the frame before
     steps = np.abs(np.diff(res.heights - heights, axis=0)).max(axis=(1, 2))
     assert steps[5:].max() <= 0.35 * change[5], (steps, change)
+
+
+def test_a_few_cells_of_a_neighbour_inside_the_moved_wave_leave_no_speck_in_the_fill():
+    rng = np.random.default_rng(5)
+    rows, cols, frames = 60, 100, 3
+    c = np.arange(cols)[None, :]
+    crest = np.exp(-(((c - 40.0) / 4.0) ** 2)) * np.ones((rows, 1))
+    heights = np.stack([crest + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+                        for _ in range(frames)]).astype(np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    labels[:, :, 36:45] = 1
+    labels[:, 30:32, 38:40] = 2  # a neighbour's 4 cells where the two masks met in a ragged seam
+    lines = {1: np.full((frames, rows), 40.0), 2: np.full((frames, rows), np.nan)}
+    lines[2][:, 30:32] = 38.5
+    sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=1), target=np.full(rows, 52.0),
+                              skeleton_result=sk)
+    out = res.heights[2]
+    # before: the 4 cells kept the crest's old height, a speck 0.44 off the filled hole round them
+    assert np.abs(out[30:32, 38:40] - np.median(out[25:37, 36:42])).max() <= 0.15, out[28:34, 36:42]
+    assert pipeline.enclaves(labels[0] == 1).sum() == 4 and not pipeline.enclaves(labels[0] >= 0).any()
