@@ -1,6 +1,6 @@
 """The real-seas figures for every corpus case, as JSON, and one picture per case for docs/.
 
-    python bench/corpus.py [--pictures docs] [--json] [--displaced] [--turned DEG]
+    python bench/corpus.py [--pictures docs] [--json] [--displaced] [--turned DEG] [--waves K]
 
 Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). ``--displaced``
 runs the same bakes as the surface the modifier shows, moved sideways by their choppiness, instead (made into
@@ -21,6 +21,12 @@ every frame decayed (``decay_every_*``: to 0; ``decay_half_*``: to 0.5; ``decay_
 whole shot; ``decay_input_*``: to 0 on the input's own masks, as without a bend): the worst frame's
 99.9th-percentile |Laplacian| over the changed cells (the grid's outermost cells left out) and the worst
 frame-to-frame change, over the undecayed sea's.
+
+``--waves K`` bends, in heights mode, each of up to ``K`` of every case's long-lived crests in turn (the ones
+an artist could pick, corpus_checks.long_lived_waves) rather than the best one alone, and gives per case the
+crest when the bend completes (share of the curve's rows within 3 cells), the share over the rows where the
+moved crest still is, the worst mean and spike roughness and the worst pop after the bend, per wave, with
+their mean and worst.
 """
 
 from __future__ import annotations
@@ -35,7 +41,15 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import numpy as np  # noqa: E402
-from corpus_checks import COASTAL, OCEAN_CASES, OCEAN_DISPLACED, ensure_corpus, load_video, run_case  # noqa: E402
+from corpus_checks import (  # noqa: E402
+    COASTAL,
+    OCEAN_CASES,
+    OCEAN_DISPLACED,
+    ensure_corpus,
+    every_wave,
+    load_video,
+    run_case,
+)
 
 
 def shade(h: np.ndarray) -> np.ndarray:
@@ -103,6 +117,8 @@ def main(argv=None) -> int:
     ap.add_argument("--displaced", action="store_true")
     ap.add_argument("--turned", type=float, metavar="DEG",
                     help="only the Ocean bakes' heights, each frame turned DEG degrees (the bake's own wrap)")
+    ap.add_argument("--waves", type=int, metavar="K",
+                    help="heights only: bend each of up to K long-lived crests of every case in turn")
     args = ap.parse_args(argv)
     z = np.load(COASTAL)
     cases = [] if args.displaced or args.turned is not None else [("coastal_anuga", z["heights"], z["land"], None)]
@@ -118,6 +134,14 @@ def main(argv=None) -> int:
         cases.append((case, h, None, None))
         cases.append((case + "_video", h, None, load_video(folder / "frames")))
     out = {}
+    if args.waves:
+        for name, h, land, video in cases:
+            if video is None:
+                out[name] = round_all(every_wave(h, land, args.waves))
+                if not args.json:
+                    print(name, out[name], flush=True)
+        print(json.dumps(out))
+        return 0
     for name, h, land, video in cases:
         t0 = time.perf_counter()
         kept = {}
@@ -133,6 +157,17 @@ def main(argv=None) -> int:
         foam_picture([sea["coastal_anuga"], sea["tma_256_chop05"]], args.pictures)
     print(json.dumps(out))
     return 0
+
+
+def round_all(v):
+    """``v`` with every float rounded to 3 places, through dicts and lists (for the JSON line)."""
+    if isinstance(v, float):
+        return round(v, 3)
+    if isinstance(v, dict):
+        return {k: round_all(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [round_all(x) for x in v]
+    return v
 
 
 if __name__ == "__main__":

@@ -64,6 +64,26 @@ def longest_lived(res, frames_needed: int) -> int:
     return best
 
 
+def long_lived_waves(res, frames_needed: int, *, min_rows: int = 60) -> list:
+    """Every wave an artist could pick to bend, best first: in view from frame 0 through ``frames_needed``, a
+    crest on ``min_rows`` rows or more in frame 0 and never along the grid's side (see :func:`longest_lived`),
+    ranked by the frames it is followed for, then by its size in frame 0."""
+    cols = res.labels.shape[2]
+    side = cols / 20.0
+    ranked = []
+    for w in res.skeletons:
+        present = res.frames_of(w)
+        if present.size == 0 or present[0] != 0 or not np.all(np.isin(np.arange(frames_needed + 1), present)):
+            continue
+        if np.isfinite(res.skeletons[w][0]).sum() < min_rows:
+            continue
+        with np.errstate(all="ignore"):
+            centre = np.nanmedian(res.skeletons[w][present], axis=1)
+        if np.all((centre > side) & (centre < cols - 1 - side)):
+            ranked.append(((present.size, int(np.sum(res.labels[0] == w))), int(w)))
+    return [w for _, w in sorted(ranked, reverse=True)]
+
+
 def steady_crest_rows(res, *, min_run: int = 12, jump: float = 6.0) -> int:
     """How much of the sea the tracker follows steadily: crest rows, summed over frames, of tracks in the frames
     where they have run at least ``min_run`` frames without a jump.
@@ -219,19 +239,22 @@ def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> li
     return [float(np.min(ratios)), float(np.median(ratios))] if ratios else [float("nan")] * 2
 
 
-def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None, keep=None):
-    """The whole check on one sea: bend its longest-lived large wave onto a curve, then decay it fully.
+def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None, keep=None,
+             wave: int | None = None, skeleton_result=None):
+    """The whole check on one sea: bend its longest-lived large wave (or ``wave``) onto a curve, then decay it
+    fully.
 
     Returns a dict of figures (see bench/corpus.py for what each means). ``keep``, a dict, receives the
-    synthesis result and the curve (``"result"``, ``"target"``) when the run bent a wave.
+    synthesis result and the curve (``"result"``, ``"target"``) when the run bent a wave. ``skeleton_result``:
+    the sea's :func:`swell_addon.skeleton.extract`, when already made.
     """
     from swell_addon import decay, pipeline, skeleton
     from swell_addon.errors import SwellInputError
 
     n = heights.shape[0]
     frames = deform_frames or min(12, n // 2)
-    sk = skeleton.extract(heights, video=video, land=land)
-    wave = longest_lived(sk, frames)
+    sk = skeleton_result if skeleton_result is not None else skeleton.extract(heights, video=video, land=land)
+    wave = longest_lived(sk, frames) if wave is None else wave
     figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)}
     lens = [len(sk.frames_of(w)) for w in sk.skeletons]
     figures["longest_track"] = int(max(lens) if lens else 0)
@@ -381,3 +404,28 @@ def ensure_corpus(folder: Path, cases) -> Path:
                            capture_output=True, text=True, timeout=900)
         assert r.returncode == 0, r.stderr[-2000:]
     return folder
+
+
+WAVE_FIGURES = ("crest_at_end_of_bend", "crest_within_3_own_rows", "lap_mean_max", "lap_spike_max",
+                "frame_step_after_bend")
+
+
+def every_wave(heights, land, most: int) -> dict:
+    """Up to ``most`` of the sea's long-lived crests bent in turn: per wave its figures, then their mean and
+    worst (the lowest shares, the highest roughness and pop)."""
+    from swell_addon import skeleton
+
+    sk = skeleton.extract(heights, land=land)
+    frames = min(12, heights.shape[0] // 2)
+    per_wave = {}
+    for w in long_lived_waves(sk, frames)[:most]:
+        f = run_case(heights, land=land, wave=w, skeleton_result=sk)
+        per_wave[w] = {k: (f[k][1] if k == "crest_at_end_of_bend" else f[k]) if k in f else None
+                       for k in WAVE_FIGURES} | ({"error": f["error"]} if "error" in f else {})
+    out = {"waves": per_wave}
+    for k in WAVE_FIGURES:
+        vals = [v[k] for v in per_wave.values() if v[k] is not None]
+        if vals:
+            low = k in ("crest_at_end_of_bend", "crest_within_3_own_rows")
+            out[k] = {"mean": float(np.mean(vals)), "worst": float(min(vals) if low else max(vals))}
+    return out

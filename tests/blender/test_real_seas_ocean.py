@@ -10,7 +10,16 @@ completes), and the one it is let off (its crest dies, as on the plain TMA 144²
 
 import numpy as np
 import pytest
-from corpus_checks import OCEAN_CASES, OCEAN_DISPLACED, ROOT, crest_distances, ensure_corpus, load_video, run_case
+from corpus_checks import (
+    OCEAN_CASES,
+    OCEAN_DISPLACED,
+    ROOT,
+    crest_distances,
+    ensure_corpus,
+    every_wave,
+    load_video,
+    run_case,
+)
 
 CORPUS = ROOT / "build" / "corpus"
 SEAS = (*OCEAN_CASES, *OCEAN_DISPLACED)
@@ -73,6 +82,26 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
     f = figures[case, "heights"]
     assert f["lap_mean_max"] <= 1.5, f
     assert f["lap_spike_max"] <= 2.0, f
+
+
+@pytest.fixture(scope="session")
+def every_wave_figures(ocean_corpus):
+    return {case: every_wave(np.load(ocean_corpus / case / "heights.npz")["heights"], None, 8) for case in SEAS}
+
+
+@pytest.mark.parametrize("case", SEAS)
+def test_every_crest_an_artist_could_pick_bends_without_tearing(every_wave_figures, case):
+    # the other tests bend each sea's best-followed crest; here each of its long-lived crests (up to 8, on 60
+    # rows or more) is bent in turn. JONSWAP 256²'s third spiked to 2.3x (a neighbour's cells left as specks
+    # in the fill) and TMA 144² turned 30° to 3.1x (the grid's side read as 0); where they land and their pops
+    # vary more from crest to crest (bench/RESULTS.md, twenty-first session)
+    f = every_wave_figures[case]
+    assert f["waves"], f
+    for w, g in f["waves"].items():
+        if "error" in g:
+            assert "lost in frame" in g["error"], (w, g)
+            continue
+        assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
 
 
 @pytest.mark.parametrize("case", SEAS)

@@ -78,6 +78,18 @@ def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
 
 
+def test_every_crest_of_the_coastal_run_an_artist_could_pick_lands_on_the_curve_without_tearing(coastal):
+    heights, land = coastal
+    f = cc.every_wave(heights, land, 8)
+    bent = {w: g for w, g in f["waves"].items() if "error" not in g}
+    assert len(bent) >= 4, f
+    for w, g in f["waves"].items():
+        if w not in bent:  # one leaves the grid within the bend: refused with the frame, never bent wrongly
+            assert "lost in frame" in g["error"], (w, g)
+    for w, g in bent.items():
+        assert g["crest_at_end_of_bend"] >= 0.9 and g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
+
+
 def test_a_run_that_would_bend_nothing_is_an_error(coastal):
     heights, land = coastal
     sk = skeleton.extract(heights, land=land)
