@@ -187,17 +187,22 @@ def test_a_crest_at_the_edge_of_its_mask_moves_in_full():
         assert np.median(out[:, 33]) >= 0.98 * np.median(heights[t, :, 30]), out[:, 33]
 
 
-def _flickering_tip_sea(frames=6, rows=80, cols=100):
-    """One straight crest at column 40 on a gently textured sea, its mask and line losing their first 20 rows
-    in frame 4 only (a crest tip that drops out of the mask for a frame, as on the Phillips bake)."""
-    rng = np.random.default_rng(7)
+def _straight_crest_sea(frames, rows, cols, seed):
+    """One straight crest at column 40 on a gently textured sea: its heights, its mask (wave 1) and its line."""
+    rng = np.random.default_rng(seed)
     c = np.arange(cols)[None, :]
     crest = np.exp(-(((c - 40.0) / 4.0) ** 2)) * np.ones((rows, 1))
     heights = np.stack([crest + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
                         for _ in range(frames)]).astype(np.float32)
     labels = np.zeros(heights.shape, np.int32)
     labels[:, :, 36:45] = 1
-    lines = {1: np.full((frames, rows), 40.0)}
+    return heights, labels, {1: np.full((frames, rows), 40.0)}
+
+
+def _flickering_tip_sea(frames=6, rows=80, cols=100):
+    """One straight crest at column 40 on a gently textured sea, its mask and line losing their first 20 rows
+    in frame 4 only (a crest tip that drops out of the mask for a frame, as on the Phillips bake)."""
+    heights, labels, lines = _straight_crest_sea(frames, rows, cols, 7)
     labels[4, :20] = 0
     lines[1][4, :20] = np.nan
     return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
@@ -375,16 +380,10 @@ def test_a_bent_crest_that_dies_is_let_go_over_frames_not_at_once():
 
 
 def test_a_few_cells_of_a_neighbour_inside_the_moved_wave_leave_no_speck_in_the_fill():
-    rng = np.random.default_rng(5)
-    rows, cols, frames = 60, 100, 3
-    c = np.arange(cols)[None, :]
-    crest = np.exp(-(((c - 40.0) / 4.0) ** 2)) * np.ones((rows, 1))
-    heights = np.stack([crest + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
-                        for _ in range(frames)]).astype(np.float32)
-    labels = np.zeros(heights.shape, np.int32)
-    labels[:, :, 36:45] = 1
+    rows, frames = 60, 3
+    heights, labels, lines = _straight_crest_sea(frames, rows, 100, 5)
     labels[:, 30:32, 38:40] = 2  # a neighbour's 4 cells where the two masks met in a ragged seam
-    lines = {1: np.full((frames, rows), 40.0), 2: np.full((frames, rows), np.nan)}
+    lines[2] = np.full((frames, rows), np.nan)
     lines[2][:, 30:32] = 38.5
     sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
     res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=1), target=np.full(rows, 52.0),
