@@ -100,6 +100,9 @@ class SynthResult:
     video : (T, H, W) ndarray of uint8, or None
         The video's brightness (0-255) moved with the wave as the heights were, when the run had a video: the
         foam follows it (:func:`swell_addon.foam_and_velocity`).
+    let_go : tuple of int
+        The frames after the moved crest died in which the bend lets go of it (:func:`let_go`): the moved
+        wave's mask and line there are the last bent frame's, fading, so a decay flattens it too.
     """
 
     deformed: np.ndarray
@@ -114,6 +117,7 @@ class SynthResult:
     moved_frames: int = 0
     decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
     video: np.ndarray | None = None
+    let_go: tuple = ()
     _heights: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -324,8 +328,12 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     decayed = np.empty_like(deformed) if decaying else None  # each frame's decay_change first, then its result
     changes = [None] * n  # each frame's decay_change, its values kept in ``decayed``
 
+    letting_go = []
+
     def after(i, f):  # on a worker thread, while the next frame is filled: frame i's results and its decay
         if f is not None:
+            if f.move is None:
+                letting_go.append(i)
             deformed[i], holes[i] = f.heights, f.hole
             _record_bent(f, i, out_labels[i], out_skel, moved)
             if video is not None and f.move is not None:  # (a frame letting go of a dead crest moves nothing)
@@ -360,7 +368,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
-        moved_frames=moved_frames, video=video,
+        moved_frames=moved_frames, video=video, let_go=tuple(sorted(letting_go)),
     )
     res._heights = decayed
     seconds["total"] = time.perf_counter() - t_total
@@ -607,10 +615,12 @@ class BentFrame:
         Whether any row moved.
     seconds : dict of str to float
         ``deform`` and ``holefill`` wall time.
-    move : deform.Move
-        The move itself (to carry another layer of the frame along, :meth:`deform.Move.carry`).
+    move : deform.Move or None
+        The move itself (to carry another layer of the frame along, :meth:`deform.Move.carry`); None in a frame
+        that lets go of a crest that has died (:func:`let_go`), where nothing moves.
     moved_from : (H, W) ndarray of bool
-        The cells of the input that moved: the wave's mask and its broken-off parts' (:func:`broken_off`).
+        The cells of the input that moved: the wave's mask, its broken-off parts' (:func:`broken_off`) and the
+        small patches its region closed round (:func:`enclaves`); none in a :func:`let_go` frame.
     pieces : tuple of int
         The ids of the parts that moved with it in this frame.
     """
@@ -793,6 +803,7 @@ class _Prepared:
     fill: holefill.FillPlan
     seconds: dict
     pieces: tuple = ()
+    enclosed: np.ndarray | None = None  # the patches of other waves its region closed round (enclaves)
 
 
 def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
@@ -818,7 +829,8 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
     region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
                                 reach=int(np.ceil(1.5 * soft)) + KEEP_CREST)
-    region |= enclaves(region)
+    enclosed = enclaves(region)
+    region |= enclosed
     dry = None if plan.dry is None else np.asarray(plan.dry[i])
     if dry is not None and dry.any():
         region &= ~dry  # the beach is never carried along with the wave
@@ -836,7 +848,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted,
                               guide=own_skirt(offsets, soft))
     return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
-                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces)
+                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces, enclosed)
 
 
 ENCLAVE = 25  # cells: a patch of the water the moved wave leaves that it closes round moves with it
@@ -903,7 +915,8 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
     wave_mask = mv.shift_mask(p.mine)
     seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t0),
                "holefill": p.seconds["holefill"] + fill_seconds}
-    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, p.mine, p.pieces)
+    moved_from = p.mine if p.enclosed is None else p.mine | p.enclosed  # (no neighbour keeps cells that moved)
+    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, moved_from, p.pieces)
 
 
 # after the bend, each frame's change to the sea is averaged with the changes of the frames either side, each
@@ -974,33 +987,44 @@ def _unchanged(like: _Layers) -> _Layers:
 LET_GO = 3
 
 
-def let_go(last: _Layers, height: np.ndarray, frames: int, step: float, dry=None) -> tuple[BentFrame, _Layers]:
-    """The frame ``frames`` after the last bent one (``last``, its layers), whose moved crest has died: over
-    ``height``, its input, that frame's change to the sea moved on by ``step`` columns and faded to
-    ``1 - frames / (LET_GO + 1)``, ``dry`` cells left as they are. Returns the frame (nothing in it moved, it
-    has no wave) and its layers.
+def let_go(last: tuple, height: np.ndarray, frames: int, step: float, dry=None) -> tuple[BentFrame, _Layers]:
+    """The frame ``frames`` after the last bent one, whose moved crest has died: over ``height``, its input,
+    that frame's change to the sea moved on by ``step`` columns and faded to ``1 - frames / (LET_GO + 1)``,
+    ``dry`` cells left as they are. ``last``: the last bent frame's :class:`BentFrame` and layers. Returns the
+    frame and its layers: nothing in it moved, and its wave mask and crest line are the last bent frame's
+    moved on, so that a decay flattens what is left of the crest there too.
 
     The change is added as it was: what the last frame hid is not taken over this frame's input, as
     :func:`eased` takes it, since the crest it hid is gone; blending the two surfaces there made the changed
     cells 1.33x as rough as the input's on TMA 144², against 1.0x this way."""
+    bent, layers = last
     height = np.asarray(height, np.float32)
     rows, cols = height.shape
-    empty = np.zeros((rows, cols), bool)
     alpha = np.float32(max(0.0, 1.0 - frames / (LET_GO + 1)))
-    if last.box is None or alpha == 0:
-        return BentFrame(height.copy(), empty, empty, np.full(rows, np.nan), False, {}, None, empty), _unchanged(last)
-    r0, r1, c0, c1 = last.box
+    shift = int(round(step))
+    mask = skeleton.shift_columns(bent.wave_mask, shift) if alpha > 0 else np.zeros((rows, cols), bool)
+    crest = bent.crest + shift if alpha > 0 else np.full(rows, np.nan)
+    if dry is not None:
+        mask &= ~dry
+
+    def frame(out):
+        return BentFrame(out, np.zeros((rows, cols), bool), mask, crest, False, {}, None,
+                         np.zeros((rows, cols), bool))
+
+    if layers.box is None or alpha == 0:
+        return frame(height.copy()), _Layers(height, None, np.zeros((0, 0), np.float32),
+                                             np.zeros((0, 0), np.float32), dry)
+    r0, r1, c0, c1 = layers.box
     pad = int(np.ceil(abs(step))) + 2  # (a cubic's taps reach 2 columns past the shift)
     box = (r0, r1, max(c0 - pad, 0), min(c1 + pad, cols))
-    change, _ = last.on(box)
+    change, _ = layers.on(box)
     faded = alpha * _shifted(change, step)
     if dry is not None:
         faded = np.where(dry[box[0] : box[1], box[2] : box[3]], np.float32(0), faded)
     faded = faded.astype(np.float32)
     out = height.copy()
     out[box[0] : box[1], box[2] : box[3]] += faded
-    frame = BentFrame(out, empty, empty, np.full(rows, np.nan), False, {}, None, empty)
-    return frame, _Layers(height, box, faded, np.zeros_like(faded), dry)
+    return frame(out), _Layers(height, box, faded, np.zeros_like(faded), dry)
 
 
 def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
@@ -1078,7 +1102,8 @@ class _Done:
 
 def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
     """Every frame of the bend, in order (the fill's temporal term reads the frame before): yields
-    ``(i, BentFrame or None, after(i, frame))``, None where the wave is not in the frame.
+    ``(i, BentFrame or None, after(i, frame))``, None where the wave is not in the frame (but for the
+    ``LET_GO`` frames after the last bent one after the bend, :func:`let_go`'s).
 
     On ``pool``'s threads (:func:`~swell_addon.frames.worker_pool`) the next frames are prepared while this one
     is filled, and a filled frame is composited, eased into its neighbours once the next one is composited too
@@ -1135,11 +1160,15 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
                 j, job = composing.popleft()
                 raw[j] = job.result()
                 if raw[j] is not None and raw[j][1] is not None:
-                    bent_last = (j, raw[j][1])
+                    bent_last = (j, raw[j])
                 elif raw[j] is None and bent_last is not None and j - bent_last[0] <= LET_GO:
-                    # the moved crest has died: the bend lets go of it over a few frames
-                    k, layers = bent_last
-                    raw[j] = let_go(layers, heights[j], j - k, _travel(plan.shapes, k, j),
+                    # the moved crest has died: the bend lets go of it over a few frames, carried on at the
+                    # travel it had (none where it was held on the curve; follow mode's own)
+                    k, last_bent = bent_last
+                    # (the rate from two frames after the bend: during it the shapes move on to the curve)
+                    rate = _travel(plan.shapes, k - 1, k) if k - 1 >= plan.params.deform_frames else 0.0
+                    step = rate * (j - k)
+                    raw[j] = let_go(last_bent, heights[j], j - k, step,
                                     None if plan.dry is None else np.asarray(plan.dry[j]))
                 for k in (j - 1, j) if j == last else (j - 1,):
                     if k >= 0:

@@ -810,7 +810,7 @@ def _crest_lines(heights, labels, from_video, params, progress, pool, *, streame
 
 
 BRANCH_JUMP = 4.0  # cells off the crest's own move from the frame before: a row's line went to another branch
-SWING_FRAMES = 3  # a row back on its branch within this many frames swung (one that stays has moved on)
+SWING_FRAMES = 3  # a row back on its branch by the 3rd frame after the last it was on swung (one that stays moved on)
 
 
 def keep_branches(skeletons: dict, labels, heights, *, max_gap: int = 2, jump: float = BRANCH_JUMP,
@@ -848,10 +848,12 @@ def swinging(line: np.ndarray, before: np.ndarray, ahead: list, *, jump: float =
         return np.zeros(line.shape, bool)
     off = both & (np.abs(line - before - float(np.median(line[both] - before[both]))) > jump)
     back = np.zeros(line.shape, bool)
+    if not off.any():
+        return back
     for later in ahead:
         shared = np.isfinite(later) & np.isfinite(before)
-        if not off.any() or shared.sum() < 3:
-            break
+        if shared.sum() < 3:
+            continue  # (a frame the crest went unseen in)
         near = shared & (np.abs(later - before - float(np.median(later[shared] - before[shared]))) <= jump)
         back |= off & near
     return back
@@ -864,6 +866,7 @@ def on_its_branch(line: np.ndarray, before: np.ndarray, ahead: list, region: np.
     Where a crest forks, the longest path through the thinned mask takes whichever branch is the longer in
     that frame, so the rows of a forked tip can swing to the other branch and back (the displaced Phillips
     sea: 15 cells for two frames, a pop of 3.7x the sea's own change once the bent crest followed). Such a row
+    (off for one or two frames, :func:`swinging` over the ``ahead`` frames)
     goes to the ridge top nearest the place the crest's own move takes it, if ``region`` holds one within
     ``jump`` cells of it on that row, and the rows round it are smoothed again (``smooth``, sigma in rows). A
     row that stays on the other branch is left there: the crest has moved on to it (on the Phillips sea,

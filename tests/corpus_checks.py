@@ -293,14 +293,15 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures["crest_while_alive"] = ([float(np.median([d[0] for d in live])), float(np.mean([d[1] for d in live]))]
                                     if live else [float("inf"), 0.0]) + [len(live)]
     # the same on the rows where the moved crest still is: a crest of a short-crested sea shortens and dies
+    # (the frames that let go of it once it has died are not its own)
     own, alive = [], 0
-    for t in range(frames, n):
+    lives = [t for t in range(frames, n) if t not in res.let_go]
+    for t in lives:
         rows = np.flatnonzero(np.isfinite(res.out_skeletons[res.moved][t]) & np.isfinite(target))
         if rows.size:
             alive += 1
             own.append(crest_distance(res.heights[t], target, rows=rows)[1] * rows.size)
-    covered = sum(int(np.sum(np.isfinite(res.out_skeletons[res.moved][t]) & np.isfinite(target)))
-                  for t in range(frames, n))
+    covered = sum(int(np.sum(np.isfinite(res.out_skeletons[res.moved][t]) & np.isfinite(target))) for t in lives)
     figures["crest_within_3_own_rows"] = float(sum(own) / covered) if covered else 0.0
     figures["moved_crest_frames_after_bend"] = [alive, n - frames]
     # a pop: the output's frame-to-frame change over the input's (99.9th percentiles), once the bend is done
@@ -340,7 +341,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
                                                  for t in range(n - 1)))
     del flat, other
     # full decay of the moved wave at its new place, on the last frame
-    present = [i for i in range(frames, n) if np.any(res.out_labels[i] == wave)]
+    present = [i for i in range(frames, n) if i not in res.let_go and np.any(res.out_labels[i] == wave)]
     if not present:
         return figures
     t = present[-1]
@@ -412,7 +413,9 @@ WAVE_FIGURES = ("crest_at_end_of_bend", "crest_within_3_own_rows", "lap_mean_max
 
 def every_wave(heights, land, most: int) -> dict:
     """Up to ``most`` of the sea's long-lived crests bent in turn: per wave its figures, then their mean and
-    worst (the lowest shares, the highest roughness and pop)."""
+    worst (the lowest shares, the highest roughness and pop). Each wave's curve is drawn near it
+    (:func:`target_for`) and the run bends the wave nearest the curve, as for an artist: ``"moved"`` says which
+    it was, or ``"error"`` why the run refused."""
     from swell_addon import skeleton
 
     sk = skeleton.extract(heights, land=land)
@@ -421,7 +424,7 @@ def every_wave(heights, land, most: int) -> dict:
     for w in long_lived_waves(sk, frames)[:most]:
         f = run_case(heights, land=land, wave=w, skeleton_result=sk)
         per_wave[w] = {k: (f[k][1] if k == "crest_at_end_of_bend" else f[k]) if k in f else None
-                       for k in WAVE_FIGURES} | ({"error": f["error"]} if "error" in f else {})
+                       for k in WAVE_FIGURES} | ({"error": f["error"]} if "error" in f else {"moved": f["moved"]})
     out = {"waves": per_wave}
     for k in WAVE_FIGURES:
         vals = [v[k] for v in per_wave.values() if v[k] is not None]

@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage as ndi
 from scipy.sparse import linalg as sparse_linalg
 
-from swell_addon import deform, pipeline, skeleton, structure
+from swell_addon import decay, deform, pipeline, skeleton, structure
 
 
 def _fade_scene(rows=60, cols=100):
@@ -377,6 +377,11 @@ def test_a_bent_crest_that_dies_is_let_go_over_frames_not_at_once():
     # step of 0.7 of the change the frame before
     steps = np.abs(np.diff(res.heights - heights, axis=0)).max(axis=(1, 2))
     assert steps[5:].max() <= 0.35 * change[5], (steps, change)
+    # and decayed away over frames 0-3, the crest let go of does not come back on the curve (it did, to 0.31,
+    # while the frames letting go of it had no wave for the decay to flatten)
+    flat = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2, decay=decay.DecayParams(
+        ratio=0.0, start=0, end=3)), target=np.full(80, 52.0), skeleton_result=sk)
+    assert np.asarray(flat.heights)[3:, :, 46:59].max() <= 0.06
 
 
 def test_a_few_cells_of_a_neighbour_inside_the_moved_wave_leave_no_speck_in_the_fill():
@@ -392,3 +397,24 @@ def test_a_few_cells_of_a_neighbour_inside_the_moved_wave_leave_no_speck_in_the_
     # before: the 4 cells kept the crest's old height, a speck 0.44 off the filled hole round them
     assert np.abs(out[30:32, 38:40] - np.median(out[25:37, 36:42])).max() <= 0.15, out[28:34, 36:42]
     assert pipeline.enclaves(labels[0] == 1).sum() == 4 and not pipeline.enclaves(labels[0] >= 0).any()
+
+
+def test_a_dead_crest_let_go_of_in_follow_mode_moves_on_as_it_travelled():
+    rng = np.random.default_rng(11)
+    frames, rows, cols, dies = 12, 80, 100, 7
+    c = np.arange(cols)[None, :]
+    amp = np.linspace(1.0, 0.2, frames)
+    heights = np.stack([a * np.exp(-(((c - 30.0 - t) / 4.0) ** 2)) * np.ones((rows, 1))  # a column a frame
+                        + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+                        for t, a in enumerate(amp)]).astype(np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    lines = {1: np.full((frames, rows), np.nan)}
+    for t in range(dies):
+        labels[t, :, 26 + t : 35 + t] = 1
+        lines[1][t] = 30.0 + t
+    sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2, mode="follow"),
+                              target=np.full(rows, 40.0), skeleton_result=sk)
+    assert res.let_go == (7, 8, 9)
+    peak = [int(np.argmax((res.heights[t] - heights[t]).mean(axis=0))) for t in range(6, 10)]
+    assert np.all(np.diff(peak) == 1), peak  # the bent crest goes on a column a frame as it fades

@@ -84,8 +84,8 @@ def test_every_crest_of_the_coastal_run_an_artist_could_pick_lands_on_the_curve_
     bent = {w: g for w, g in f["waves"].items() if "error" not in g}
     assert len(bent) >= 4, f
     for w, g in f["waves"].items():
-        if w not in bent:  # one leaves the grid within the bend: refused with the frame, never bent wrongly
-            assert "lost in frame" in g["error"], (w, g)
+        if w not in bent:  # the curve drawn for one lies nearer a crest that leaves the grid within the bend:
+            assert "lost in frame" in g["error"], (w, g)  # refused with the frame, never bent wrongly
     for w, g in bent.items():
         assert g["crest_at_end_of_bend"] >= 0.9 and g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
 
@@ -161,6 +161,9 @@ def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, c
     np.testing.assert_array_equal(saved["land"], land)
     assert saved["heights"].shape == heights.shape
     assert float(saved["cell_size"]) == float(np.load(cc.COASTAL)["cell_size"])
+    from swell_addon import load_heights
+
+    assert float(saved["fps"]) == load_heights(cc.COASTAL).fps
     (tmp_path / "b.json").write_text(json.dumps({"points": [[173.0, 0.0], [173.0, 143.0]]}))
     args[4] = str(tmp_path / "b.json")
     assert main(args) == 2
