@@ -1143,7 +1143,7 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
 
     composing, settling, raw = deque(), deque(), {}
     last = n - 1
-    bent_last = None  # the last frame after the bend with the wave in it: (index, its layers)
+    bent_last = None  # the last frame after the bend with the wave in it: (index, (BentFrame, its layers))
     with ReadAhead(n, (), object, prepare, pool) as ready, one_blas_thread():
         for i in range(n):
             p = ready[i]

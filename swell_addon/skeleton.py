@@ -866,10 +866,10 @@ def on_its_branch(line: np.ndarray, before: np.ndarray, ahead: list, region: np.
     Where a crest forks, the longest path through the thinned mask takes whichever branch is the longer in
     that frame, so the rows of a forked tip can swing to the other branch and back (the displaced Phillips
     sea: 15 cells for two frames, a pop of 3.7x the sea's own change once the bent crest followed). Such a row
-    (off for one or two frames, :func:`swinging` over the ``ahead`` frames)
-    goes to the ridge top nearest the place the crest's own move takes it, if ``region`` holds one within
-    ``jump`` cells of it on that row, and the rows round it are smoothed again (``smooth``, sigma in rows). A
-    row that stays on the other branch is left there: the crest has moved on to it (on the Phillips sea,
+    (off for one or two frames: :func:`swinging` over the ``ahead`` frames) goes to the ridge top nearest the
+    place the crest's own move takes it, if ``region`` holds one within ``jump`` cells of it on that row, and
+    the rows round it are smoothed again (``smooth``, sigma in rows). A row that stays on the other branch is
+    left there: the crest has moved on to it (on the Phillips sea,
     holding such rows on the old branch for the rest of the shot put the bent crest on the curve on 0.88 of
     its rows instead of 0.92).
 
