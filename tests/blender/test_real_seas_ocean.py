@@ -109,7 +109,7 @@ def test_the_bent_sea_does_not_pop_after_the_bend(figures, case):
     # the output's worst frame-to-frame change after the bend over the input's: crest tips whose mask comes and
     # goes took it to 5.1x (Phillips) and 4.5x (JONSWAP) before the rows a mask loses were carried for 2 frames,
     # 2.4-4.1x after; each frame's change to the sea is now eased into its neighbours' (pipeline.eased):
-    # 1.8-2.3x. The displaced seas: 1.2-3.2x, the Pierson-Moskowitz sea's 3.2x where its tip's hook, on
+    # 1.8-2.3x. The displaced seas: 1.3-3.2x, the Pierson-Moskowitz sea's 3.2x where its tip's hook, on
     # another branch for 5 frames, goes. The displaced Phillips sea's crest tip swung between the two branches
     # of a forked mask (3.7x) until skeleton.keep_branches kept it on its own (2.0x); TMA 144²'s crest dies 5
     # frames after the bend (3.1x) and the bend now lets go of it over 3 frames (pipeline.let_go, 1.7x)
