@@ -25,6 +25,11 @@ MODIFIER = "Swell Foam and Velocity"
 OWNER = "swell_frame_data"  # custom property: this holder or node tree was made by the add-on for one grid
 
 
+def scene_fps(scene) -> float:
+    """The frames a second the scene plays at (its fps over its fps base)."""
+    return scene.render.fps / (scene.render.fps_base or 1.0)
+
+
 def foam_video(ob):
     """The video brightness the grid's foam follows, ``(T, H, W)``, or None (no video: foam from the heights):
     the one the last synthesis moved with the wave, else the grid's own video."""
@@ -65,7 +70,7 @@ def prepare(context, ob, frames, video=None) -> Prepared:
     """
     s = ob.swell
     n = s.rows * s.cols
-    fps = context.scene.render.fps / (context.scene.render.fps_base or 1.0)
+    fps = scene_fps(context.scene)
     values = np.zeros((len(frames), n, 3), np.float32)
     for i, (foam, velocity) in enumerate(foam_and_velocity(frames, fps=fps, video=video)):
         values[i, :, 0] = foam.reshape(-1)

@@ -72,7 +72,7 @@ def prepare(context, ob, frames, video=None, progress=None) -> Prepared:
     foam following ``video``, the moved video's brightness, when there is one) to a new folder of the grid's
     cache; the scene is untouched. A failure (a full disk) leaves no folder behind. ``progress(fraction)`` is
     called after each frame."""
-    fps = context.scene.render.fps / (context.scene.render.fps_base or 1.0)
+    fps = frame_data.scene_fps(context.scene)
     token = cache.new_id()
     folder = folder_for(ob, token)
     partial = folder.with_name(folder.name + ".partial")

@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 
 from ..swell_addon import ring_mesh, robust_std
+from .frame_data import scene_fps
 
 OWNER = "swell_shot"  # custom property: an object the add-on made for the grid it names
 ROLE = "swell_shot_role"  # and which one ("Ocean", "Seabed")
@@ -87,7 +88,7 @@ def add_ocean_ring(context, grid_ob, *, level: float, top: float, travel: int, s
     ocean.wave_alignment = 0.3
     ocean.wave_direction = 0.0 if travel > 0 else math.pi
     ocean.wave_scale = 1.0
-    fps = context.scene.render.fps / (context.scene.render.fps_base or 1.0)
+    fps = scene_fps(context.scene)
     drv = ocean.driver_add("time").driver
     drv.type = "SCRIPTED"
     drv.expression = f"frame / {fps:g}"  # a simple expression: evaluated without Python (farms, no auto-run)

@@ -5,6 +5,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..blender.export import SCENE_FORMATS, export_scene_file, result_heights, use_mesh_cache
+from ..blender.frame_data import scene_fps
 from ..blender.grid_data import dry_land
 from ..swell_addon import SwellInputError, ensure_writable_dir, save_exr_sequence, save_npz, save_pc2
 from .common import NeedsGrid, active_grid, fail
@@ -54,8 +55,7 @@ class SWELL_OT_export_heights(NeedsGrid, bpy.types.Operator):
                 land = dry_land(ob)  # a coastal run's dry cells go out with it, so a re-import keeps the beach
                 extra = {} if land is None else {"land": as_in_file(land, ob)}
                 out = save_npz(folder / f"{name}.npz", heights, cell_size=np.float32(ob.swell.cell_size),
-                               fps=np.float32(context.scene.render.fps / (context.scene.render.fps_base or 1.0)),
-                               **extra)
+                               fps=np.float32(scene_fps(context.scene)), **extra)
             else:
                 out = folder / f"{name}.pc2"
                 s = ob.swell

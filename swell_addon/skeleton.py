@@ -831,10 +831,11 @@ def keep_branches(skeletons: dict, labels, heights, *, max_gap: int = 2, jump: f
             seen = last.get(w)
             if seen is not None and i - seen[0] <= max_gap + 1:
                 ahead = [sk[j] for j in range(i + 1, min(i + frames, len(heights)))]
-                if frame is None and swinging(line, seen[1], ahead, jump=jump).any():
-                    frame, ridge = np.asarray(labels[i]), _smooth_ridge(np.asarray(heights[i], np.float32))
-                if frame is not None:
-                    kept = on_its_branch(line, seen[1], ahead, frame == w, ridge, jump=jump)
+                rows = swinging(line, seen[1], ahead, jump=jump)
+                if rows.any():
+                    if frame is None:
+                        frame, ridge = np.asarray(labels[i]), _smooth_ridge(np.asarray(heights[i], np.float32))
+                    kept = on_its_branch(line, seen[1], rows, frame == w, ridge, jump=jump)
                     if kept is not line:
                         sk[i] = line = kept
             last[w] = (i, line)
@@ -859,14 +860,14 @@ def swinging(line: np.ndarray, before: np.ndarray, ahead: list, *, jump: float =
     return back
 
 
-def on_its_branch(line: np.ndarray, before: np.ndarray, ahead: list, region: np.ndarray, ridge: np.ndarray, *,
-                  jump: float = BRANCH_JUMP, smooth: float = 2.0) -> np.ndarray:
-    """``line`` with its rows that swing off the branch they were on in ``before`` (see :func:`swinging`) put back.
+def on_its_branch(line: np.ndarray, before: np.ndarray, swung: np.ndarray, region: np.ndarray, ridge: np.ndarray,
+                  *, jump: float = BRANCH_JUMP, smooth: float = 2.0) -> np.ndarray:
+    """``line`` with its ``swung`` rows, off the branch they were on in ``before`` (:func:`swinging`), put back.
 
     Where a crest forks, the longest path through the thinned mask takes whichever branch is the longer in
     that frame, so the rows of a forked tip can swing to the other branch and back (the displaced Phillips
     sea: 15 cells for two frames, a pop of 3.7x the sea's own change once the bent crest followed). Such a row
-    (off for one or two frames: :func:`swinging` over the ``ahead`` frames) goes to the ridge top nearest the
+    (off for one or two frames: :func:`swinging` over the frames after) goes to the ridge top nearest the
     place the crest's own move takes it, if ``region`` holds one within ``jump`` cells of it on that row, and
     the rows round it are smoothed again (``smooth``, sigma in rows). A row that stays on the other branch is
     left there: the crest has moved on to it (on the Phillips sea,
@@ -877,8 +878,8 @@ def on_its_branch(line: np.ndarray, before: np.ndarray, ahead: list, region: np.
     ----------
     line, before : (H,) ndarray of float64
         The crest's column per row in this frame and in the last one it was seen in (NaN: not on that row).
-    ahead : list of (H,) ndarray of float64
-        Its lines in the next frames, as found.
+    swung : (H,) ndarray of bool
+        The rows to put back.
     region : (H, W) ndarray of bool
         The wave's mask in this frame.
     ridge : (H, W) ndarray of float
@@ -888,7 +889,7 @@ def on_its_branch(line: np.ndarray, before: np.ndarray, ahead: list, region: np.
     -------
     (H,) ndarray of float64: ``line`` itself when no row is put back
     """
-    off = np.flatnonzero(swinging(line, before, ahead, jump=jump))
+    off = np.flatnonzero(swung)
     if off.size == 0:
         return line
     both = np.isfinite(line) & np.isfinite(before)

@@ -48,40 +48,35 @@ def longest_lived(res, frames_needed: int) -> int:
     A wave whose crest runs along the grid's side (within a twentieth of the width) in any frame it is seen is
     taken only when no other qualifies: holding it on a curve would ask for water from beyond the grid.
     """
+    ranked = _ranked(res, frames_needed)
+    return max(ranked, key=lambda r: r[0])[1] if ranked else 0  # (the first of equals, as the waves come)
+
+
+def _ranked(res, frames_needed: int, *, min_rows: int = 0) -> list:
+    """``[((inside, frames followed, size in frame 0), id)]`` of the waves in view from frame 0 through
+    ``frames_needed`` with a crest on ``min_rows`` rows or more in frame 0; ``inside``: never along the grid's
+    side (within a twentieth of its width)."""
     cols = res.labels.shape[2]
     side = cols / 20.0
-    best, key = 0, None
+    out = []
     for w in res.skeletons:
         present = res.frames_of(w)
         if present.size == 0 or present[0] != 0 or not np.all(np.isin(np.arange(frames_needed + 1), present)):
             continue
+        if min_rows and np.isfinite(res.skeletons[w][0]).sum() < min_rows:
+            continue
         with np.errstate(all="ignore"):
             centre = np.nanmedian(res.skeletons[w][present], axis=1)
         inside = bool(np.all((centre > side) & (centre < cols - 1 - side)))
-        k = (inside, present.size, int(np.sum(res.labels[0] == w)))
-        if key is None or k > key:
-            best, key = w, k
-    return best
+        out.append(((inside, present.size, int(np.sum(res.labels[0] == w))), int(w)))
+    return out
 
 
 def long_lived_waves(res, frames_needed: int, *, min_rows: int = 60) -> list:
     """Every wave an artist could pick to bend, best first: in view from frame 0 through ``frames_needed``, a
     crest on ``min_rows`` rows or more in frame 0 and never along the grid's side (see :func:`longest_lived`),
     ranked by the frames it is followed for, then by its size in frame 0."""
-    cols = res.labels.shape[2]
-    side = cols / 20.0
-    ranked = []
-    for w in res.skeletons:
-        present = res.frames_of(w)
-        if present.size == 0 or present[0] != 0 or not np.all(np.isin(np.arange(frames_needed + 1), present)):
-            continue
-        if np.isfinite(res.skeletons[w][0]).sum() < min_rows:
-            continue
-        with np.errstate(all="ignore"):
-            centre = np.nanmedian(res.skeletons[w][present], axis=1)
-        if np.all((centre > side) & (centre < cols - 1 - side)):
-            ranked.append(((present.size, int(np.sum(res.labels[0] == w))), int(w)))
-    return [w for _, w in sorted(ranked, reverse=True)]
+    return [w for key, w in sorted(_ranked(res, frames_needed, min_rows=min_rows), reverse=True) if key[0]]
 
 
 def steady_crest_rows(res, *, min_run: int = 12, jump: float = 6.0) -> int:
