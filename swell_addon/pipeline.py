@@ -336,10 +336,14 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                 letting_go.append(i)
             deformed[i], holes[i] = f.heights, f.hole
             _record_bent(f, i, out_labels[i], out_skel, moved)
-            if video is not None and f.move is not None:  # (a frame letting go of a dead crest moves nothing)
-                calm = sk.labels[i] == 0
-                level = float(np.median(video[i][calm])) if calm.any() else float(np.median(video[i]))
-                video[i] = np.rint(np.clip(f.move.carry(video[i], level), 0, 255)).astype(np.uint8)
+            if video is not None and f.move is not None:
+                video[i] = _video_byte(f.move.carry(video[i], _calm_level(video[i], sk.labels[i])))
+            elif video is not None and f.fading is not None:  # a frame letting go of a dead crest moves nothing:
+                # the foam it had goes as its height does (the last bent frame's own is read from the input,
+                # which another thread may be writing over)
+                k = i - f.fading[0]
+                then = _video_byte(np.asarray(frames[k]) * 255)
+                video[i] = _video_byte(faded_layer(then, video[i], _calm_level(then, sk.labels[k]), f.fading))
         if decaying:
             change = _decay_change(deformed[i], out_labels[i], out_skel, i, params.decay, seconds)
             if change is not None:
@@ -419,8 +423,19 @@ def _video_bytes(allocate, frames) -> np.ndarray:
     """The video's brightness as 0-255 bytes, ``(T, H, W)`` uint8, made frame by frame."""
     out = allocate("video", frames.shape, np.uint8)
     for i in range(frames.shape[0]):
-        out[i] = np.rint(np.clip(np.asarray(frames[i]), 0.0, 1.0) * 255)
+        out[i] = _video_byte(np.asarray(frames[i]) * 255)
     return out
+
+
+def _video_byte(brightness) -> np.ndarray:
+    """``(H, W)`` brightness on 0-255 as bytes."""
+    return np.rint(np.clip(brightness, 0, 255)).astype(np.uint8)
+
+
+def _calm_level(video_frame: np.ndarray, wave_ids: np.ndarray) -> float:
+    """The brightness of a frame's calm water (of the whole frame where it has none): a filled hole's."""
+    calm = wave_ids == 0
+    return float(np.median(video_frame[calm])) if calm.any() else float(np.median(video_frame))
 
 
 @dataclass
@@ -623,6 +638,9 @@ class BentFrame:
         small patches its region closed round (:func:`enclaves`); none in a :func:`let_go` frame.
     pieces : tuple of int
         The ids of the parts that moved with it in this frame.
+    fading : tuple or None
+        In a :func:`let_go` frame, ``(frames, move, alpha, step)``: how many frames after the last bent one it
+        is, that frame's move, and how faint and how far moved on its change is here (for :func:`faded_layer`).
     """
 
     heights: np.ndarray
@@ -634,6 +652,7 @@ class BentFrame:
     move: deform.Move | None = None
     moved_from: np.ndarray | None = None
     pieces: tuple = ()
+    fading: tuple | None = None
 
 
 # the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
@@ -1009,7 +1028,7 @@ def let_go(last: tuple, height: np.ndarray, frames: int, step: float, dry=None) 
 
     def frame(out):
         return BentFrame(out, np.zeros((rows, cols), bool), mask, crest, False, {}, None,
-                         np.zeros((rows, cols), bool))
+                         np.zeros((rows, cols), bool), fading=(frames, bent.move, alpha, step) if alpha > 0 else None)
 
     if layers.box is None or alpha == 0:
         return frame(height.copy()), _Layers(height, None, np.zeros((0, 0), np.float32),
@@ -1025,6 +1044,16 @@ def let_go(last: tuple, height: np.ndarray, frames: int, step: float, dry=None) 
     out = height.copy()
     out[box[0] : box[1], box[2] : box[3]] += faded
     return frame(out), _Layers(height, box, faded, np.zeros_like(faded), dry)
+
+
+def faded_layer(layer_then: np.ndarray, layer_now: np.ndarray, level: float, fading: tuple) -> np.ndarray:
+    """Another layer of a :func:`let_go` frame (the video's brightness, ``(H, W)``): ``layer_now``, this frame's
+    input, plus the change the last bent frame's move made to ``layer_then``, its input (:meth:`deform.Move.carry`
+    with ``level`` in the hole), faded and moved on as the heights' (``fading``: :attr:`BentFrame.fading`)."""
+    _, move, alpha, step = fading
+    then = np.asarray(layer_then, np.float32)
+    change = move.carry(then, level) - then
+    return np.asarray(layer_now, np.float32) + np.float32(alpha) * _shifted(change, step)
 
 
 def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:

@@ -418,3 +418,18 @@ def test_a_dead_crest_let_go_of_in_follow_mode_moves_on_as_it_travelled():
     assert res.let_go == (7, 8, 9)
     peak = [int(np.argmax((res.heights[t] - heights[t]).mean(axis=0))) for t in range(6, 10)]
     assert np.all(np.diff(peak) == 1), peak  # the bent crest goes on a column a frame as it fades
+
+
+def test_a_dead_crest_let_go_of_fades_from_the_video_as_from_the_heights():
+    heights, sk = _dying_crest_sea()
+    c = np.arange(heights.shape[2])[None, None, :]
+    video = (0.2 + 0.7 * np.exp(-(((c - 40.0) / 2.0) ** 2)) * np.ones(heights.shape)).astype(np.float32)  # foam
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), frames=video,
+                              target=np.full(80, 52.0), skeleton_result=sk)
+    assert res.let_go == (7, 8, 9)
+    change = np.abs(res.video.astype(np.float32) - np.rint(video * 255)).max(axis=(1, 2))
+    # the foam moved onto the curve goes as the crest's height does, a quarter a frame, and is gone 4 frames on
+    # (before: the input's video from the first frame letting go, a step of the whole change)
+    assert np.all(np.diff(change[6:11]) < 0) and np.all(change[10:] == 0), change
+    steps = np.abs(np.diff(res.video.astype(np.float32), axis=0)[6:]).max(axis=(1, 2))
+    assert steps.max() <= 0.35 * change[6], (steps, change)
