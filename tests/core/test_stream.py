@@ -1,13 +1,17 @@
 """The streaming core: the same frames as the whole-sequence pipeline, from files read one frame at a time."""
 
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from swell_addon import pipeline, target
+from swell_addon import pipeline, skeleton, target
 from swell_addon.frames import DiskFrames, LazyFrames, exr_folder, npy_frames
 from swell_addon.heightfield import load_heights, save_exr_sequence
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import corpus_checks as cc  # noqa: E402
 
 
 def _arc(shape, column, amplitude=6):
@@ -55,10 +59,13 @@ def test_the_stream_reads_a_folder_of_exr_frames_and_an_npy_memory_map(small_sam
         np.testing.assert_array_equal(np.stack([got[i] for i in range(len(got))]), whole)
 
 
-def test_the_stream_keeps_a_coastal_runs_dry_land_and_bends_the_same_wave(tmp_path):
+def _coastal(frames):
     seq = load_heights(Path(__file__).resolve().parents[1] / "corpus" / "coastal_anuga.npz")
-    heights = seq.heights[:16]
-    land = seq.land if seq.land.ndim == 2 else seq.land[:16]
+    return seq.heights[:frames], (seq.land if seq.land.ndim == 2 else seq.land[:frames])
+
+
+def test_the_stream_keeps_a_coastal_runs_dry_land_and_bends_the_same_wave(tmp_path):
+    heights, land = _coastal(16)
     tgt = _arc(heights.shape[1:], 100.0, amplitude=3)
     params = pipeline.SwellParams(deform_frames=6)
     whole = pipeline.synthesize(heights, params, target=tgt, land=land)
@@ -66,6 +73,34 @@ def test_the_stream_keeps_a_coastal_runs_dry_land_and_bends_the_same_wave(tmp_pa
     res = pipeline.synthesize_stream(_Counted(heights), got.__setitem__, params, target=tgt, land=land)
     np.testing.assert_array_equal(np.stack([got[i] for i in range(16)]), whole.heights)
     assert res.moved == whole.moved
+
+
+def test_the_stream_follows_a_forked_crest_and_lets_go_of_a_dying_one_as_the_whole_pipeline_does(tmp_path,
+                                                                                                 monkeypatch):
+    heights, land = _coastal(20)
+    # a crest whose line swings to its fork's other branch and back (wave 12, frames 14 and 16) is kept on its
+    # own branch alike when the lines are kept per frame on disk
+    whole = skeleton.extract(heights, land=land)
+    with DiskFrames(heights.shape, np.int32, folder=tmp_path) as labels:
+        streamed = skeleton.extract(heights, land=land, labels_out=labels)
+        assert sorted(streamed.skeletons) == sorted(whole.skeletons)
+        for w, lines in whole.skeletons.items():
+            np.testing.assert_array_equal(np.asarray(streamed.skeletons[w]), lines)
+    with monkeypatch.context() as m:
+        m.setattr(skeleton, "keep_branches", lambda *args, **kwargs: None)
+        swung = skeleton.extract(heights, land=land).skeletons[12]
+    mended = np.flatnonzero(np.any(np.nan_to_num(np.abs(whole.skeletons[12] - swung)) > 0, axis=1))
+    assert mended.tolist() == [14, 16]
+    # the curve drawn along a crest that dies two frames after the bend (wave 8, last seen in frame 7): the
+    # stream lets go of it over the same frames, bit for bit
+    tgt = cc.target_for(whole.skeletons, 8)
+    params = pipeline.SwellParams(deform_frames=5)
+    res = pipeline.synthesize(heights, params, target=tgt, land=land)
+    assert res.moved == 8 and res.let_go == (8, 9, 10)
+    got = {}
+    stream = pipeline.synthesize_stream(_Counted(heights), got.__setitem__, params, target=tgt, land=land)
+    np.testing.assert_array_equal(np.stack([got[i] for i in range(len(heights))]), res.heights)
+    assert (stream.moved, stream.moved_frames) == (res.moved, res.moved_frames)
 
 
 def test_a_bad_frame_in_a_streamed_folder_names_the_file(small_sample, tmp_path):
@@ -121,9 +156,7 @@ def test_a_synthesis_keeping_its_sequences_on_files_gives_the_same_result_bit_fo
 
 def test_a_coastal_run_with_its_sequences_on_files_gives_the_same_result_bit_for_bit(tmp_path):
     """The same on water another program made (ANUGA's coastal run, a dry beach, many crests)."""
-    seq = load_heights(Path(__file__).resolve().parents[1] / "corpus" / "coastal_anuga.npz")
-    heights = seq.heights[:16]
-    land = seq.land if seq.land.ndim == 2 else seq.land[:16]
+    heights, land = _coastal(16)
     tgt = _arc(heights.shape[1:], 100.0, amplitude=3)
     params = pipeline.SwellParams(deform_frames=6, decay=pipeline.decay_mod.DecayParams(ratio=0.3))
     whole = pipeline.synthesize(heights, params, target=tgt, land=land)
