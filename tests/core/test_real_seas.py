@@ -337,6 +337,23 @@ def test_a_crest_keeps_its_id_when_a_piece_beside_it_merges_into_it():
     assert lab[1, 10, 30] not in (lab[0, 10, 50], lab[0, 45, 56])
 
 
+def test_a_short_piece_beside_a_long_crest_does_not_take_the_crests_continuation():
+    # frames 0-2: a 100-row crest and a 15-row piece 6 cells behind its lower end, both travelling a cell a
+    # frame; frame 3: the crest comes in two parts on its own line, the piece is gone (into the lower part)
+    rows, cols = 120, 100
+    masks = np.zeros((4, rows, cols), bool)
+    for t in range(3):
+        masks[t, 10:110, 57 - t : 64 - t] = True
+        masks[t, 95:110, 66 - t : 69 - t] = True
+    masks[3, 10:40, 54:61] = True
+    masks[3, 45:110, 54:61] = True
+    lab = skeleton.track(masks, gate=20.0)
+    crest, piece = lab[0, 50, 60], lab[0, 100, 67]
+    # the piece's cost counted as much as the crest's: leaving it unmatched at the gate cost more than giving
+    # the crest its upper part only, and the piece took the lower part (65 of the crest's 100 rows)
+    assert lab[3, 80, 57] == crest and lab[3, 20, 57] == crest, (crest, piece, lab[3, 80, 57], lab[3, 20, 57])
+
+
 def test_a_crest_that_dies_beside_another_is_not_followed_on_as_its_flank():
     # two crests 14 cells apart, both travelling one cell a frame; from frame 3 the right one has died and the
     # mask is one broad region round the left one: the right one's id must not go on as a strip of that flank
