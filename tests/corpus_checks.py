@@ -234,14 +234,36 @@ def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> li
     return [float(np.min(ratios)), float(np.median(ratios))] if ratios else [float("nan")] * 2
 
 
+def sea_figures(heights: np.ndarray, sk) -> dict:
+    """The figures of a sea that do not depend on the wave bent: how it is tracked, and every wave of the input
+    flattened, as a decay without a bend does (the worst frame's 99.9th-percentile |Laplacian|, the grid's
+    outermost cells left out, and frame-to-frame change over the input's)."""
+    from swell_addon import decay
+
+    n = heights.shape[0]
+    lens = [len(sk.frames_of(w)) for w in sk.skeletons]
+    figures = {"longest_track": int(max(lens) if lens else 0), "steady_crest_rows": steady_crest_rows(sk)}
+    figures["regions_per_frame"] = [int(v) for v in np.percentile([len(np.unique(f)) - 1 for f in sk.labels],
+                                                                   (0, 100))]
+    figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
+                                                                 (0, 100))]
+    flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, decay.DecayParams(ratio=0.0))
+                     for i in range(n)])
+    figures["decay_input_lap_spike"] = float(np.nanmax([roughness(heights[i], flat[i], edges=False)[1]
+                                                        for i in range(n)]))
+    figures["decay_input_step"] = float(max(frame_step(heights[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
+    return figures
+
+
 def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int | None = None, keep=None,
-             wave: int | None = None, skeleton_result=None):
+             wave: int | None = None, skeleton_result=None, sea: bool = True):
     """The whole check on one sea: bend its longest-lived large wave (or ``wave``) onto a curve, then decay it
     fully.
 
     Returns a dict of figures (see bench/corpus.py for what each means). ``keep``, a dict, receives the
     synthesis result and the curve (``"result"``, ``"target"``) when the run bent a wave. ``skeleton_result``:
-    the sea's :func:`swell_addon.skeleton.extract`, when already made.
+    the sea's :func:`swell_addon.skeleton.extract`, when already made. ``sea``: the figures that do not depend
+    on the wave bent too (:func:`sea_figures`).
     """
     from swell_addon import decay, pipeline, skeleton
     from swell_addon.errors import SwellInputError
@@ -250,22 +272,8 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     frames = deform_frames or min(12, n // 2)
     sk = skeleton_result if skeleton_result is not None else skeleton.extract(heights, video=video, land=land)
     wave = longest_lived(sk, frames) if wave is None else wave
-    figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)}
-    lens = [len(sk.frames_of(w)) for w in sk.skeletons]
-    figures["longest_track"] = int(max(lens) if lens else 0)
-    figures["steady_crest_rows"] = steady_crest_rows(sk)
-    figures["regions_per_frame"] = [int(v) for v in np.percentile([len(np.unique(f)) - 1 for f in sk.labels],
-                                                                   (0, 100))]
-    figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
-                                                                 (0, 100))]
-    # every wave of the input flattened, as a decay without a bend does: the worst frame's 99.9th-percentile
-    # |Laplacian| (the grid's outermost cells left out) and frame-to-frame change over the input's
-    flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, decay.DecayParams(ratio=0.0))
-                     for i in range(n)])
-    figures["decay_input_lap_spike"] = float(np.nanmax([roughness(heights[i], flat[i], edges=False)[1]
-                                                        for i in range(n)]))
-    figures["decay_input_step"] = float(max(frame_step(heights[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
-    del flat
+    figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)} | (sea_figures(heights, sk) if sea
+                                                                                else {})
     if wave == 0:
         return figures
     target = target_for(sk.skeletons, wave)
@@ -417,7 +425,7 @@ def every_wave(heights, land, most: int) -> dict:
     frames = min(12, heights.shape[0] // 2)
     per_wave = {}
     for w in long_lived_waves(sk, frames)[:most]:
-        f = run_case(heights, land=land, wave=w, skeleton_result=sk)
+        f = run_case(heights, land=land, wave=w, skeleton_result=sk, sea=False)
         per_wave[w] = {k: (f[k][1] if k == "crest_at_end_of_bend" else f[k]) if k in f else None
                        for k in WAVE_FIGURES} | ({"error": f["error"]} if "error" in f else {"moved": f["moved"]})
     out = {"waves": per_wave}
