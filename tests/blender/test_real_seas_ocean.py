@@ -93,8 +93,10 @@ def every_wave_figures(ocean_corpus):
 def test_every_crest_an_artist_could_pick_bends_without_tearing(every_wave_figures, case):
     # the other tests bend each sea's best-followed crest; here each of its long-lived crests (up to 8, on 60
     # rows or more) is bent in turn. JONSWAP 256²'s third spiked to 2.3x (a neighbour's cells left as specks
-    # in the fill) and TMA 144² turned 30° to 3.1x (the grid's side read as 0); where they land and their pops
-    # vary more from crest to crest (bench/RESULTS.md, twenty-first session)
+    # in the fill) and TMA 144² turned 30° to 3.1x (the grid's side read as 0); where they land varies more
+    # from crest to crest (bench/RESULTS.md, twenty-first session). Their pops after the bend are held to the
+    # best-followed crest's bounds: JONSWAP 256²'s second popped 4.0x where a short track beside it took its
+    # lower part, until the tracker summed its cost over crest rows (2.65x; twenty-second session)
     f = every_wave_figures[case]
     assert f["waves"], f
     for w, g in f["waves"].items():
@@ -102,6 +104,7 @@ def test_every_crest_an_artist_could_pick_bends_without_tearing(every_wave_figur
             assert "lost in frame" in g["error"], (w, g)
             continue
         assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
+        assert g["frame_step_after_bend"] <= (3.5 if case in OCEAN_DISPLACED else 3.0), (w, g)
 
 
 @pytest.mark.parametrize("case", SEAS)
