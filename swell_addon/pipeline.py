@@ -639,8 +639,9 @@ class BentFrame:
     pieces : tuple of int
         The ids of the parts that moved with it in this frame.
     fading : tuple or None
-        In a :func:`let_go` frame, ``(frames, move, alpha, step)``: how many frames after the last bent one it
-        is, that frame's move, and how faint and how far moved on its change is here (for :func:`faded_layer`).
+        In a :func:`let_go` frame, ``(frames, move, alpha, step, dry)``: how many frames after the last bent one
+        it is, that frame's move, how faint and how far moved on its change is here, and the frame's dry cells or
+        None (for :func:`faded_layer`).
     """
 
     heights: np.ndarray
@@ -1026,9 +1027,11 @@ def let_go(last: tuple, height: np.ndarray, frames: int, step: float, dry=None) 
     if dry is not None:
         mask &= ~dry
 
+    fading = (frames, bent.move, alpha, step, dry) if alpha > 0 else None
+
     def frame(out):
         return BentFrame(out, np.zeros((rows, cols), bool), mask, crest, False, {}, None,
-                         np.zeros((rows, cols), bool), fading=(frames, bent.move, alpha, step) if alpha > 0 else None)
+                         np.zeros((rows, cols), bool), fading=fading)
 
     if layers.box is None or alpha == 0:
         return frame(height.copy()), _Layers(height, None, np.zeros((0, 0), np.float32),
@@ -1050,10 +1053,14 @@ def faded_layer(layer_then: np.ndarray, layer_now: np.ndarray, level: float, fad
     """Another layer of a :func:`let_go` frame (the video's brightness, ``(H, W)``): ``layer_now``, this frame's
     input, plus the change the last bent frame's move made to ``layer_then``, its input (:meth:`deform.Move.carry`
     with ``level`` in the hole), faded and moved on as the heights' (``fading``: :attr:`BentFrame.fading`)."""
-    _, move, alpha, step = fading
+    _, move, alpha, step, dry = fading
     then = np.asarray(layer_then, np.float32)
     change = move.carry(then, level) - then
-    return np.asarray(layer_now, np.float32) + np.float32(alpha) * _shifted(change, step)
+    if step:  # linear, as the move carries the layer: a cubic's overshoot rings round sharp foam
+        change = deform.shift_rows(change, np.full(change.shape[0], -float(step)), cubic=False)
+    if dry is not None:
+        change[dry] = 0.0  # (as the heights' change: nothing of the crest is carried onto the beach)
+    return np.asarray(layer_now, np.float32) + np.float32(alpha) * change
 
 
 def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:

@@ -351,8 +351,9 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
 
     Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
     speed), then regions and predictions are paired by :func:`scipy.optimize.linear_sum_assignment` on the
-    crest lines' distance plus a penalty for the predicted rows a region leaves uncovered, each crest's counted
-    over its rows (a long crest's misfit weighs more than a short piece's); pairs farther apart
+    crest lines' distance plus a penalty for the predicted rows a region leaves uncovered, each pair's cost and
+    each prediction's price for staying unmatched multiplied by the predicted crest's rows (a long crest's misfit
+    weighs more than a short piece's); pairs farther apart
     than ``gate`` cells (half of it, at least 4, once a crest's own speed is known) are not the same crest. A
     crest that goes unseen (merged with a neighbour, broken up) keeps its id for ``max_gap`` frames; a part of
     a broken crest on rows its partner does not cover takes the same id. Ids of vanished waves are retired,
@@ -428,8 +429,10 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             # off, since leaving the piece unmatched cost more than moving the crest onto its own smaller part
             # (JONSWAP 256², the bent crest popped 4.0x the sea's own change as its rows sprang back)
             size = np.array([np.sum(np.isfinite(p)) for p in preds], np.float64)[:, None]
-            pairs = np.where(pairs < big, pairs * size, big)
-            alone = np.where(alone < big, alone * size, big)
+            # (a forbidden pair stays forbidden however long the crest: the diagonal of ``alone`` is finite, so
+            # there is always an assignment)
+            pairs = np.where(pairs < big, pairs * size, np.inf)
+            alone = np.where(alone < big, alone * size, np.inf)
             rows_i, cols_j = linear_sum_assignment(np.hstack([pairs, alone]))
             inside = cols_j < n
             rows_i, cols_j = rows_i[inside], cols_j[inside]

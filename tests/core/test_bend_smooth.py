@@ -413,11 +413,17 @@ def test_a_dead_crest_let_go_of_in_follow_mode_moves_on_as_it_travelled():
         labels[t, :, 26 + t : 35 + t] = 1
         lines[1][t] = 30.0 + t
     sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
-    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2, mode="follow"),
+    foam = (0.2 + 0.7 * np.exp(-(((c[None] - 30.0 - np.arange(frames)[:, None, None]) / 2.0) ** 2))
+            * np.ones(heights.shape)).astype(np.float32)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2, mode="follow"), frames=foam,
                               target=np.full(rows, 40.0), skeleton_result=sk)
     assert res.let_go == (7, 8, 9)
     peak = [int(np.argmax((res.heights[t] - heights[t]).mean(axis=0))) for t in range(6, 10)]
     assert np.all(np.diff(peak) == 1), peak  # the bent crest goes on a column a frame as it fades
+    # and so does the foam it carried, shifted linearly (as the move carries it: no ring round its edge)
+    lit = res.video.astype(np.float32) - np.rint(foam * 255)
+    moved = [int(np.argmax(lit[t].mean(axis=0))) for t in range(6, 10)]
+    assert np.all(np.diff(moved) == 1) and np.all(np.diff(lit[6:10].max(axis=(1, 2))) < 0), (moved, lit.max((1, 2)))
 
 
 def test_a_dead_crest_let_go_of_fades_from_the_video_as_from_the_heights():
