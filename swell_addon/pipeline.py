@@ -1017,23 +1017,22 @@ def let_go(last: tuple, height: np.ndarray, frames: int, step: float, dry=None) 
     The change is added as it was: what the last frame hid is not taken over this frame's input, as
     :func:`eased` takes it, since the crest it hid is gone; blending the two surfaces there made the changed
     cells 1.33x as rough as the input's on TMA 144², against 1.0x this way."""
+    if not 1 <= frames <= LET_GO:
+        raise ValueError(f"a crest is let go of over frames 1 to {LET_GO} after the last bent one, not {frames}")
     bent, layers = last
     height = np.asarray(height, np.float32)
     rows, cols = height.shape
-    alpha = np.float32(max(0.0, 1.0 - frames / (LET_GO + 1)))
+    alpha = np.float32(1.0 - frames / (LET_GO + 1))
     shift = int(round(step))
-    mask = skeleton.shift_columns(bent.wave_mask, shift) if alpha > 0 else np.zeros((rows, cols), bool)
-    crest = bent.crest + shift if alpha > 0 else np.full(rows, np.nan)
+    mask = skeleton.shift_columns(bent.wave_mask, shift)
     if dry is not None:
         mask &= ~dry
 
-    fading = (frames, bent.move, alpha, step, dry) if alpha > 0 else None
-
     def frame(out):
-        return BentFrame(out, np.zeros((rows, cols), bool), mask, crest, False, {}, None,
-                         np.zeros((rows, cols), bool), fading=fading)
+        return BentFrame(out, np.zeros((rows, cols), bool), mask, bent.crest + shift, False, {}, None,
+                         np.zeros((rows, cols), bool), fading=(frames, bent.move, alpha, step, dry))
 
-    if layers.box is None or alpha == 0:
+    if layers.box is None:
         return frame(height.copy()), _Layers(height, None, np.zeros((0, 0), np.float32),
                                              np.zeros((0, 0), np.float32), dry)
     r0, r1, c0, c1 = layers.box
@@ -1055,9 +1054,8 @@ def faded_layer(layer_then: np.ndarray, layer_now: np.ndarray, level: float, fad
     with ``level`` in the hole), faded and moved on as the heights' (``fading``: :attr:`BentFrame.fading`)."""
     _, move, alpha, step, dry = fading
     then = np.asarray(layer_then, np.float32)
-    change = move.carry(then, level) - then
-    if step:  # linear, as the move carries the layer: a cubic's overshoot rings round sharp foam
-        change = deform.shift_rows(change, np.full(change.shape[0], -float(step)), cubic=False)
+    # linear, as the move carries the layer: a cubic's overshoot rings round sharp foam
+    change = _shifted(move.carry(then, level) - then, step, cubic=False)
     if dry is not None:
         change[dry] = 0.0  # (as the heights' change: nothing of the crest is carried onto the beach)
     return np.asarray(layer_now, np.float32) + np.float32(alpha) * change
@@ -1114,10 +1112,10 @@ def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
     return replace(f, heights=out)
 
 
-def _shifted(field: np.ndarray, step: float) -> np.ndarray:
+def _shifted(field: np.ndarray, step: float, *, cubic: bool = True) -> np.ndarray:
     """``field`` moved ``step`` columns along its rows (towards higher columns), 0 where it comes in from off
-    the grid."""
-    return field if step == 0 else deform.shift_rows(field, np.full(field.shape[0], -float(step)))
+    the grid; ``cubic``: Keys-cubic samples, else linear."""
+    return field if step == 0 else deform.shift_rows(field, np.full(field.shape[0], -float(step)), cubic=cubic)
 
 
 def _travel(lines, i: int, j: int) -> float:
