@@ -48,6 +48,7 @@ from corpus_checks import (  # noqa: E402
     ensure_corpus,
     every_wave,
     load_video,
+    rotated,
     run_case,
 )
 
@@ -100,14 +101,6 @@ def foam_picture(cases, out_dir: Path, frames=(10, 20, -1)):
     width = max(r.shape[1] for r in rows)
     pic = np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0)), constant_values=255) for r in rows])
     Image.fromarray(pic).save(out_dir / "foam_corpus.png", optimize=True)
-
-
-def rotated(heights: np.ndarray, degrees: float) -> np.ndarray:
-    """``(T, H, W)`` heights with each frame turned about its centre (an Ocean bake tiles, so it wraps)."""
-    from scipy import ndimage as ndi
-
-    return np.stack([ndi.rotate(f, degrees, reshape=False, order=3, mode="grid-wrap") for f in heights]).astype(
-        np.float32)
 
 
 def main(argv=None) -> int:

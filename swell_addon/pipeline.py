@@ -715,6 +715,12 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
 # diagonal fold on the render (spike 1.48x -> 1.96x, up to 2.0x with its frames' gray levels jittered by one);
 # the TMA 144² render's crest top (0.48 shared, 0.88 of the rest) popped 12.3x moved with it
 PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.15, 0.5
+# a part that, over its life, drifts off the crest by more than PIECE_DRIFT cells a frame on average is not one of
+# its pieces (drifts_off). Parts of the corpus: the TMA 256² render's, which goes on with the crest, 0.24 a frame;
+# a bent JONSWAP crest's at 45°, 0.73 and 1.1 (landing the crest needs them); a hook at a PM crest's end that runs
+# off the other way, 1.7; 4 cells in all, however long the part lives, dropped the JONSWAP ones (the crest on 9%
+# of the curve's rows when the bend completes, against 63%)
+PIECE_DRIFT, PIECE_JUMP = 1.5, 6.0
 
 
 def with_pieces(own, pieces: dict, skeletons: dict) -> np.ndarray:
@@ -753,9 +759,34 @@ def broken_off(sk: skeleton.SkeletonResult, wave: int) -> dict:
         lab = np.asarray(sk.labels[t])
         rest = int(np.sum(lab == wave))
         for p in born[t]:
-            if _is_a_piece(lab == p, np.asarray(sk.skeletons[p][t], np.float64), was, prev + step, now, rest):
+            if (_is_a_piece(lab == p, np.asarray(sk.skeletons[p][t], np.float64), was, prev + step, now, rest)
+                    and not drifts_off(own, sk.skeletons[p], t)):
                 pieces[p] = t
     return pieces
+
+
+def drifts_off(own, part, born: int) -> bool:
+    """Whether a part that broke off a crest in frame ``born`` goes its own way: its travel less the crest's,
+    frame by frame over its life, comes to more than ``PIECE_DRIFT`` cells a frame (over at least 3 frames).
+    ``own``, ``part``: ``(T, H)`` crest lines, NaN where there is none.
+
+    Such a part is another crest that touched this one (a hook at a short crest's end that runs off the other
+    way, PM 196² turned 30°: 11.9 cells in 7 frames). Moved with the crest, it was held on the curve with it, and
+    the rows between the two sheared the water at the offsets' limit, 1.25 cells a row (the changed cells' mean
+    |Laplacian| 1.74x the input's; 1.46x left to the sea). A bending crest's parts drift more slowly. A step of
+    more than ``PIECE_JUMP`` cells is an id that jumped to another crest, not travel (JONSWAP 256² turned 45°:
+    the crest's id 36 cells on in one frame, its parts the crest's continuation), and a frame where either has
+    no row of the frame before is not counted (a part that outlives the crest goes on with its own travel).
+    """
+    drift, frames = 0.0, 0
+    for t in range(born + 1, len(part)):
+        if not np.isfinite(part[t]).any():
+            break
+        mine, theirs = decay_mod.crest_travel(own, t - 1, t), decay_mod.crest_travel(part, t - 1, t)
+        if mine is None or theirs is None or max(abs(mine), abs(theirs)) > PIECE_JUMP:
+            continue
+        drift, frames = drift + theirs - mine, frames + 1
+    return frames >= 3 and abs(drift) > PIECE_DRIFT * frames
 
 
 def _is_a_piece(cells, line, was, ahead, now, rest) -> bool:

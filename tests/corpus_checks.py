@@ -414,6 +414,12 @@ WAVE_FIGURES = ("crest_at_end_of_bend", "crest_within_3_own_rows", "lap_mean_max
                 "frame_step_after_bend")
 
 
+def rotated(heights: np.ndarray, degrees: float) -> np.ndarray:
+    """``(T, H, W)`` heights with each frame turned about its centre (an Ocean bake tiles, so it wraps)."""
+    return np.stack([ndi.rotate(f, degrees, reshape=False, order=3, mode="grid-wrap") for f in heights]).astype(
+        np.float32)
+
+
 def every_wave(heights, land, most: int) -> dict:
     """Up to ``most`` of the sea's long-lived crests bent in turn: per wave its figures, then their mean and
     worst (the lowest shares, the highest roughness and pop). Each wave's curve is drawn near it

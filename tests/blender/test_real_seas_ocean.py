@@ -18,6 +18,7 @@ from corpus_checks import (
     ensure_corpus,
     every_wave,
     load_video,
+    rotated,
     run_case,
 )
 
@@ -105,6 +106,27 @@ def test_every_crest_an_artist_could_pick_bends_without_tearing(every_wave_figur
             continue
         assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
         assert g["frame_step_after_bend"] <= (3.5 if case in OCEAN_DISPLACED else 3.0), (w, g)
+
+
+@pytest.fixture(scope="session")
+def turned_wave_figures(ocean_corpus):
+    return {case: every_wave(rotated(np.load(ocean_corpus / case / "heights.npz")["heights"], 30.0), None, 8)
+            for case in OCEAN_CASES}
+
+
+@pytest.mark.parametrize("case", OCEAN_CASES)
+def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wave_figures, case):
+    # each frame of the bake turned 30° (its own wrap): the crests cross the rows at a slant. PM 196²'s and
+    # JONSWAP 256²'s worst crests' means were 1.74x and 1.61x, where a part that had broken off the crest and
+    # ran off its own way was held on the curve with it, shearing the rows between (pipeline.drifts_off; 1.46x
+    # and 1.18x now). Pops are not held here: TMA 256²'s reaches 5.0x, where two crests cross in an X
+    f = turned_wave_figures[case]
+    assert f["waves"], f
+    for w, g in f["waves"].items():
+        if "error" in g:
+            assert "lost in frame" in g["error"], (w, g)
+            continue
+        assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
 
 
 @pytest.mark.parametrize("case", SEAS)

@@ -297,6 +297,47 @@ def test_a_part_broken_off_the_crest_goes_on_moving_with_it():
     assert np.isnan(res.out_skeletons[2][5:]).all() and np.isfinite(sk.skeletons[2][5:]).any()  # (input kept)
 
 
+def _hooked_crest_sea(drift, *, frames=12, rows=80, cols=120, born=5):
+    """One straight crest at column 40 whose first 24 rows break off in frame ``born`` as a wave of their own
+    (id 2) that then runs off at ``drift`` columns a frame while the rest stays: a crest that touched another."""
+    rng = np.random.default_rng(11)
+    c = np.arange(cols)[None, :]
+    part_col = 40.0 + drift * np.maximum(np.arange(frames) - born, 0)
+    heights = np.empty((frames, rows, cols), np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    lines = {w: np.full((frames, rows), np.nan) for w in (1, 2)}
+    for t in range(frames):
+        col = np.where(np.arange(rows) < 24, part_col[t], 40.0)[:, None]
+        heights[t] = np.exp(-(((c - col) / 4.0) ** 2)) + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+        labels[t][np.abs(c - col) <= 4] = 1
+        lines[1][t] = col[:, 0]
+        if t >= born:
+            labels[t, :24][labels[t, :24] == 1] = 2
+            lines[2][t, :24] = part_col[t]
+            lines[1][t, :24] = np.nan
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+
+
+def test_a_part_that_runs_off_its_own_way_is_not_a_piece_of_the_crest():
+    # a part that keeps with the crest, give or take a bend (half a cell a frame), is one of its pieces
+    assert pipeline.broken_off(_hooked_crest_sea(0.5)[1], 1) == {2: 5}
+    # one that runs off at 2.5 cells a frame is another crest that touched it
+    assert pipeline.broken_off(_hooked_crest_sea(2.5)[1], 1) == {}
+
+
+def test_a_crest_that_touched_the_moved_one_and_runs_off_is_left_to_the_sea():
+    heights, sk = _hooked_crest_sea(2.5)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), target=np.full(heights.shape[1], 52.0),
+                              skeleton_result=sk)
+    peak = res.heights[:, :, 20:90].argmax(axis=2) + 20  # each row's crest column, frame by frame
+    where_the_sea_has_it = (40.0 + 2.5 * (np.arange(heights.shape[0]) - 5))[7:, None]
+    # before, it was dragged onto the curve (column 52) for the rest of the shot
+    assert np.all(np.abs(peak[7:, :16] - where_the_sea_has_it) <= 1), peak[7:, :16]
+    # and the moved crest's rows next to it are on the curve: holding both, the offsets' shear limit pulled them
+    # up to 7 cells off it as the two drew apart
+    assert np.all(np.abs(peak[7:, 24:] - 52) <= 1), peak[7:, 24:]
+
+
 def test_in_follow_mode_a_part_that_outlives_its_crest_goes_on_travelling():
     frames, rows, cols = 10, 80, 100
     rng = np.random.default_rng(4)
