@@ -45,6 +45,7 @@ from corpus_checks import (  # noqa: E402
     COASTAL,
     OCEAN_CASES,
     OCEAN_DISPLACED,
+    OCEAN_HELD_OUT,
     ensure_corpus,
     every_wave,
     load_video,
@@ -126,6 +127,11 @@ def main(argv=None) -> int:
             continue
         cases.append((case, h, None, None))
         cases.append((case + "_video", h, None, load_video(folder / "frames")))
+    if not args.displaced and args.turned is None:  # the held-out confused sea, its heights (its render's too)
+        held = ensure_corpus(ROOT / "build" / "corpus", OCEAN_HELD_OUT)
+        for case in OCEAN_HELD_OUT:
+            h = np.load(held / case / "heights.npz")["heights"]
+            cases += [(case, h, None, None), (case + "_video", h, None, load_video(held / case / "frames"))]
     out = {}
     if args.waves:
         for name, h, land, video in cases:

@@ -573,11 +573,12 @@ def _default_gate(lines: np.ndarray) -> float:
     return float(max(4.0, 0.5 * np.median(np.diff(centres))))
 
 
-def longest_path(skel: np.ndarray) -> np.ndarray:
+def longest_path(skel: np.ndarray, *, along: float | None = None) -> np.ndarray:
     """The pixels of the longest path through a thinned mask, ``(N, 2)`` int (row, col), in path order.
 
     The skeleton is treated as a graph (8-neighbours, diagonal steps √2 long); its longest shortest path (two
-    sweeps of Dijkstra, exact on trees) drops every side branch.
+    sweeps of Dijkstra, exact on trees) drops every side branch. With ``along``, a path's length is the rows
+    it crosses instead, each step within a row counting ``along``.
     """
     rr, cc = np.nonzero(skel)
     n = rr.size
@@ -587,7 +588,8 @@ def longest_path(skel: np.ndarray) -> np.ndarray:
     index[rr, cc] = np.arange(n)
     src, dst, wgt = [], [], []
     rows, cols = skel.shape
-    for dr, dc, w in ((0, 1, 1.0), (1, -1, 2**0.5), (1, 0, 1.0), (1, 1, 2**0.5)):
+    diagonal = 2**0.5 if along is None else 1.0
+    for dr, dc, w in ((0, 1, 1.0 if along is None else along), (1, -1, diagonal), (1, 0, 1.0), (1, 1, diagonal)):
         r2, c2 = rr + dr, cc + dc
         ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
         j = np.full(n, -1)
@@ -641,6 +643,29 @@ def skeleton_columns(
     return smooth_along_rows(_thinned_columns(region, height, search), sigma=smooth)
 
 
+# (_path_across_rows) a longest path with more than ALONG_SHARE of its steps along a row runs along the rows: a
+# digital line leaning L cells a row takes (L - 1) / L of its steps along them, so 0.25 is a lean of 1.33 (53°
+# from the columns), past the steepest crest a bend takes (travel within 50° of x: 1.19 a row, 0.16). The path
+# across the rows instead counts a step along a row as ALONG_A_ROW of one across.
+ALONG_SHARE, ALONG_A_ROW = 0.25, 0.1
+
+
+def _path_across_rows(skel: np.ndarray) -> np.ndarray:
+    """The thinned mask's longest path (:func:`longest_path`), or, where that runs along the rows, the path
+    across the most rows if it crosses more of them.
+
+    A bend moves rows, so a crest line is a path across them: where two crests cross in an X, the longest path
+    swapped from frame to frame between an arm across the rows and one along them (Phillips 144² at wave
+    alignment 0: the crest line jumped, and the moved water popped 7.7x the input's change). The distinct rows
+    each path covers decide, since counted along a path, a side branch it doubles back down counts twice.
+    """
+    path = longest_path(skel)
+    if path.shape[0] < 3 or np.mean(np.diff(path[:, 0]) == 0) <= ALONG_SHARE:
+        return path
+    across = longest_path(skel, along=ALONG_A_ROW)
+    return across if np.unique(across[:, 0]).size > np.unique(path[:, 0]).size else path
+
+
 def _thinned_columns(region, height, search):
     """One connected region's crest column per row: thinned, longest path, gaps filled, refined to the ridge."""
     rows, cols = region.shape
@@ -650,7 +675,7 @@ def _thinned_columns(region, height, search):
     r0, r1 = np.flatnonzero(region.any(axis=1))[[0, -1]]
     c0, c1 = np.flatnonzero(region.any(axis=0))[[0, -1]]
     box = region[r0 : r1 + 1, c0 : c1 + 1]
-    path = longest_path(morphology.skeletonize(box))
+    path = _path_across_rows(morphology.skeletonize(box))
     if path.size == 0:
         return out
     sums = np.bincount(path[:, 0], weights=path[:, 1], minlength=box.shape[0])

@@ -15,7 +15,8 @@ modifier shows, its points moved sideways as well as up and resampled onto the g
 ``OUT_DIR/<case>/frames/frame_0001.png`` … (8-bit gray, image row 0 = grid row 0) and ``foam.npy``.
 The cases cover four spectra, three choppiness settings and three resolutions (the modifier's ``resolution``
 12 → 144², 14 → 196², 16 → 256² cells); ``pm_196_chop10`` (Pierson–Moskowitz) was held out while the code was
-tuned on the others. Its wind is 4 m/s: at 11 m/s the spectrum's peak wavelength, about 0.83 U² m (100 m), is
+tuned on the others, and ``phillips_144_confused`` (the modifier's default wave alignment, 0: waves from every
+direction) after that. Its wind is 4 m/s: at 11 m/s the spectrum's peak wavelength, about 0.83 U² m (100 m), is
 twice the bake's 50 m, and one crest fills the grid. The case ``coastal_anuga`` renders the committed coastal
 run the same way (no foam), with its heights and dry land copied beside the frames. Everything is seeded: the
 same wheel gives the same files.
@@ -45,6 +46,9 @@ CASES = {
                            wave_alignment=0.6, depth=12.0, random_seed=2),
     "pm_196_chop10": dict(spectrum="PIERSON_MOSKOWITZ", resolution=14, choppiness=1.0, wind_velocity=4.0,
                           wave_alignment=0.75, random_seed=7),
+    # the modifier's default wave alignment, 0: waves from every direction, crests that cross in X's
+    "phillips_144_confused": dict(spectrum="PHILLIPS", resolution=12, choppiness=1.0, wind_velocity=12.0,
+                                  wave_alignment=0.0, random_seed=21),
 }
 COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
               bake_foam_fade=0.9)

@@ -13,6 +13,7 @@ import pytest
 from corpus_checks import (
     OCEAN_CASES,
     OCEAN_DISPLACED,
+    OCEAN_HELD_OUT,
     ROOT,
     crest_distances,
     ensure_corpus,
@@ -127,6 +128,27 @@ def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wav
             assert "lost in frame" in g["error"], (w, g)
             continue
         assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
+
+
+@pytest.fixture(scope="session")
+def held_out_figures():
+    folder = ensure_corpus(CORPUS, OCEAN_HELD_OUT)
+    return {case: run_case(np.load(folder / case / "heights.npz")["heights"]) for case in OCEAN_HELD_OUT}
+
+
+@pytest.mark.parametrize("case", OCEAN_HELD_OUT)
+def test_a_confused_sea_whose_crests_cross_bends_its_crest_onto_the_curve_without_a_pop(held_out_figures, case):
+    # the Ocean modifier's default wave alignment: where two crests crossed in an X, the crest line swapped from
+    # the arm across the rows to one along them from frame to frame, and the bend sheared the moved water into
+    # streaks along the rows: a pop of 7.7x after the bend, the crest within 3 cells on 62% of the curve's rows
+    # when the bend completes (now the arm across the rows, skeleton._path_across_rows: 1.6x, 90%)
+    f = held_out_figures[case]
+    assert f["moved"] > 0 and f["moved_frames"] >= 12, f
+    assert f["crest_at_end_of_bend"][1] >= 0.8 and f["crest_within_3_own_rows"] >= 0.7, f
+    assert f["frame_step_after_bend"] <= 3.0, f
+    assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
+    assert f["decay_crest_prominence"] <= 0.2 and 0.7 <= f["decay_texture_kept"] <= 1.5, f
+    assert f["decay_every_lap_spike"] <= 2.0 and f["decay_every_step"] <= 3.0, f
 
 
 @pytest.mark.parametrize("case", SEAS)

@@ -81,6 +81,18 @@ def test_longest_path_drops_a_side_branch():
     assert len(path) == 9 and set(path[:, 1]) == {4}
 
 
+def test_where_two_crests_cross_in_an_x_the_crest_line_is_the_arm_across_the_rows():
+    rows, cols = 100, 220
+    r, c = np.arange(rows)[:, None], np.arange(cols)[None, :]
+    across = np.abs(c - (100 + 0.3 * r)) <= 2  # a crest across the rows, leaning 0.3 cells a row
+    along = (np.abs(c - (115 + 3.0 * (r - 50))) <= 6) & (np.abs(r - 50) <= 30)  # one along them, 3 a row
+    line = sk.skeleton_columns(across | along)
+    # the longest path runs along the other arm (61 rows, 2/3 of its steps along a row): the crest line was
+    # there, and on a confused sea it swapped arms from frame to frame (the bend popped 7.7x)
+    assert np.isfinite(line).sum() >= 95
+    assert np.nanmax(np.abs(line - (100 + 0.3 * np.arange(rows)))) <= 1.5
+
+
 def test_track_gives_a_new_id_to_a_new_wave():
     m = np.zeros((2, 20, 20), bool)
     m[:, 2:18, 3:5] = True
