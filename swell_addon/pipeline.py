@@ -718,8 +718,9 @@ PIECE_SHARE, PIECE_REACH, PIECE_OVERLAP, PIECE_SIZE = 0.5, 4.0, 0.15, 0.5
 # a part that, over its life, drifts off the crest by more than PIECE_DRIFT cells a frame on average is not one of
 # its pieces (drifts_off). Parts of the corpus: the TMA 256² render's, which goes on with the crest, 0.24 a frame;
 # a bent JONSWAP crest's at 45°, 0.73 and 1.1 (landing the crest needs them); a hook at a PM crest's end that runs
-# off the other way, 1.7; 4 cells in all, however long the part lives, dropped the JONSWAP ones (the crest on 9%
-# of the curve's rows when the bend completes, against 63%)
+# off the other way, 1.7; 4 cells in all, however long the part lives, dropped the JONSWAP 45° ones (the crest on
+# 9% of the curve's rows when the bend completes, against 63%). A step of more than PIECE_JUMP cells is an id that
+# jumped to another crest, not travel
 PIECE_DRIFT, PIECE_JUMP = 1.5, 6.0
 
 
@@ -776,12 +777,11 @@ def drifts_off(own, part, born: int) -> bool:
     |Laplacian| 1.74x the input's; 1.46x left to the sea). A bending crest's parts drift more slowly. A step of
     more than ``PIECE_JUMP`` cells is an id that jumped to another crest, not travel (JONSWAP 256² turned 45°:
     the crest's id 36 cells on in one frame, its parts the crest's continuation), and a frame where either has
-    no row of the frame before is not counted (a part that outlives the crest goes on with its own travel).
+    no row in common with the frame before is not counted (a part that outlives the crest goes on with its own
+    travel; a part gone for a frame is measured again when it is back).
     """
     drift, frames = 0.0, 0
     for t in range(born + 1, len(part)):
-        if not np.isfinite(part[t]).any():
-            break
         mine, theirs = decay_mod.crest_travel(own, t - 1, t), decay_mod.crest_travel(part, t - 1, t)
         if mine is None or theirs is None or max(abs(mine), abs(theirs)) > PIECE_JUMP:
             continue

@@ -578,8 +578,10 @@ def longest_path(skel: np.ndarray, *, along: float | None = None) -> np.ndarray:
 
     The skeleton is treated as a graph (8-neighbours, diagonal steps √2 long); its longest shortest path (two
     sweeps of Dijkstra, exact on trees) drops every side branch. With ``along``, a path's length is the rows
-    it crosses instead, each step within a row counting ``along``.
+    it crosses instead, each step within a row counting ``along`` (> 0) of one.
     """
+    if along is not None and not along > 0:
+        raise ValueError(f"along must be > 0 (a step along a row has a length), got {along!r}")
     rr, cc = np.nonzero(skel)
     n = rr.size
     if n <= 2:

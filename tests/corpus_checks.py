@@ -18,8 +18,8 @@ OCEAN_CASES = ("phillips_144_chop05", "jonswap_256_chop15", "tma_144_chop15", "t
 # the same bakes as the surface the modifier shows, moved sideways by their choppiness (tools/ocean_corpus.py):
 # the reconstruction and the synthesis are tested on them too (test_real_seas_ocean.py, its bounds)
 OCEAN_DISPLACED = tuple(case + "_displaced" for case in OCEAN_CASES)
-# held out from the code's tuning, and tested in heights mode alone: the Ocean modifier's default wave alignment
-# (0, waves from every direction: crests that cross in X's), its render mostly foam
+# held out until the twenty-third session (then mended on it), tested in heights mode alone: the Ocean modifier's
+# default wave alignment (0, waves from every direction: crests that cross in X's), its render mostly foam
 OCEAN_HELD_OUT = ("phillips_144_confused",)
 
 

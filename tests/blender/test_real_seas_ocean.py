@@ -120,7 +120,8 @@ def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wav
     # each frame of the bake turned 30° (its own wrap): the crests cross the rows at a slant. PM 196²'s and
     # JONSWAP 256²'s worst crests' means were 1.74x and 1.61x, where a part that had broken off the crest and
     # ran off its own way was held on the curve with it, shearing the rows between (pipeline.drifts_off; 1.46x
-    # and 1.18x now). Pops are not held here: TMA 256²'s reaches 5.0x, where two crests cross in an X
+    # and 1.18x now). The pops after the bend are held as the plain seas' are, but TMA 256²'s, which reaches
+    # 5.0x where two crests cross in an X and another id goes on with the lower part (the others' 2.0-2.7x)
     f = turned_wave_figures[case]
     assert f["waves"], f
     for w, g in f["waves"].items():
@@ -128,6 +129,8 @@ def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wav
             assert "lost in frame" in g["error"], (w, g)
             continue
         assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
+        if case != "tma_256_chop05":
+            assert g["frame_step_after_bend"] <= 3.0, (w, g)
 
 
 @pytest.fixture(scope="session")

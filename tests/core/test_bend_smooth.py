@@ -297,12 +297,15 @@ def test_a_part_broken_off_the_crest_goes_on_moving_with_it():
     assert np.isnan(res.out_skeletons[2][5:]).all() and np.isfinite(sk.skeletons[2][5:]).any()  # (input kept)
 
 
-def _hooked_crest_sea(drift, *, frames=12, rows=80, cols=120, born=5):
+def _hooked_crest_sea(drift, *, frames=12, rows=80, cols=120, born=5, jump_at=None):
     """One straight crest at column 40 whose first 24 rows break off in frame ``born`` as a wave of their own
-    (id 2) that then runs off at ``drift`` columns a frame while the rest stays: a crest that touched another."""
+    (id 2) that then runs off at ``drift`` columns a frame while the rest stays: a crest that touched another.
+    ``jump_at``: the part's line is 36 columns on from that frame (its id gone on with another crest)."""
     rng = np.random.default_rng(11)
     c = np.arange(cols)[None, :]
     part_col = 40.0 + drift * np.maximum(np.arange(frames) - born, 0)
+    if jump_at is not None:
+        part_col[jump_at:] += 36.0
     heights = np.empty((frames, rows, cols), np.float32)
     labels = np.zeros(heights.shape, np.int32)
     lines = {w: np.full((frames, rows), np.nan) for w in (1, 2)}
@@ -323,6 +326,9 @@ def test_a_part_that_runs_off_its_own_way_is_not_a_piece_of_the_crest():
     assert pipeline.broken_off(_hooked_crest_sea(0.5)[1], 1) == {2: 5}
     # one that runs off at 2.5 cells a frame is another crest that touched it
     assert pipeline.broken_off(_hooked_crest_sea(2.5)[1], 1) == {}
+    # a jump of its line is its id gone on with another crest, not its travel; and two frames do not tell
+    assert pipeline.broken_off(_hooked_crest_sea(0.5, jump_at=8)[1], 1) == {2: 5}
+    assert pipeline.broken_off(_hooked_crest_sea(2.5, frames=8)[1], 1) == {2: 5}
 
 
 def test_a_crest_that_touched_the_moved_one_and_runs_off_is_left_to_the_sea():
