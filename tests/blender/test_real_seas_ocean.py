@@ -99,14 +99,19 @@ def test_every_crest_an_artist_could_pick_bends_without_tearing(every_wave_figur
     # from crest to crest (bench/RESULTS.md, twenty-first session). Their pops after the bend are held to the
     # best-followed crest's bounds: JONSWAP 256²'s second popped 4.0x where a short track beside it took its
     # lower part, until the tracker summed its cost over crest rows (2.65x; twenty-second session)
-    f = every_wave_figures[case]
+    _every_crest_bends_without_tearing(every_wave_figures[case], pop=3.5 if case in OCEAN_DISPLACED else 3.0)
+
+
+def _every_crest_bends_without_tearing(f, *, pop):
+    """Each crest :func:`every_wave` bent: within both roughness bounds and, where ``pop`` is given, its worst
+    pop after the bend at most ``pop``; a crest it could not bend was refused as lost, never bent wrongly."""
     assert f["waves"], f
     for w, g in f["waves"].items():
         if "error" in g:
             assert "lost in frame" in g["error"], (w, g)
             continue
         assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
-        assert g["frame_step_after_bend"] <= (3.5 if case in OCEAN_DISPLACED else 3.0), (w, g)
+        assert pop is None or g["frame_step_after_bend"] <= pop, (w, g)
 
 
 @pytest.fixture(scope="session")
@@ -122,15 +127,7 @@ def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wav
     # ran off its own way was held on the curve with it, shearing the rows between (pipeline.drifts_off; 1.46x
     # and 1.18x now). The pops after the bend are held as the plain seas' are, but TMA 256²'s, which reaches
     # 5.0x where two crests cross in an X and another id goes on with the lower part (the others' 2.0-2.7x)
-    f = turned_wave_figures[case]
-    assert f["waves"], f
-    for w, g in f["waves"].items():
-        if "error" in g:
-            assert "lost in frame" in g["error"], (w, g)
-            continue
-        assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
-        if case != "tma_256_chop05":
-            assert g["frame_step_after_bend"] <= 3.0, (w, g)
+    _every_crest_bends_without_tearing(turned_wave_figures[case], pop=None if case == "tma_256_chop05" else 3.0)
 
 
 @pytest.fixture(scope="session")
