@@ -414,25 +414,23 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             # of the pieces a crest may continue as, the one that covers more of its rows wins: a perfect match on a
             # short broken-off end would otherwise take the id and leave the rest of the crest a new wave
             covered = np.array([[_coverage(p, lines[j]) for j in range(1, n + 1)] for p in preds])
-            big = 1e6
-            pairs = np.where(cost <= limit, cost + 0.5 * limit * (1 - covered), big)
+            pairs = np.where(cost <= limit, cost + 0.5 * limit * (1 - covered), np.inf)
             # a prediction may also stay unmatched, at the price of a pair at the gate with its best coverage: made
             # to match as many as it could, the assignment gave a crest's id to a branch of it 27 cells off so that
             # a small piece's prediction could take the crest itself (a Pierson-Moskowitz bake, 196², whose
             # spectral spacing reads 98 cells)
             admissible = np.where(cost <= limit, covered, 0.0)
             best = admissible.max(axis=1) if n else np.zeros(len(preds))
-            alone = np.full((len(preds), len(preds)), big)
+            alone = np.full((len(preds), len(preds)), np.inf)
             np.fill_diagonal(alone, limit + 0.5 * limit * (1 - best))
             # each crest's cost counts once per row it has: what is minimised is the misfit summed over crest rows.
             # Counted once per crest, a 42-row piece 5.5 cells off took a 144-row crest's continuation 0.5 cells
             # off, since leaving the piece unmatched cost more than moving the crest onto its own smaller part
-            # (JONSWAP 256², the bent crest popped 4.0x the sea's own change as its rows sprang back)
-            size = np.array([np.sum(np.isfinite(p)) for p in preds], np.float64)[:, None]
-            # (a forbidden pair stays forbidden however long the crest: the diagonal of ``alone`` is finite, so
-            # there is always an assignment)
-            pairs = np.where(pairs < big, pairs * size, np.inf)
-            alone = np.where(alone < big, alone * size, np.inf)
+            # (JONSWAP 256², the bent crest popped 4.0x the sea's own change as its rows sprang back). A forbidden
+            # pair (inf) stays forbidden however long the crest; the diagonal of ``alone`` is finite, so there is
+            # always an assignment
+            size = np.maximum([np.sum(np.isfinite(p)) for p in preds], 1).astype(np.float64)[:, None]
+            pairs, alone = pairs * size, alone * size
             rows_i, cols_j = linear_sum_assignment(np.hstack([pairs, alone]))
             inside = cols_j < n
             rows_i, cols_j = rows_i[inside], cols_j[inside]
