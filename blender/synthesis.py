@@ -5,6 +5,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..swell_addon import BYTES_PER_CELL, FRAME_DATA_BYTES_PER_CELL, check_memory, synthesize
+from ..swell_addon.pipeline import faint_warning
 from . import cache, frame_data, grid, image_frames, storage
 from .grid_data import dry_land, source_heights
 from .settings import swell_params
@@ -128,3 +129,9 @@ def summary(res, seconds):
     bent = f"; bent wave {res.moved} in {res.moved_frames} frames" if res.moved else ""
     return (f"Synthesized {t} frames in {seconds:.1f} s "
             f"(deform {1000 * sec['deform'] / t:.0f} ms, fill {1000 * sec['holefill'] / t:.0f} ms per frame){bent}")
+
+
+def warning(ob, res) -> str | None:
+    """What the artist must know of a run that succeeded: the frames whose moved crest did not reach the curve."""
+    text = faint_warning(res.moved, res.faint)
+    return None if text is None else f"{ob.name}: {text}"

@@ -67,6 +67,9 @@ class SWELL_OT_synthesize(NeedsGrid, WorkerJob, bpy.types.Operator):
         finally:
             wm.progress_end()
         self.report({"INFO"}, synthesis.summary(res, time.perf_counter() - t0) + storage.auto_note(ob, kind))
+        warning = synthesis.warning(ob, res)
+        if warning:
+            self.report({"WARNING"}, warning)
         return {"FINISHED"}
 
     def invoke(self, context, event):

@@ -19,7 +19,7 @@ from .deform import MODES
 from .errors import SwellInputError
 from .holefill import FillParams
 from .params import default, help_text
-from .pipeline import SwellParams
+from .pipeline import SwellParams, faint_warning
 from .reconstruct import ReconstructParams
 
 
@@ -229,9 +229,13 @@ def _report_synth(args, shape, res, t_load) -> int:
     sec = dict(res.seconds)
     sec["load"] = t_load
     sec["total"] = sec["total"] + t_load
-    _print_json(args, shape, sec, moved=int(res.moved), moved_frames=int(res.moved_frames))
+    faint = [int(i) for i in res.faint]
+    _print_json(args, shape, sec, moved=int(res.moved), moved_frames=int(res.moved_frames), faint_frames=faint)
     if res.moved and not args.json:
         print(f"bent wave {res.moved} in {res.moved_frames} of {shape[0]} frames")
+    warning = faint_warning(res.moved, faint)
+    if warning:  # on stderr, so the --json line stays the only line on stdout
+        print(f"warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -92,7 +92,7 @@ class SynthResult:
     moved : int
         Id of the wave that was moved (0 = none).
     moved_frames : int
-        Frames in which the moved wave was bent (0 when nothing moved).
+        Frames in which the moved wave was bent and its crest is shown at its new place (0 when nothing moved).
     seconds : dict of str to float
         Wall seconds per stage, summed over frames.
     input : SkeletonResult
@@ -103,6 +103,9 @@ class SynthResult:
     let_go : tuple of int
         The frames after the moved crest died in which the bend lets go of it (:func:`let_go`): the moved
         wave's mask and line there are the last bent frame's, fading, so a decay flattens it too.
+    faint : tuple of int
+        The frames in which the wave was bent but its crest is not shown at its new place (it ran into another
+        crest there, :data:`FAINT`): not counted in ``moved_frames``; :func:`faint_warning` words it.
     """
 
     deformed: np.ndarray
@@ -118,6 +121,7 @@ class SynthResult:
     decay: decay_mod.DecayParams = field(default_factory=decay_mod.DecayParams)
     video: np.ndarray | None = None
     let_go: tuple = ()
+    faint: tuple = ()
     _heights: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -196,13 +200,48 @@ class DecayedFrames:
                       changes=self._changes)
 
 
-def _tally(f, seconds) -> int:
-    """A bent frame's part of the run's figures: its time added to ``seconds``; 1 when any of its rows moved."""
+def _tally(i, f, seconds, faint: list) -> int:
+    """Frame ``i``'s part of the run's figures: its time added to ``seconds``; 1 when its moved crest is shown at
+    its new place, and ``i`` appended to ``faint`` when rows moved but the crest is not shown (:data:`FAINT`)."""
     if f is None:
         return 0
     for k, v in f.seconds.items():
         seconds[k] += v
+    if f.bent and f.shown < FAINT:
+        faint.append(i)
+        return 0
     return int(f.bent)
+
+
+def _check_shown(moved: int, moved_frames: int, faint: list) -> None:
+    """Refuse a run that bent its wave in no frame: nothing the curve asks for would show."""
+    if moved_frames:
+        return
+    if faint:
+        raise SwellInputError(f"wave {moved} runs into other crests in every frame it was bent in (frames "
+                              f"{frame_ranges(faint)}): its crest could not be carried onto the target; draw the "
+                              f"curve nearer a crest that stays apart from its neighbours")
+    raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
+
+
+def frame_ranges(frames) -> str:
+    """``[3, 4, 5, 9]`` as ``"3-5, 9"``."""
+    frames = sorted(int(f) for f in frames)
+    runs = []
+    for f in frames:
+        if runs and f == runs[-1][1] + 1:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+
+
+def faint_warning(moved: int, faint) -> str | None:
+    """The warning for a run whose moved crest is not carried onto the curve in the ``faint`` frames."""
+    if not faint:
+        return None
+    return (f"wave {moved} runs into another crest in frames {frame_ranges(faint)}: its crest is not carried onto "
+            f"the target there (the bend shows in the other frames)")
 
 
 def _decays_any(params, frames: int) -> bool:
@@ -322,6 +361,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     deformed = _copied(allocate, "deformed", heights) if target is not None else heights
     holes = PackedMasks(heights.shape)
     moved = moved_frames = 0
+    faint: list = []
     video = None if frames is None else _video_bytes(allocate, frames)
 
     decaying = not lazy_decay and _decays_any(params.decay, n)
@@ -355,11 +395,10 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
             target, moved = _wave_to_move(heights, sk, target, land, params)
             plan = _plan_bend(heights, sk, moved, target, params, land=land)
             _own_lines(out_skel, sk, plan)
-            for _, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
+            for i, f, _ in _bend_all(heights, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                      after=after):
-                moved_frames += _tally(f, seconds)
-            if moved_frames == 0:
-                raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
+                moved_frames += _tally(i, f, seconds, faint)
+            _check_shown(moved, moved_frames, faint)
         elif decaying:
             with ReadAhead(n, (), object, lambda i: after(i, None), pool) as frames_done:
                 for i in range(n):
@@ -372,7 +411,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
     res = SynthResult(
         deformed=deformed, labels=sk.labels, skeletons=sk.primary_skeleton, out_labels=out_labels,
         out_skeletons=out_skel, holes=holes, moved=moved, seconds=seconds, input=sk, decay=params.decay,
-        moved_frames=moved_frames, video=video, let_go=tuple(sorted(letting_go)),
+        moved_frames=moved_frames, video=video, let_go=tuple(sorted(letting_go)), faint=tuple(faint),
     )
     res._heights = decayed
     seconds["total"] = time.perf_counter() - t_total
@@ -446,6 +485,7 @@ class StreamResult:
     moved: int
     moved_frames: int
     seconds: dict
+    faint: tuple = ()
 
 
 def synthesize_stream(source, write, params: SwellParams | None = None, *, frames=None, target=None, land=None,
@@ -491,6 +531,8 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         seconds["skeleton"] = time.perf_counter() - t0
         out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
         moved = moved_frames = 0
+        faint: list = []
+
         def after(i, f):  # on a worker thread, while the next frame is filled: frame i and its decay change
             height, wave_ids = (source[i] if f is None else f.heights), sk.labels[i]
             if f is not None:
@@ -517,7 +559,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                 _own_lines(out_skel, sk, plan, sparse=True)
                 for i, f, frame in _bend_all(source, sk, plan, lambda f, m: report(0.3 + 0.7 * f, m), pool=pool,
                                              after=after):
-                    moved_frames += _tally(f, seconds)
+                    moved_frames += _tally(i, f, seconds, faint)
                     done(i, frame)
             else:
                 with ReadAhead(n, (), object, lambda i: after(i, None), pool) as frames_done:
@@ -525,10 +567,10 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
                         done(i, frames_done[i])
                         report((i + 1) / n, f"frame {i + 1}/{n}")
             ease_and_write(n - 1)
-        if target is not None and moved_frames == 0:
-            raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
+        if target is not None:
+            _check_shown(moved, moved_frames, faint)
     seconds["total"] = time.perf_counter() - t_total
-    return StreamResult(n, moved, moved_frames, seconds)
+    return StreamResult(n, moved, moved_frames, seconds, tuple(faint))
 
 
 def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
@@ -638,6 +680,9 @@ class BentFrame:
         small patches its region closed round (:func:`enclaves`); none in a :func:`let_go` frame.
     pieces : tuple of int
         The ids of the parts that moved with it in this frame.
+    shown : float
+        How much of the moved crest the frame shows at its new place: the move's mean opacity along the moved
+        crest line, over the rows that move (1: all of it; see :data:`FAINT`).
     fading : tuple or None
         In a :func:`let_go` frame, ``(frames, move, alpha, step, dry)``: how many frames after the last bent one
         it is, that frame's move, how faint and how far moved on its change is here, and the frame's dry cells or
@@ -654,6 +699,7 @@ class BentFrame:
     moved_from: np.ndarray | None = None
     pieces: tuple = ()
     fading: tuple | None = None
+    shown: float = 1.0
 
 
 # the cross-fade's curvature fit leaves the cells within this many columns of the moved crest line as they
@@ -967,7 +1013,26 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
     seconds = {"deform": p.seconds["deform"] + (time.perf_counter() - t0),
                "holefill": p.seconds["holefill"] + fill_seconds}
     moved_from = p.mine if p.enclosed is None else p.mine | p.enclosed  # (no neighbour keeps cells that moved)
-    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, moved_from, p.pieces)
+    return BentFrame(out, mv.hole, wave_mask, p.crest, bool(mv.active.any()), seconds, mv, moved_from, p.pieces,
+                     shown=shown_at(mv, p.crest))
+
+
+# a bent frame whose moved crest line is shown at less than this opacity on average does not carry the crest onto
+# the curve. It happens where the tracker bridged a crest that ran into another for a few frames (skeleton.
+# bridge_gaps): its mask there is only the flank the other crest's mask leaves, and the ridge stays where it was
+# (a held-out TMA 256² sea at wave alignment 0.3: 0.0-0.25 in frames 11-14, the crest on 0-13% of the curve's
+# rows). Every bent crest of the corpus shows at 0.43 or more in every frame
+FAINT = 0.3
+
+
+def shown_at(move: deform.Move, crest: np.ndarray) -> float:
+    """The move's mean opacity on the moved crest line ``crest`` (``(H,)`` columns), over the rows that move;
+    1.0 where none moves."""
+    rows = np.flatnonzero(np.isfinite(crest) & move.active)
+    if rows.size == 0:
+        return 1.0
+    cols = np.clip(np.rint(crest[rows]).astype(np.int64), 0, move.alpha.shape[1] - 1)
+    return float(np.mean(move.alpha[rows, cols]))
 
 
 # after the bend, each frame's change to the sea is averaged with the changes of the frames either side, each

@@ -21,6 +21,9 @@ OCEAN_DISPLACED = tuple(case + "_displaced" for case in OCEAN_CASES)
 # held out until the twenty-third session (then mended on it), tested in heights mode alone: the Ocean modifier's
 # default wave alignment (0, waves from every direction: crests that cross in X's), its render mostly foam
 OCEAN_HELD_OUT = ("phillips_144_confused",)
+# a held-out sea whose short crests run into each other side by side for a few frames (one of its crests is
+# not carried onto the curve there, and the run says so)
+OCEAN_MERGING = "tma_256_align03"
 
 
 def load_video(folder: Path) -> np.ndarray:
@@ -415,6 +418,29 @@ def ensure_corpus(folder: Path, cases) -> Path:
 
 WAVE_FIGURES = ("crest_at_end_of_bend", "crest_within_3_own_rows", "lap_mean_max", "lap_spike_max",
                 "frame_step_after_bend")
+
+
+def merging_crest_sea(merged, *, frames=10, rows=80, cols=120):
+    """Two straight crests, at columns 40 (id 1) and 75 (id 2), whose masks run together in the ``merged``
+    frames as a tracker leaves them there: the ridge at column 40 in wave 2's mask, wave 1 keeping only the two
+    columns of its flank that wave 2 leaves free, its crest line still on the ridge (skeleton.bridge_gaps)."""
+    from scipy import ndimage as ndi
+
+    from swell_addon import skeleton
+
+    rng = np.random.default_rng(5)
+    c = np.arange(cols)[None, :]
+    heights = np.empty((frames, rows, cols), np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    lines = {w: np.full((frames, rows), np.nan) for w in (1, 2)}
+    for t in range(frames):
+        heights[t] = (np.exp(-(((c - 40.0) / 4.0) ** 2)) + np.exp(-(((c - 75.0) / 4.0) ** 2))
+                      + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5))
+        labels[t][:, 36:45], labels[t][:, 71:80] = 1, 2
+        lines[1][t], lines[2][t] = 40.0, 75.0
+        if t in merged:
+            labels[t][:, 38:80] = 2
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=35.0)
 
 
 def rotated(heights: np.ndarray, degrees: float) -> np.ndarray:

@@ -49,6 +49,9 @@ CASES = {
     # the modifier's default wave alignment, 0: waves from every direction, crests that cross in X's
     "phillips_144_confused": dict(spectrum="PHILLIPS", resolution=12, choppiness=1.0, wind_velocity=12.0,
                                   wave_alignment=0.0, random_seed=21),
+    # wave alignment 0.3 over shallow water: short crests that run into each other side by side for a few frames
+    "tma_256_align03": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=16, choppiness=1.0, wind_velocity=11.0,
+                            wave_alignment=0.3, depth=10.0, random_seed=32),
 }
 COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
               bake_foam_fade=0.9)

@@ -276,3 +276,27 @@ def test_a_bad_video_in_the_modal_import_names_the_file_and_makes_nothing(empty_
     kinds, msg = op.reports[-1]
     assert kinds == {"ERROR"} and "frame_0004.png" in msg, msg
     assert (len(bpy.data.objects), len(bpy.data.meshes)) == before
+
+
+def test_a_run_whose_crest_ran_into_another_warns_which_frames_do_not_show_the_bend(empty_scene, tmp_path,
+                                                                                    monkeypatch):
+    from corpus_checks import merging_crest_sea
+
+    heights, sk = merging_crest_sea({5, 6, 7})
+    np.savez(tmp_path / "merging.npz", heights=heights)
+    assert bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "merging.npz"), cell_size=0.5) == {"FINISHED"}
+    ob = bpy.context.active_object
+    s = ob.swell
+    s.target_source, s.formula, s.formula_amplitude, s.deform_frames = "FORMULA", "SINE", 0.0, 3
+    s.formula_column = 50.0 / (s.cols - 1)
+    mod = addon_module("blender.synthesis")
+    real = mod.run
+    # the labels as the tracker leaves them where the crest ran into the other (skeleton.bridge_gaps)
+    monkeypatch.setattr(mod, "run", lambda inputs, progress: real(inputs._replace(skeleton=sk), progress))
+    cls, op = _operator()
+    _bind(cls, op, ("execute", "_run_here"))
+    assert op.execute(bpy.context) == {"FINISHED"}
+    kinds, msg = op.reports[-1]
+    assert kinds == {"WARNING"} and msg.startswith(ob.name) and "runs into another crest in frames 5-7" in msg, msg
+    assert any("bent wave 1 in 6 frames" in m for _, m in op.reports), op.reports
+    assert ob.swell.baked

@@ -14,13 +14,17 @@ from corpus_checks import (
     OCEAN_CASES,
     OCEAN_DISPLACED,
     OCEAN_HELD_OUT,
+    OCEAN_MERGING,
     ROOT,
+    crest_distance,
     crest_distances,
     ensure_corpus,
     every_wave,
     load_video,
+    long_lived_waves,
     rotated,
     run_case,
+    target_for,
 )
 
 CORPUS = ROOT / "build" / "corpus"
@@ -149,6 +153,54 @@ def test_a_confused_sea_whose_crests_cross_bends_its_crest_onto_the_curve_withou
     assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
     assert f["decay_crest_prominence"] <= 0.2 and 0.7 <= f["decay_texture_kept"] <= 1.5, f
     assert f["decay_every_lap_spike"] <= 2.0 and f["decay_every_step"] <= 3.0, f
+
+
+def _synth_cli(heights_file, target, out, *extra):
+    """``python -m swell_addon synth`` in this process: ``(exit code, its --json record, stderr)``."""
+    import contextlib
+    import io
+    import json
+
+    from swell_addon.cli import main
+
+    rows = np.flatnonzero(np.isfinite(target))
+    curve = out.with_suffix(".json")
+    curve.write_text(json.dumps({"points": [[float(target[r]), float(r)] for r in rows]}))
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(["synth", "--heights", str(heights_file), "--target", str(curve), "--deform-frames", "12",
+                     "--out", str(out), "--json", *extra])
+    return code, json.loads(stdout.getvalue().strip().splitlines()[-1]), stderr.getvalue()
+
+
+def test_a_crest_that_runs_into_another_is_reported_in_the_frames_its_bend_does_not_show(tmp_path):
+    # a held-out sea (TMA, wave alignment 0.3): a short crest runs into a long one side by side in frames 11-14;
+    # its mask there is the flank the other's leaves (the ridge in the other's), so the bend moved the flank and
+    # no crest showed on the curve, while the run said the crest was bent in every frame
+    from swell_addon import skeleton
+
+    path = ensure_corpus(CORPUS, (OCEAN_MERGING,)) / OCEAN_MERGING / "heights.npz"
+    heights = np.load(path)["heights"]
+    sk = skeleton.extract(heights)
+    reported = {}
+    for wave in long_lived_waves(sk, 12):  # a curve drawn beside each crest an artist could pick
+        target = target_for(sk.skeletons, wave)
+        code, rec, err = _synth_cli(path, target, tmp_path / f"{wave}.npz")
+        out = np.load(tmp_path / f"{wave}.npz")["heights"]
+        shown = {t: crest_distance(out[t], target)[1] for t in range(12, len(out))}
+        faint = rec["faint_frames"]
+        assert code == 0 and rec["moved"] == wave and rec["moved_frames"] + len(faint) >= len(out) - 1, rec
+        # the frames it reports are those where the crest is not on the curve; the others after the bend show it
+        assert all(shown[t] < 0.3 for t in faint if t >= 12), (wave, faint, shown)
+        assert all(v >= 0.3 for t, v in shown.items() if t not in faint), (wave, faint, shown)
+        assert (f"warning: wave {wave} runs into another crest in frames" in err) == bool(faint), err
+        if faint:
+            reported[wave] = faint
+    assert len(reported) == 1 and len(next(iter(reported.values()))) >= 3, reported
+    # streamed to a folder of EXR frames, the run says the same
+    (wave, faint), = reported.items()
+    code, rec, err = _synth_cli(path, target_for(sk.skeletons, wave), tmp_path / "frames")
+    assert code == 0 and rec["faint_frames"] == faint and "runs into another crest" in err, (rec, err)
 
 
 @pytest.mark.parametrize("case", SEAS)

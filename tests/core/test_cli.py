@@ -40,6 +40,7 @@ def test_synth_json_contract(sample_dir, tmp_path, capsys):
     rec = json.loads(out.strip().splitlines()[-1])
     assert rec["frames"] == 6 and rec["shape"] == [6, 144, 176]
     assert set(rec["seconds"]) == {"load", "skeleton", "deform", "holefill", "decay", "total"}
+    assert rec["moved"] > 0 and rec["moved_frames"] > 0 and rec["faint_frames"] == []
     with np.load(tmp_path / "o.npz") as z:
         assert z["heights"].shape == (6, 144, 176) and z["masks"].dtype == bool and z["skeletons"].shape == (6, 144)
 

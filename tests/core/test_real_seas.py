@@ -155,7 +155,7 @@ def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, c
     with contextlib.redirect_stdout(out):
         assert main(args) == 0
     report = json.loads(out.getvalue().strip().splitlines()[-1])
-    assert report["moved"] == wave and report["moved_frames"] >= 40
+    assert report["moved"] == wave and report["moved_frames"] >= 40 and report["faint_frames"] == []
     assert {"frames", "shape", "seconds"} <= set(report)
     saved = np.load(tmp_path / "o.npz")  # the result can be the next run's input: the beach goes with it
     np.testing.assert_array_equal(saved["land"], land)
@@ -185,6 +185,29 @@ def test_a_crest_unseen_for_a_frame_is_carried_through_it():
     skeleton.bridge_gaps(labels, {1: lines})
     assert np.all(np.flatnonzero(labels[1, 5] == 1) == [8, 9, 10])  # half way, moved with the line
     np.testing.assert_allclose(lines[1], 9.0)
+
+
+def test_frames_where_the_moved_crest_ran_into_another_are_reported_not_counted_as_bent():
+    # a held-out TMA 256² sea (wave alignment 0.3): a short crest ran into a long one side by side for a few
+    # frames; the bend moved the flank its mask kept there, the ridge stayed where it was, and the run reported
+    # the crest bent in every frame
+    heights, sk = cc.merging_crest_sea({5, 6, 7})
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 50.0),
+                              skeleton_result=sk)
+    crest = res.heights[:, :, 20:65].argmax(axis=2) + 20  # each row's crest column, frame by frame
+    on_curve = np.mean(np.abs(crest - 50) <= 2, axis=1)
+    assert np.all(on_curve[[3, 4, 8, 9]] >= 0.9), on_curve
+    assert res.faint == (5, 6, 7) and np.all(on_curve[[5, 6, 7]] == 0), (res.faint, on_curve)
+    assert res.moved == 1 and res.moved_frames == 10 - 1 - 3  # frame 0 is where the bend starts: nothing moves
+    assert pipeline.faint_warning(res.moved, res.faint) == (
+        "wave 1 runs into another crest in frames 5-7: its crest is not carried onto the target there (the bend "
+        "shows in the other frames)")
+    # a crest that runs into another in every frame it is bent in moves nothing the curve asks for: refused
+    heights, sk = cc.merging_crest_sea(set(range(1, 10)))
+    with pytest.raises(SwellInputError, match=r"wave 1 runs into other crests in every frame it was bent in \(frames "
+                                              r"1-9\)"):
+        pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 50.0),
+                            skeleton_result=sk)
 
 
 def test_a_skirt_stops_half_way_to_the_next_crest():
