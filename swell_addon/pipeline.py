@@ -92,7 +92,7 @@ class SynthResult:
     moved : int
         Id of the wave that was moved (0 = none).
     moved_frames : int
-        Frames in which the moved wave was bent and its crest is shown at its new place (0 when nothing moved).
+        Frames in which the moved wave was bent and its crest shows at its new place (0 when nothing moved).
     seconds : dict of str to float
         Wall seconds per stage, summed over frames.
     input : SkeletonResult
@@ -104,8 +104,8 @@ class SynthResult:
         The frames after the moved crest died in which the bend lets go of it (:func:`let_go`): the moved
         wave's mask and line there are the last bent frame's, fading, so a decay flattens it too.
     faint : tuple of int
-        The frames in which the wave was bent but its crest is not shown at its new place (it ran into another
-        crest there, :data:`FAINT`): not counted in ``moved_frames``; :func:`faint_warning` words it.
+        The frames in which the wave was bent but its crest is carried onto the curve only faintly
+        (:data:`FAINT`): not counted in ``moved_frames``; :func:`faint_warning` words it.
     """
 
     deformed: np.ndarray
@@ -201,8 +201,8 @@ class DecayedFrames:
 
 
 def _tally(i, f, seconds, faint: list) -> int:
-    """Frame ``i``'s part of the run's figures: its time added to ``seconds``; 1 when its moved crest is shown at
-    its new place, and ``i`` appended to ``faint`` when rows moved but the crest is not shown (:data:`FAINT`)."""
+    """Frame ``i``'s part of the run's figures: its time added to ``seconds``; 1 when its moved crest shows at its
+    new place, and ``i`` appended to ``faint`` when rows moved but the crest shows only faintly (:data:`FAINT`)."""
     if f is None:
         return 0
     for k, v in f.seconds.items():
@@ -218,9 +218,9 @@ def _check_shown(moved: int, moved_frames: int, faint: list) -> None:
     if moved_frames:
         return
     if faint:
-        raise SwellInputError(f"wave {moved} runs into other crests in every frame it was bent in (frames "
-                              f"{frame_ranges(faint)}): its crest could not be carried onto the target; draw the "
-                              f"curve nearer a crest that stays apart from its neighbours")
+        raise SwellInputError(f"wave {moved} would only faintly be carried onto the target in every frame it is bent "
+                              f"in (frames {frame_ranges(faint)}): it runs into other crests, or the water it is "
+                              f"moved from lies past the grid's side; draw the curve nearer the crest")
     raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
 
 
@@ -240,8 +240,8 @@ def faint_warning(moved: int, faint) -> str | None:
     """The warning for a run whose moved crest is not carried onto the curve in the ``faint`` frames."""
     if not faint:
         return None
-    return (f"wave {moved} runs into another crest in frames {frame_ranges(faint)}: its crest is not carried onto "
-            f"the target there (the bend shows in the other frames)")
+    return (f"wave {moved} is only faintly carried onto the target in frames {frame_ranges(faint)}: it runs into "
+            f"another crest there, or the water it is moved from lies past the grid's side")
 
 
 def _decays_any(params, frames: int) -> bool:
@@ -924,6 +924,31 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
     # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
+    region, enclosed, dry, crest, mv = _moved(height, labels, i, plan, moving, mine, line, whole_line, offsets, soft)
+    if shown_at(mv, crest) < FAINT:
+        # the crest ran into another for a few frames: the tracker keeps its id on the flank the other's mask
+        # leaves it (skeleton.bridge_gaps), its ridge is in the other's, and the region, kept off the other, was
+        # too thin for the fade to reach the ridge (a held-out TMA 256² sea at wave alignment 0.3: 4 frames with
+        # none of the crest's rows on the curve). The other's cells within the fade's reach of the line move
+        # with it, as they would were the two one crest, where that shows more of it (the same sea: 31-62% of
+        # its rows within 3 cells in those frames; 2 of the 4 were still under FAINT with the cells of the other
+        # crest's mask on the rows its line runs through alone)
+        near = deform.near_line(whole_line, labels.shape, int(np.ceil(1.5 * soft)) + KEEP_CREST) & (labels > 0) & ~mine
+        again = _moved(height, labels, i, plan, moving | near, mine | near, line, whole_line, offsets,
+                       soft) if near.any() else None
+        if again is not None and shown_at(again[4], again[3]) > shown_at(mv, crest):
+            mine = mine | near
+            region, enclosed, dry, crest, mv = again
+    calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
+    t1 = time.perf_counter()
+    fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted,
+                              guide=own_skirt(offsets, soft))
+    return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
+                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces, enclosed)
+
+
+def _moved(height, labels, i, plan: _Bend, moving, mine, line, whole_line, offsets, soft):
+    """The frame's moved region and its move: ``(region, enclosed, dry, crest, move)`` (see :func:`prepare_bend`)."""
     region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
                                 reach=int(np.ceil(1.5 * soft)) + KEEP_CREST)
     enclosed = enclaves(region)
@@ -940,12 +965,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
         rows, ok = np.arange(crest.size), np.isfinite(crest)
         warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
     mv = deform.move_wave(height, region, offsets, soft=soft, warp=warp)
-    calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
-    t1 = time.perf_counter()
-    fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted,
-                              guide=own_skirt(offsets, soft))
-    return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
-                     {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces, enclosed)
+    return region, enclosed, dry, crest, mv
 
 
 ENCLAVE = 25  # cells: a patch of the water the moved wave leaves that it closes round moves with it
@@ -1017,11 +1037,13 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
                      shown=shown_at(mv, p.crest))
 
 
-# a bent frame whose moved crest line is shown at less than this opacity on average does not carry the crest onto
-# the curve. It happens where the tracker bridged a crest that ran into another for a few frames (skeleton.
-# bridge_gaps): its mask there is only the flank the other crest's mask leaves, and the ridge stays where it was
-# (a held-out TMA 256² sea at wave alignment 0.3: 0.0-0.25 in frames 11-14, the crest on 0-13% of the curve's
-# rows). Every bent crest of the corpus shows at 0.43 or more in every frame
+# a bent frame whose moved crest line is shown at less than this opacity on average carries the crest onto the curve
+# only faintly: where the tracker bridged a crest that ran into another for a few frames (skeleton.bridge_gaps) and
+# its region, kept off the other, is too thin for the fade to reach the ridge (a held-out TMA 256² sea at wave
+# alignment 0.3: 0.0-0.25 in frames 11-14, none of the crest's rows on the curve, before prepare_bend moved the
+# other's cells near the line too), or where the water a crest is moved in from lies past the grid's side (a crest
+# 2 cells from the side moved 18 cells in shows at about half its height). Every bent crest of the corpus shows at
+# 0.43 or more in every frame
 FAINT = 0.3
 
 

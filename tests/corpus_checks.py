@@ -21,8 +21,7 @@ OCEAN_DISPLACED = tuple(case + "_displaced" for case in OCEAN_CASES)
 # held out until the twenty-third session (then mended on it), tested in heights mode alone: the Ocean modifier's
 # default wave alignment (0, waves from every direction: crests that cross in X's), its render mostly foam
 OCEAN_HELD_OUT = ("phillips_144_confused",)
-# a held-out sea whose short crests run into each other side by side for a few frames (one of its crests is
-# not carried onto the curve there, and the run says so)
+# a held-out sea whose short crests run into each other side by side for a few frames
 OCEAN_MERGING = "tma_256_align03"
 
 
@@ -440,6 +439,24 @@ def merging_crest_sea(merged, *, frames=10, rows=80, cols=120):
         lines[1][t], lines[2][t] = 40.0, 75.0
         if t in merged:
             labels[t][:, 38:80] = 2
+    return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=35.0)
+
+
+def edge_crest_sea(*, frames=8, rows=80, cols=120):
+    """One straight crest 2 cells from the grid's left side (id 1): moved far in, most of the water it is moved
+    from lies past the side, so it can only be carried in faintly."""
+    from scipy import ndimage as ndi
+
+    from swell_addon import skeleton
+
+    rng = np.random.default_rng(5)
+    c = np.arange(cols)[None, :]
+    heights = np.empty((frames, rows, cols), np.float32)
+    labels = np.zeros(heights.shape, np.int32)
+    lines = {1: np.full((frames, rows), 2.0)}
+    for t in range(frames):
+        heights[t] = np.exp(-(((c - 2.0) / 4.0) ** 2)) + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)
+        labels[t][:, :7] = 1
     return heights, skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=35.0)
 
 

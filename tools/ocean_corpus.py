@@ -16,8 +16,10 @@ modifier shows, its points moved sideways as well as up and resampled onto the g
 The cases cover four spectra, three choppiness settings and three resolutions (the modifier's ``resolution``
 12 → 144², 14 → 196², 16 → 256² cells); ``pm_196_chop10`` (Pierson–Moskowitz) was held out while the code was
 tuned on the others, and ``phillips_144_confused`` (the modifier's default wave alignment, 0: waves from every
-direction) after that. ``pm_196_chop10``'s wind is 4 m/s: at 11 m/s the spectrum's peak wavelength, about
-0.83 U² m (100 m), is twice the bake's 50 m, and one crest fills the grid. The case ``coastal_anuga`` renders
+direction) after that; ``tma_256_align03`` (wave alignment 0.3 over 10 m of water: short crests that run into each
+other side by side for a few frames) is a held-out sea one test bends. ``pm_196_chop10``'s wind is 4 m/s: at
+11 m/s the spectrum's peak wavelength, about 0.83 U² m (100 m), is twice the bake's 50 m, and one crest fills the
+grid. The case ``coastal_anuga`` renders
 the committed coastal run the same way (no foam), with its heights and dry land copied beside the frames.
 Everything is seeded: the same wheel gives the same files.
 """

@@ -278,25 +278,23 @@ def test_a_bad_video_in_the_modal_import_names_the_file_and_makes_nothing(empty_
     assert (len(bpy.data.objects), len(bpy.data.meshes)) == before
 
 
-def test_a_run_whose_crest_ran_into_another_warns_which_frames_do_not_show_the_bend(empty_scene, tmp_path,
-                                                                                    monkeypatch):
-    from corpus_checks import merging_crest_sea
+def test_a_run_whose_crest_is_carried_only_faintly_warns_which_frames(empty_scene, tmp_path):
+    from corpus_checks import edge_crest_sea
 
-    heights, sk = merging_crest_sea({5, 6, 7})
-    np.savez(tmp_path / "merging.npz", heights=heights)
-    assert bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "merging.npz"), cell_size=0.5) == {"FINISHED"}
+    heights, _ = edge_crest_sea()  # a crest 2 cells from the grid's side: 28 cells in, it shows faintly
+    np.savez(tmp_path / "edge.npz", heights=heights)
+    assert bpy.ops.swell.import_height_fields(filepath=str(tmp_path / "edge.npz"), cell_size=0.5) == {"FINISHED"}
     ob = bpy.context.active_object
     s = ob.swell
     s.target_source, s.formula, s.formula_amplitude, s.deform_frames = "FORMULA", "SINE", 0.0, 3
-    s.formula_column = 50.0 / (s.cols - 1)
-    mod = addon_module("blender.synthesis")
-    real = mod.run
-    # the labels as the tracker leaves them where the crest ran into the other (skeleton.bridge_gaps)
-    monkeypatch.setattr(mod, "run", lambda inputs, progress: real(inputs._replace(skeleton=sk), progress))
+    s.formula_column = 30.0 / (s.cols - 1)
     cls, op = _operator()
     _bind(cls, op, ("execute", "_run_here"))
     assert op.execute(bpy.context) == {"FINISHED"}
     kinds, msg = op.reports[-1]
-    assert kinds == {"WARNING"} and msg.startswith(ob.name) and "runs into another crest in frames 5-7" in msg, msg
-    assert any("bent wave 1 in 6 frames" in m for _, m in op.reports), op.reports
-    assert ob.swell.baked
+    assert kinds == {"WARNING"} and msg.startswith(ob.name), op.reports
+    assert "is only faintly carried onto the target in frames" in msg and msg.endswith("-7: it runs into another "
+                                                                                      "crest there, or the water it "
+                                                                                      "is moved from lies past the "
+                                                                                      "grid's side"), msg
+    assert ob.swell.baked and any("Synthesized" in m and "bent wave" in m for _, m in op.reports), op.reports

@@ -173,34 +173,27 @@ def _synth_cli(heights_file, target, out, *extra):
     return code, json.loads(stdout.getvalue().strip().splitlines()[-1]), stderr.getvalue()
 
 
-def test_a_crest_that_runs_into_another_is_reported_in_the_frames_its_bend_does_not_show(tmp_path):
+def test_a_crest_that_runs_into_another_stays_on_the_curve(tmp_path):
     # a held-out sea (TMA, wave alignment 0.3): a short crest runs into a long one side by side in frames 11-14;
-    # its mask there is the flank the other's leaves (the ridge in the other's), so the bend moved the flank and
-    # no crest showed on the curve, while the run said the crest was bent in every frame
-    from swell_addon import skeleton
+    # its mask there is the flank the other's leaves (the ridge in the other's), and the bend moved the flank:
+    # none of its rows on the curve in frames 11-13 (18% in 14), while the run said it was bent in every frame
+    from swell_addon import pipeline, skeleton
 
     path = ensure_corpus(CORPUS, (OCEAN_MERGING,)) / OCEAN_MERGING / "heights.npz"
     heights = np.load(path)["heights"]
     sk = skeleton.extract(heights)
-    reported = {}
     for wave in long_lived_waves(sk, 12):  # a curve drawn beside each crest an artist could pick
         target = target_for(sk.skeletons, wave)
-        code, rec, err = _synth_cli(path, target, tmp_path / f"{wave}.npz")
-        out = np.load(tmp_path / f"{wave}.npz")["heights"]
-        shown = {t: crest_distance(out[t], target)[1] for t in range(12, len(out))}
-        faint = rec["faint_frames"]
-        assert code == 0 and rec["moved"] == wave and rec["moved_frames"] + len(faint) >= len(out) - 1, rec
-        # the frames it reports are those where the crest is not on the curve; the others after the bend show it
-        assert all(shown[t] < 0.3 for t in faint if t >= 12), (wave, faint, shown)
-        assert all(v >= 0.3 for t, v in shown.items() if t not in faint), (wave, faint, shown)
-        assert (f"warning: wave {wave} runs into another crest in frames" in err) == bool(faint), err
-        if faint:
-            reported[wave] = faint
-    assert len(reported) == 1 and len(next(iter(reported.values()))) >= 3, reported
-    # streamed to a folder of EXR frames, the run says the same
-    (wave, faint), = reported.items()
-    code, rec, err = _synth_cli(path, target_for(sk.skeletons, wave), tmp_path / "frames")
-    assert code == 0 and rec["faint_frames"] == faint and "runs into another crest" in err, (rec, err)
+        res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=12), target=target, skeleton_result=sk)
+        assert res.moved == wave and res.faint == () and res.moved_frames == len(heights) - 1, (wave, res.faint)
+        own = []  # each frame after the bend: the share of the rows where the moved crest still is within 3 cells
+        for t in range(12, len(heights)):
+            rows = np.flatnonzero(np.isfinite(res.out_skeletons[wave][t]) & np.isfinite(target))
+            own.append(crest_distance(res.heights[t], target, rows=rows)[1])
+        assert min(own) >= 0.25, (wave, np.round(own, 2))  # the crest that ran into the other: 0.31 in frame 13
+    # the command line says so too: which crest, in how many frames, and none only faintly
+    code, rec, err = _synth_cli(path, target_for(sk.skeletons, wave), tmp_path / "o.npz")
+    assert code == 0 and rec["moved"] == wave and rec["faint_frames"] == [] and "warning" not in err, (rec, err)
 
 
 @pytest.mark.parametrize("case", SEAS)

@@ -270,3 +270,33 @@ def test_a_streamed_folder_with_a_frame_of_another_size_exits_2_naming_it(sample
     (tmp_path / "odd" / "frame_0004.exr").replace(tmp_path / "in" / "frame_0004.exr")
     code, _, err = run(["synth", "--heights", tmp_path / "in", "--out", tmp_path / "out"], capsys)
     assert code == 2 and "frame_0004.exr: frame 3 is 40x50" in err and len(err.strip().splitlines()) == 1
+
+
+def test_synth_names_the_frames_its_crest_is_carried_onto_the_curve_only_faintly(tmp_path, capsys):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from corpus_checks import edge_crest_sea
+
+    heights, _ = edge_crest_sea()  # a crest 2 cells from the grid's side: 28 cells in, it shows faintly
+    np.savez(tmp_path / "edge.npz", heights=heights)
+    tgt = tmp_path / "t.json"
+    tgt.write_text(json.dumps({"points": [[30, 0], [30, 79]]}))
+    common = ["--heights", tmp_path / "edge.npz", "--target", tgt, "--deform-frames", "3", "--json", "--out"]
+    recs = []
+    for out_path in (tmp_path / "o.npz", tmp_path / "frames"):  # whole, and streamed to EXR frames
+        code, out, err = run(["synth", *common, out_path], capsys)
+        assert code == 0
+        rec = json.loads(out.strip().splitlines()[-1])
+        faint = rec["faint_frames"]
+        assert {3, 4, 5, 6, 7} <= set(faint) and rec["moved_frames"] + len(faint) == 7, rec
+        assert err.strip() == (f"warning: wave {rec['moved']} is only faintly carried onto the target in frames "
+                               f"{faint[0]}-7: it runs into another crest there, or the water it is moved from lies "
+                               "past the grid's side"), err
+        recs.append(rec)
+    assert recs[0]["faint_frames"] == recs[1]["faint_frames"]
+    # drawn so far in that no frame would show it: exit 2, naming the frames
+    tgt.write_text(json.dumps({"points": [[60, 0], [60, 79]]}))
+    code, _, err = run(["synth", *common, tmp_path / "o2.npz"], capsys)
+    assert code == 2 and "would only faintly be carried onto the target in every frame it is bent in" in err, err

@@ -187,26 +187,40 @@ def test_a_crest_unseen_for_a_frame_is_carried_through_it():
     np.testing.assert_allclose(lines[1], 9.0)
 
 
-def test_frames_where_the_moved_crest_ran_into_another_are_reported_not_counted_as_bent():
+def test_a_crest_that_runs_into_another_for_a_few_frames_stays_on_the_curve():
     # a held-out TMA 256² sea (wave alignment 0.3): a short crest ran into a long one side by side for a few
-    # frames; the bend moved the flank its mask kept there, the ridge stayed where it was, and the run reported
-    # the crest bent in every frame
+    # frames, its mask there the flank the other's leaves; the bend moved the flank, the ridge stayed where it
+    # was, and the run said the crest was bent in every frame
     heights, sk = cc.merging_crest_sea({5, 6, 7})
     res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 50.0),
                               skeleton_result=sk)
     crest = res.heights[:, :, 20:65].argmax(axis=2) + 20  # each row's crest column, frame by frame
-    on_curve = np.mean(np.abs(crest - 50) <= 2, axis=1)
-    assert np.all(on_curve[[3, 4, 8, 9]] >= 0.9), on_curve
-    assert res.faint == (5, 6, 7) and np.all(on_curve[[5, 6, 7]] == 0), (res.faint, on_curve)
-    assert res.moved == 1 and res.moved_frames == 10 - 1 - 3  # frame 0 is where the bend starts: nothing moves
+    assert np.all(np.mean(np.abs(crest[3:] - 50) <= 2, axis=1) >= 0.9), crest[3:]
+    assert res.faint == () and res.moved_frames == 10 - 1  # frame 0 is where the bend starts: nothing moves
+    # the other crest keeps its place and height
+    other = res.heights[:, :, 65:90]
+    assert np.all(other.argmax(axis=2) + 65 == 75) and np.all(other.max(axis=2) >= 0.9)
+
+
+def test_a_crest_carried_only_faintly_onto_the_curve_is_reported_not_counted_as_bent():
+    # most of the water a crest 2 cells from the grid's side is moved in from lies past the side: 28 cells in,
+    # it shows at under a quarter of its height
+    heights, sk = cc.edge_crest_sea()
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 30.0),
+                              skeleton_result=sk)
+    assert res.faint == (2, 3, 4, 5, 6, 7) and res.moved == 1 and res.moved_frames == 1, (res.faint, res.moved_frames)
+    assert np.all(np.median(res.heights[3:].max(axis=2), axis=1) < 0.3)
     assert pipeline.faint_warning(res.moved, res.faint) == (
-        "wave 1 runs into another crest in frames 5-7: its crest is not carried onto the target there (the bend "
-        "shows in the other frames)")
-    # a crest that runs into another in every frame it is bent in moves nothing the curve asks for: refused
-    heights, sk = cc.merging_crest_sea(set(range(1, 10)))
-    with pytest.raises(SwellInputError, match=r"wave 1 runs into other crests in every frame it was bent in \(frames "
-                                              r"1-9\)"):
-        pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 50.0),
+        "wave 1 is only faintly carried onto the target in frames 2-7: it runs into another crest there, or the "
+        "water it is moved from lies past the grid's side")
+    # 10 cells in it shows: nothing to report
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 10.0),
+                              skeleton_result=sk)
+    assert res.faint == () and res.moved_frames == 7
+    # a crest that would show only faintly in every frame it is bent in: refused, naming them
+    with pytest.raises(SwellInputError, match=r"wave 1 would only faintly be carried onto the target in every frame "
+                                              r"it is bent in \(frames 1-7\)"):
+        pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 60.0),
                             skeleton_result=sk)
 
 
