@@ -291,6 +291,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     if keep is not None:
         keep.update(result=res, target=target, deform_frames=frames)
     figures["moved"], figures["moved_frames"] = int(res.moved), int(res.moved_frames)
+    figures["faint_frames"] = [int(i) for i in res.faint]  # bent, but the crest carried onto the curve faintly
     dist = [crest_distance(res.heights[t], target) for t in range(frames, n)]
     figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))
     figures["crest_within_3"] = float(np.mean([d[1] for d in dist]))
