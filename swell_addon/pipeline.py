@@ -237,7 +237,7 @@ def frame_ranges(frames) -> str:
 
 
 def faint_warning(moved: int, faint) -> str | None:
-    """The warning for a run whose moved crest is not carried onto the curve in the ``faint`` frames."""
+    """The warning for a run whose moved crest is carried onto the curve only faintly in the ``faint`` frames."""
     if not faint:
         return None
     return (f"wave {moved} is only faintly carried onto the target in frames {frame_ranges(faint)}: it runs into "
@@ -921,9 +921,6 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
         moving = mine | (carried[1] & (labels == 0))  # never onto another wave
     offsets = deform.row_offsets(line, plan.shapes[i])
     soft = deform.fade_for_shift(plan.soft, offsets, plan.mismatch, plan.spacing) if plan.crowded else plan.soft
-    # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
-    # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
-    # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
     region, enclosed, dry, crest, mv = _moved(height, labels, i, plan, moving, mine, line, whole_line, offsets, soft)
     if shown_at(mv, crest) < FAINT:
         # the crest ran into another for a few frames: the tracker keeps its id on the flank the other's mask
@@ -949,6 +946,9 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
 
 def _moved(height, labels, i, plan: _Bend, moving, mine, line, whole_line, offsets, soft):
     """The frame's moved region and its move: ``(region, enclosed, dry, crest, move)`` (see :func:`prepare_bend`)."""
+    # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
+    # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
+    # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
     region = deform.wave_region(moving, margin=plan.margin, others=(labels > 0) & ~mine, crest=line,
                                 reach=int(np.ceil(1.5 * soft)) + KEEP_CREST)
     enclosed = enclaves(region)
@@ -1042,8 +1042,9 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
 # its region, kept off the other, is too thin for the fade to reach the ridge (a held-out TMA 256² sea at wave
 # alignment 0.3: 0.0-0.25 in frames 11-14, none of the crest's rows on the curve, before prepare_bend moved the
 # other's cells near the line too), or where the water a crest is moved in from lies past the grid's side (a crest
-# 2 cells from the side moved 18 cells in shows at about half its height). Every bent crest of the corpus shows at
-# 0.43 or more in every frame
+# 2 cells from the side moved 18 cells in shows at about half its height). Every long-lived crest of the unturned
+# corpus, bent in heights mode, shows at 0.43 or more in every frame; the JONSWAP displaced render's bent crest at
+# 0.10 in frame 3 (0.89 with the retry)
 FAINT = 0.3
 
 
