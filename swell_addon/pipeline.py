@@ -267,26 +267,33 @@ def _timed(seconds, fn, *args, **kwargs):
 _TIMES = threading.Lock()
 
 
-def nearest_wave(skeletons: dict, target: np.ndarray) -> int:
+def nearest_wave(skeletons: dict, target: np.ndarray, *, spacing: float = 0.0) -> int:
     """The wave whose crest is nearest to the target (mean distance over shared rows) when the shot starts.
 
     The artist draws the curve over the first frame, so a wave in view there wins over one that only
     enters later; waves that first appear later are compared at their first frame only when none is there.
+    With ``spacing`` (the crest spacing in cells), a wave within half of it is taken before any farther one:
+    the curve is drawn beside the crest it is for, and the next crest is a spacing away.
     """
     # a wave crossing a third of the curve's rows beats a small blob that happens to lie nearer a few of them
     rows = int(np.sum(~np.isnan(target)))
-    for first_frame_only, share in ((True, 1 / 3), (False, 1 / 3), (True, 0.0), (False, 0.0)):
-        best, best_d = 0, np.inf
-        for w, sk in skeletons.items():
-            s0 = sk[0] if first_frame_only else deform.first_valid(sk)
-            both = ~np.isnan(s0) & ~np.isnan(target)
-            if both.sum() < max(3, share * rows):
-                continue
-            d = float(np.mean(np.abs(s0[both] - target[both])))
-            if d < best_d:
-                best, best_d = w, d
-        if best:
-            return best
+    # ...but not one a crest spacing and more away: a curve drawn the grid's whole height beside a crest that
+    # crossed 69 of its 241 rows in the first frame went to one 216 cells off (PM 256², wind 6 m/s, whose crest
+    # spacing is 128 cells), which was then bent across half the grid
+    reaches = (0.5 * spacing, np.inf) if spacing > 0 else (np.inf,)
+    for reach in reaches:
+        for first_frame_only, share in ((True, 1 / 3), (False, 1 / 3), (True, 0.0), (False, 0.0)):
+            best, best_d = 0, reach
+            for w, sk in skeletons.items():
+                s0 = sk[0] if first_frame_only else deform.first_valid(sk)
+                both = ~np.isnan(s0) & ~np.isnan(target)
+                if both.sum() < max(3, share * rows):
+                    continue
+                d = float(np.mean(np.abs(s0[both] - target[both])))
+                if d < best_d:
+                    best, best_d = w, d
+            if best:
+                return best
     return 0
 
 
@@ -580,7 +587,7 @@ def _wave_to_move(heights, sk, target, land, params) -> tuple[np.ndarray, int]:
         raise SwellInputError(f"target must have one column per row ({heights.shape[1]}), got {target.shape}")
     first_land = land[:1] if land is not None and np.ndim(land) == 3 else land
     check_on_water(target, skeleton.dry_cells(np.asarray(heights[:1]), first_land, params.skeleton))
-    moved = nearest_wave(sk.skeletons, target)
+    moved = nearest_wave(sk.skeletons, target, spacing=sk.spacing or 0.0)
     if moved == 0:
         raise SwellInputError("no wave crosses the target's rows; nothing to deform")
     check_overlap(target, deform.first_valid(sk.skeletons[moved]))

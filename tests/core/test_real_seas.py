@@ -110,6 +110,23 @@ def test_a_run_that_would_bend_nothing_is_an_error(coastal):
         pipeline.synthesize(heights, short, target=on_the_crest + 3, skeleton_result=res_sk)
 
 
+def test_a_curve_drawn_beside_a_crest_short_in_the_first_frame_bends_it_not_one_across_the_grid():
+    # a long swell (PM 256², wind 6 m/s: crests 128 cells apart), the curve drawn the grid's whole height 4
+    # cells beside a crest that crossed 69 of its rows in the first frame; another crest crossed 151 of them,
+    # 216 cells off, and was the one bent
+    frames, rows = 4, 241
+    near, far = np.full((frames, rows), np.nan), np.full((frames, rows), np.nan)
+    near[0, :69], near[1:] = 48.0, 48.0
+    far[:, :151] = 233.0
+    target = np.full(rows, 52.0)
+    assert pipeline.nearest_wave({1: near, 2: far}, target) == 2  # not knowing how far apart crests lie
+    assert pipeline.nearest_wave({1: near, 2: far}, target, spacing=128.0) == 1
+    # a crest within half a spacing that crosses a third of the rows still beats a blob nearer a few of them
+    blob = np.full((frames, rows), np.nan)
+    blob[:, 30:40] = 52.0
+    assert pipeline.nearest_wave({1: near, 3: blob}, np.where(np.arange(rows) < 69, 52.0, np.nan), spacing=128.0) == 1
+
+
 def test_a_sea_whose_crests_run_along_the_rows_is_refused_not_bent_wrongly(coastal):
     heights, land = coastal
     # the coastal run travels 10 degrees from x; turned a quarter, its crests run along the rows, and a bend (a
