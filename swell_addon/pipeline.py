@@ -220,7 +220,8 @@ def _check_shown(moved: int, moved_frames: int, faint: list) -> None:
     if faint:
         raise SwellInputError(f"wave {moved} would only faintly be carried onto the target in every frame it is bent "
                               f"in (frames {frame_ranges(faint)}): it runs into other crests, or the water it is "
-                              f"moved from lies past the grid's side; draw the curve nearer the crest")
+                              f"moved from lies past the grid's side; draw the curve nearer the crest, or beside one "
+                              f"that stays apart from its neighbours")
     raise SwellInputError(f"wave {moved} is already on the target in every frame; nothing was bent")
 
 
@@ -280,20 +281,23 @@ def nearest_wave(skeletons: dict, target: np.ndarray, *, spacing: float = 0.0) -
     # ...but not one a crest spacing and more away: a curve drawn the grid's whole height beside a crest that
     # crossed 69 of its 241 rows in the first frame went to one 216 cells off (PM 256², wind 6 m/s, whose crest
     # spacing is 128 cells), which was then bent across half the grid
-    reaches = (0.5 * spacing, np.inf) if spacing > 0 else (np.inf,)
-    for reach in reaches:
-        for first_frame_only, share in ((True, 1 / 3), (False, 1 / 3), (True, 0.0), (False, 0.0)):
-            best, best_d = 0, reach
-            for w, sk in skeletons.items():
-                s0 = sk[0] if first_frame_only else deform.first_valid(sk)
-                both = ~np.isnan(s0) & ~np.isnan(target)
-                if both.sum() < max(3, share * rows):
-                    continue
-                d = float(np.mean(np.abs(s0[both] - target[both])))
-                if d < best_d:
-                    best, best_d = w, d
-            if best:
-                return best
+    # (only a wave that crosses a third of the rows: a blob nearer a few of them does not beat a crest farther
+    # off, and a crest spacing read too short, as from a video's small lit patches, then leaves the choice as it
+    # was)
+    tiers = [(True, 1 / 3), (False, 1 / 3), (True, 0.0), (False, 0.0)]
+    near = [(first, share, 0.5 * spacing) for first, share in tiers[:2]] if spacing > 0 else []
+    for first_frame_only, share, reach in near + [(first, share, np.inf) for first, share in tiers]:
+        best, best_d = 0, reach
+        for w, sk in skeletons.items():
+            s0 = sk[0] if first_frame_only else deform.first_valid(sk)
+            both = ~np.isnan(s0) & ~np.isnan(target)
+            if both.sum() < max(3, share * rows):
+                continue
+            d = float(np.mean(np.abs(s0[both] - target[both])))
+            if d < best_d:
+                best, best_d = w, d
+        if best:
+            return best
     return 0
 
 
@@ -934,13 +938,14 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
         # leaves it (skeleton.bridge_gaps), its ridge is in the other's, and the region, kept off the other, was
         # too thin for the fade to reach the ridge (a held-out TMA 256² sea at wave alignment 0.3: 4 frames with
         # none of the crest's rows on the curve). The other's cells within the fade's reach of the line move
-        # with it, as they would were the two one crest, where that shows more of it (the same sea: 31-62% of
-        # its rows within 3 cells in those frames; 2 of the 4 were still under FAINT with the cells of the other
-        # crest's mask on the rows its line runs through alone)
+        # with it, as they would were the two one crest, where that shows it (the same sea: 31-62% of its rows
+        # within 3 cells in those frames; 2 of the 4 were still under FAINT with the cells of the other crest's
+        # mask on the rows its line runs through alone). A retry that does not reach FAINT is not kept: the
+        # frame is reported, and the other wave keeps its cells (they would be relabelled the moved wave's)
         near = deform.near_line(whole_line, labels.shape, int(np.ceil(1.5 * soft)) + KEEP_CREST) & (labels > 0) & ~mine
         again = _moved(height, labels, i, plan, moving | near, mine | near, line, whole_line, offsets,
                        soft) if near.any() else None
-        if again is not None and shown_at(again[4], again[3]) > shown_at(mv, crest):
+        if again is not None and shown_at(again[4], again[3]) >= FAINT:
             mine = mine | near
             region, enclosed, dry, crest, mv = again
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
@@ -1049,15 +1054,15 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
 # its region, kept off the other, is too thin for the fade to reach the ridge (a held-out TMA 256² sea at wave
 # alignment 0.3: 0.0-0.25 in frames 11-14, none of the crest's rows on the curve, before prepare_bend moved the
 # other's cells near the line too), or where the water a crest is moved in from lies past the grid's side (a crest
-# 2 cells from the side moved 18 cells in shows at about half its height). Every long-lived crest of the unturned
-# corpus, bent in heights mode, shows at 0.43 or more in every frame; the JONSWAP displaced render's bent crest at
-# 0.10 in frame 3 (0.89 with the retry)
+# 2 cells from the side moved 28 cells in shows at under a quarter of its height; 10 cells in, it is not faint).
+# Every long-lived crest of the unturned corpus, bent in heights mode, shows at 0.43 or more in every frame; the
+# JONSWAP displaced render's bent crest at 0.10 in frame 3 (0.89 with the retry)
 FAINT = 0.3
 
 
 def shown_at(move: deform.Move, crest: np.ndarray) -> float:
     """The move's mean opacity on the moved crest line ``crest`` (``(H,)`` columns), over the rows that move;
-    1.0 where none moves."""
+    1.0 where no row with a crest moves (nothing to judge: only carried rows or none move)."""
     rows = np.flatnonzero(np.isfinite(crest) & move.active)
     if rows.size == 0:
         return 1.0

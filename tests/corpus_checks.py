@@ -480,7 +480,8 @@ def every_wave(heights, land, most: int) -> dict:
     for w in long_lived_waves(sk, frames)[:most]:
         f = run_case(heights, land=land, wave=w, skeleton_result=sk, sea=False)
         per_wave[w] = {k: (f[k][1] if k == "crest_at_end_of_bend" else f[k]) if k in f else None
-                       for k in WAVE_FIGURES} | ({"error": f["error"]} if "error" in f else {"moved": f["moved"]})
+                       for k in WAVE_FIGURES} | ({"error": f["error"]} if "error" in f else
+                                                 {"moved": f["moved"], "faint_frames": f["faint_frames"]})
     out = {"waves": per_wave}
     for k in WAVE_FIGURES:
         vals = [v[k] for v in per_wave.values() if v[k] is not None]

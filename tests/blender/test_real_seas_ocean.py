@@ -67,6 +67,9 @@ def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, 
         assert "lost in frame" in f["error"], f
     else:
         assert f["moved"] > 0 and f["moved_frames"] >= 12, f
+        # and in every frame it bent, the crest shows on the curve (pipeline.FAINT: the JONSWAP displaced
+        # render's did not in frame 3, 0.10, until a faint frame's retry moved the other wave's cells by its line)
+        assert f["faint_frames"] == [], f
 
 
 def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):
@@ -114,6 +117,7 @@ def _every_crest_bends_without_tearing(f, *, pop):
         if "error" in g:
             assert "lost in frame" in g["error"], (w, g)
             continue
+        assert g["faint_frames"] == [], (w, g)  # the crest shows on the curve in every frame it is bent in
         assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
         assert pop is None or g["frame_step_after_bend"] <= pop, (w, g)
 
@@ -182,18 +186,21 @@ def test_a_crest_that_runs_into_another_stays_on_the_curve(tmp_path):
     path = ensure_corpus(CORPUS, (OCEAN_MERGING,)) / OCEAN_MERGING / "heights.npz"
     heights = np.load(path)["heights"]
     sk = skeleton.extract(heights)
-    for wave in long_lived_waves(sk, 12):  # a curve drawn beside each crest an artist could pick
+    waves = long_lived_waves(sk, 12)
+    assert len(waves) >= 4, waves
+    for wave in waves:  # a curve drawn beside each crest an artist could pick
         target = target_for(sk.skeletons, wave)
         res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=12), target=target, skeleton_result=sk)
         assert res.moved == wave and res.faint == () and res.moved_frames == len(heights) - 1, (wave, res.faint)
         own = []  # each frame after the bend: the share of the rows where the moved crest still is within 3 cells
         for t in range(12, len(heights)):
             rows = np.flatnonzero(np.isfinite(res.out_skeletons[wave][t]) & np.isfinite(target))
+            assert rows.size, (wave, t)
             own.append(crest_distance(res.heights[t], target, rows=rows)[1])
         assert min(own) >= 0.25, (wave, np.round(own, 2))  # the crest that ran into the other: 0.31 in frame 13
     # the command line says so too: which crest, in how many frames, and none only faintly
-    code, rec, err = _synth_cli(path, target_for(sk.skeletons, wave), tmp_path / "o.npz")
-    assert code == 0 and rec["moved"] == wave and rec["faint_frames"] == [] and "warning" not in err, (rec, err)
+    code, rec, err = _synth_cli(path, target_for(sk.skeletons, waves[-1]), tmp_path / "o.npz")
+    assert code == 0 and rec["moved"] == waves[-1] and rec["faint_frames"] == [] and "warning" not in err, (rec, err)
 
 
 @pytest.mark.parametrize("case", SEAS)

@@ -64,7 +64,7 @@ def test_a_crest_keeps_its_id_for_its_whole_life(coastal):
 
 def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     f = coastal_run
-    assert f["moved"] == f["wave"] and f["moved_frames"] >= f["frames"] - 2, f
+    assert f["moved"] == f["wave"] and f["moved_frames"] >= f["frames"] - 2 and f["faint_frames"] == [], f
     assert f["crest_median_cells"] <= 1.5 and f["crest_within_3"] >= 0.9, f
     assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= 2.0, f
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
@@ -88,6 +88,7 @@ def test_every_crest_of_the_coastal_run_an_artist_could_pick_lands_on_the_curve_
             assert "lost in frame" in g["error"], (w, g)  # refused with the frame, never bent wrongly
     for w, g in bent.items():
         assert g["crest_at_end_of_bend"] >= 0.9 and g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= 2.0, (w, g)
+        assert g["faint_frames"] == [], (w, g)  # the crest shows on the curve in every frame it is bent in
 
 
 def test_a_run_that_would_bend_nothing_is_an_error(coastal):
@@ -125,6 +126,10 @@ def test_a_curve_drawn_beside_a_crest_short_in_the_first_frame_bends_it_not_one_
     blob = np.full((frames, rows), np.nan)
     blob[:, 30:40] = 52.0
     assert pipeline.nearest_wave({1: near, 3: blob}, np.where(np.arange(rows) < 69, 52.0, np.nan), spacing=128.0) == 1
+    # and a crest more than half a spacing off, crossing every row, beats a blob on the curve (a curve drawn far
+    # from the crest it is for, or a spacing read too short from a video's small lit patches)
+    on_curve = np.where(np.isnan(blob), np.nan, 150.0)
+    assert pipeline.nearest_wave({2: far, 3: on_curve}, np.full(rows, 150.0), spacing=128.0) == 2
 
 
 def test_a_sea_whose_crests_run_along_the_rows_is_refused_not_bent_wrongly(coastal):
