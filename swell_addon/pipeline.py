@@ -273,17 +273,17 @@ def nearest_wave(skeletons: dict, target: np.ndarray, *, spacing: float = 0.0) -
 
     The artist draws the curve over the first frame, so a wave in view there wins over one that only
     enters later; waves that first appear later are compared at their first frame only when none is there.
-    With ``spacing`` (the crest spacing in cells), a wave within half of it is taken before any farther one:
-    the curve is drawn beside the crest it is for, and the next crest is a spacing away.
+    With ``spacing`` (the crest spacing in cells), among the waves crossing a third of the curve's rows one
+    within half of it is taken before any farther one: the curve is drawn beside the crest it is for, and the
+    next crest is a spacing away.
     """
     # a wave crossing a third of the curve's rows beats a small blob that happens to lie nearer a few of them
     rows = int(np.sum(~np.isnan(target)))
-    # ...but not one a crest spacing and more away: a curve drawn the grid's whole height beside a crest that
-    # crossed 69 of its 241 rows in the first frame went to one 216 cells off (PM 256², wind 6 m/s, whose crest
-    # spacing is 128 cells), which was then bent across half the grid
-    # (only a wave that crosses a third of the rows: a blob nearer a few of them does not beat a crest farther
-    # off, and a crest spacing read too short, as from a video's small lit patches, then leaves the choice as it
-    # was)
+    # ...and one within half a spacing is looked for first: a curve drawn the grid's whole height beside a crest
+    # that crossed 69 of its 241 rows in the first frame, but all of them later, went to one crossing 151, 216
+    # cells off (PM 256², wind 6 m/s: crests 128 cells apart), which was then bent across half the grid. (Only
+    # among waves crossing a third of the rows: a blob on the curve does not beat a crest farther off, and a
+    # spacing read too short, as from a video's small lit patches, leaves the choice as it was)
     tiers = [(True, 1 / 3), (False, 1 / 3), (True, 0.0), (False, 0.0)]
     near = [(first, share, 0.5 * spacing) for first, share in tiers[:2]] if spacing > 0 else []
     for first_frame_only, share, reach in near + [(first, share, np.inf) for first, share in tiers]:
