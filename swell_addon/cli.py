@@ -7,8 +7,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -262,7 +265,12 @@ def _stream_source(args):
 
 
 def cmd_synth_to_folder(args, strokes) -> int:
-    """``synth --out FOLDER``: the streaming core, each result frame written as it is made."""
+    """``synth --out FOLDER``: the streaming core, each result frame written as it is made.
+
+    The frames go to a hidden folder beside ``FOLDER`` and are moved into it once the run has succeeded: a run
+    refused at its end (its crest carried onto the curve in no frame) or stopped by an error wrote frames over
+    an earlier run's before, and the folder then held neither run's shot.
+    """
     from .heightfield import write_exr
     from .pipeline import synthesize_stream
     from .target import columns_from_strokes
@@ -275,19 +283,42 @@ def cmd_synth_to_folder(args, strokes) -> int:
             target = columns_from_strokes(strokes, source.shape[1:])
         except SwellInputError as e:
             raise SwellInputError(f"{args.target}: {e}") from None
+    staging = _staging_folder(args.out)
 
     def write(i, frame):
-        path = args.out / f"frame_{i + 1:04d}.exr"
+        name = f"frame_{i + 1:04d}.exr"
         try:
-            write_exr(path, frame)
+            write_exr(staging / name, frame)
         except OSError as e:
-            raise SwellInputError(f"{path}: cannot write output ({e.strerror or e})") from None
+            raise SwellInputError(f"{args.out / name}: cannot write output ({e.strerror or e})") from None
 
-    res = synthesize_stream(source, write, params, frames=video, target=target, land=land)
-    for old in args.out.iterdir():
-        if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > len(source):
-            old.unlink()  # a longer earlier run's frames: this folder holds this run's shot
+    try:
+        res = synthesize_stream(source, write, params, frames=video, target=target, land=land)
+        _publish_frames(staging, args.out, len(source))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return _report_synth(args, source.shape, res, t_load)
+
+
+def _staging_folder(out: Path) -> Path:
+    """A new hidden folder beside ``out`` (on the same disk, so its files move into ``out`` without a copy)."""
+    try:
+        return Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    except OSError as e:
+        raise SwellInputError(f"{out.parent}: cannot write output ({e.strerror or e})") from None
+
+
+def _publish_frames(staging: Path, out: Path, frames: int) -> None:
+    """Move a finished run's frames from ``staging`` into ``out``, and remove a longer earlier run's extra frames
+    (the folder holds this run's shot)."""
+    try:
+        for path in sorted(staging.iterdir()):
+            os.replace(path, out / path.name)
+        for old in out.iterdir():
+            if FRAME_NAME.fullmatch(old.name) and int(old.name[6:-4]) > frames:
+                old.unlink()
+    except OSError as e:
+        raise SwellInputError(f"{out}: cannot write output ({e.strerror or e})") from None
 
 
 def cmd_reconstruct(args) -> int:

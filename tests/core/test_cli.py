@@ -296,7 +296,12 @@ def test_synth_names_the_frames_its_crest_is_carried_onto_the_curve_only_faintly
                                "past the grid's side"), err
         recs.append(rec)
     assert recs[0]["faint_frames"] == recs[1]["faint_frames"]
-    # drawn so far in that no frame would show it: exit 2, naming the frames
+    # drawn so far in that no frame would show it: exit 2, naming the frames; streamed over the earlier run's
+    # frames, it leaves them as they were (it wrote each frame over theirs as it went, the refusal coming last)
+    before = {p.name: p.read_bytes() for p in (tmp_path / "frames").iterdir()}
     tgt.write_text(json.dumps({"points": [[60, 0], [60, 79]]}))
-    code, _, err = run(["synth", *common, tmp_path / "o2.npz"], capsys)
-    assert code == 2 and "would only faintly be carried onto the target in every frame it is bent in" in err, err
+    for out_path in (tmp_path / "o2.npz", tmp_path / "frames"):
+        code, _, err = run(["synth", *common, out_path], capsys)
+        assert code == 2 and "would only faintly be carried onto the target in every frame it is bent in" in err, err
+    assert {p.name: p.read_bytes() for p in (tmp_path / "frames").iterdir()} == before
+    assert not any(p.name.endswith(".partial") for p in tmp_path.iterdir())  # no working folder left behind
