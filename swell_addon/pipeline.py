@@ -7,6 +7,7 @@ import time
 from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -943,11 +944,11 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
         # mask on the rows its line runs through alone). A retry that does not reach FAINT is not kept: the
         # frame is reported, and the other wave keeps its cells (they would be relabelled the moved wave's)
         near = deform.near_line(whole_line, labels.shape, int(np.ceil(1.5 * soft)) + KEEP_CREST) & (labels > 0) & ~mine
-        again = _moved(height, labels, i, plan, moving | near, mine | near, line, whole_line, offsets,
-                       soft) if near.any() else None
-        if again is not None and shown_at(again[4], again[3]) >= FAINT:
-            mine = mine | near
-            region, enclosed, dry, crest, mv = again
+        if near.any():
+            again = _moved(height, labels, i, plan, moving | near, mine | near, line, whole_line, offsets, soft)
+            if shown_at(again.move, again.crest) >= FAINT:
+                mine = mine | near
+                region, enclosed, dry, crest, mv = again
     calm = holefill.calm_water(labels > 0, region | mv.new_region, mv.hole, plan.margin, params.fill.band)
     t1 = time.perf_counter()
     fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted,
@@ -956,8 +957,8 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
                      {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces, enclosed)
 
 
-def _moved(height, labels, i, plan: _Bend, moving, mine, line, whole_line, offsets, soft):
-    """The frame's moved region and its move: ``(region, enclosed, dry, crest, move)`` (see :func:`prepare_bend`)."""
+def _moved(height, labels, i, plan: _Bend, moving, mine, line, whole_line, offsets, soft) -> _Moved:
+    """The frame's moved region and its move (see :func:`prepare_bend`)."""
     # the cells within the fade's width of the crest line move too: a video's mask can end at the crest (it
     # covers the sun-lit slope), and the crest then lay in the cross-fade and came out 3.2 cells from the curve
     # on the JONSWAP render, against 0.8 with them (its |Laplacian| spike 2.05x the sea's, 1.48x with them)
@@ -977,7 +978,18 @@ def _moved(height, labels, i, plan: _Bend, moving, mine, line, whole_line, offse
         rows, ok = np.arange(crest.size), np.isfinite(crest)
         warp = (np.interp(rows, rows[ok], crest[ok]), stretch, plan.reach)
     mv = deform.move_wave(height, region, offsets, soft=soft, warp=warp)
-    return region, enclosed, dry, crest, mv
+    return _Moved(region, enclosed, dry, crest, mv)
+
+
+class _Moved(NamedTuple):
+    """:func:`_moved`'s result: the frame's moved region, the patches it closed round, its dry cells or None, the
+    moved crest line and the move."""
+
+    region: np.ndarray
+    enclosed: np.ndarray
+    dry: np.ndarray | None
+    crest: np.ndarray
+    move: deform.Move
 
 
 ENCLAVE = 25  # cells: a patch of the water the moved wave leaves that it closes round moves with it
