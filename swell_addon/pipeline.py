@@ -1068,7 +1068,7 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
 # other's cells near the line too), or where the water a crest is moved in from lies past the grid's side (a crest
 # 2 cells from the side moved 28 cells in shows at under a quarter of its height; 10 cells in, it is not faint).
 # Every long-lived crest of the unturned corpus, bent in heights mode, shows at 0.43 or more in every frame; the
-# JONSWAP displaced render's bent crest at 0.10 in frame 3 (0.89 with the retry)
+# JONSWAP displaced render's bent crest at 0.08 in frame 3, where its neighbour's mask spans it (0.93 with the retry)
 FAINT = 0.3
 
 

@@ -68,8 +68,19 @@ def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, 
     else:
         assert f["moved"] > 0 and f["moved_frames"] >= 12, f
         # and in every frame it bent, the crest shows on the curve (pipeline.FAINT: the JONSWAP displaced
-        # render's did not in frame 3, 0.10, until a faint frame's retry moved the other wave's cells by its line)
+        # render's did not in frame 3, 0.08, until a faint frame's retry moved the other wave's cells by its line)
         assert f["faint_frames"] == [], f
+
+
+@pytest.mark.parametrize("case", SEAS)
+@pytest.mark.parametrize("source", ["heights", "video"])
+def test_the_crest_a_run_follows_is_on_a_crest_of_the_input_in_every_frame_of_the_bend(figures, case, source):
+    # the displaced JONSWAP render's tracked line jumped 14 cells back onto a lit patch for frame 3 and forward
+    # again in frame 4, 16 cells off the height ridge; the bend moved its neighbour's cells for that frame, and
+    # the output changed 3.8x as much as the input from frame 2 to 3 (skeleton.drop_line_jumps: 1.1x)
+    f = figures[case, source]
+    if "error" not in f:
+        assert f["bent_off_crest"] == [], f
 
 
 def test_long_crested_sea_lands_on_the_curve_without_tearing(figures):

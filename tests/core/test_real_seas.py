@@ -209,6 +209,37 @@ def test_a_crest_unseen_for_a_frame_is_carried_through_it():
     np.testing.assert_allclose(lines[1], 9.0)
 
 
+def _crest_with_a_lit_patch_behind(jumped: set):
+    """A crest travelling a column a frame (mask 6 wide, line at 30 + t); in the ``jumped`` frames its id is on
+    a patch 14 columns behind it instead (a video's mask losing the crest for a frame), the crest unlabelled."""
+    frames, rows, cols = 5, 40, 60
+    labels = np.zeros((frames, rows, cols), np.int32)
+    lines = np.full((frames, rows), np.nan)
+    for t in range(frames):
+        at = 30 + t - (14 if t in jumped else 0)
+        labels[t, :, at - 3 : at + 3] = 1
+        lines[t] = at
+    return labels, lines
+
+
+def test_a_crest_whose_id_jumps_to_a_patch_behind_it_for_a_frame_is_carried_through_that_frame():
+    # the displaced JONSWAP render (video mode): the 2nd crest's line jumped 14 cells back for frame 3, 16 off
+    # the height ridge; bent, its crest was carried onto the curve faintly there and the neighbour's cells moved
+    # for that frame alone (the output's change 3.8x the input's, 1.1x now)
+    labels, lines = _crest_with_a_lit_patch_behind({2})
+    skeletons = {1: lines.copy()}
+    assert skeleton.drop_line_jumps(labels, skeletons) == [(1, 2)]
+    skeleton.bridge_gaps(labels, skeletons)
+    np.testing.assert_allclose(skeletons[1][2], 32.0)  # where the crest is: half way between frames 1 and 3
+    assert np.all(np.flatnonzero(labels[2, 20] == 1) == np.arange(29, 35))  # its mask moved along with it
+    np.testing.assert_array_equal(np.delete(skeletons[1], 2, axis=0), np.delete(lines, 2, axis=0))
+    # a crest whose id moves on to the patch and stays there keeps it: only a jump away and back is taken off
+    labels, lines = _crest_with_a_lit_patch_behind({2, 3, 4})
+    skeletons = {1: lines.copy()}
+    assert skeleton.drop_line_jumps(labels, skeletons) == []
+    np.testing.assert_array_equal(skeletons[1], lines)
+
+
 def test_a_crest_that_runs_into_another_for_a_few_frames_stays_on_the_curve():
     # a held-out TMA 256² sea (wave alignment 0.3): a short crest ran into a long one side by side for a few
     # frames, its mask there the flank the other's leaves; the bend moved the flank, the ridge stayed where it
