@@ -19,7 +19,8 @@ tuned on the others, and ``phillips_144_confused`` (the modifier's default wave 
 direction) after that; ``tma_256_align03`` (wave alignment 0.3 over 10 m of water: short crests that run into each
 other side by side for a few frames) is a held-out sea one test bends. ``pm_196_chop10``'s wind is 4 m/s: at
 11 m/s the spectrum's peak wavelength, about 0.83 U² m (100 m), is twice the bake's 50 m, and one crest fills the
-grid. The case ``coastal_anuga`` renders
+grid. ``HELD_OUT`` lists more seas, each tried once after the code was tuned; they are made only when named.
+The case ``coastal_anuga`` renders
 the committed coastal run the same way (no foam), with its heights and dry land copied beside the frames.
 Everything is seeded: the same wheel gives the same files.
 """
@@ -55,6 +56,25 @@ CASES = {
     "tma_256_align03": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=16, choppiness=1.0, wind_velocity=11.0,
                             wave_alignment=0.3, depth=10.0, random_seed=32),
 }
+# held-out seas, tried once each after the code was tuned (bench/RESULTS.md gives their figures): made only when
+# named (``python tools/ocean_corpus.py OUT_DIR pm_256_wind6``), not by default, and no test reads them
+HELD_OUT = {
+    "phillips_168_chop20": dict(spectrum="PHILLIPS", resolution=13, choppiness=2.0, wind_velocity=10.0,
+                                wave_alignment=0.85, random_seed=41),
+    "jonswap_224_align05": dict(spectrum="JONSWAP", resolution=15, choppiness=1.2, wind_velocity=13.0,
+                                wave_alignment=0.5, fetch_jonswap=120.0, random_seed=42),
+    "tma_196_deep": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=14, choppiness=0.8, wind_velocity=9.0,
+                         wave_alignment=0.7, depth=40.0, random_seed=43),
+    # a long swell: crests about 128 cells apart
+    "pm_256_wind6": dict(spectrum="PIERSON_MOSKOWITZ", resolution=16, choppiness=1.0, wind_velocity=6.0,
+                         wave_alignment=0.6, random_seed=44),
+    # (displaced) a choppy sea whose sharp crests join in a network round pit-like troughs
+    "jonswap_196_chop18": dict(spectrum="JONSWAP", resolution=14, choppiness=1.8, wind_velocity=11.0,
+                               wave_alignment=0.8, fetch_jonswap=60.0, random_seed=61),
+    # (displaced) long, smooth crests over 15 m of water, one with a hook at its end
+    "tma_225_shallow": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=15, choppiness=1.0, wind_velocity=12.0,
+                            wave_alignment=0.9, depth=15.0, random_seed=62),
+}
 COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
               bake_foam_fade=0.9)
 
@@ -66,7 +86,7 @@ def bake(case: str, folder: Path) -> dict:
     bpy.ops.mesh.primitive_plane_add(size=2)
     ob = bpy.context.active_object
     m = ob.modifiers.new("Ocean", "OCEAN")
-    settings = dict(COMMON, **CASES[case])
+    settings = dict(COMMON, **(CASES[case] if case in CASES else HELD_OUT[case]))
     for key, value in settings.items():
         setattr(m, key, value)
     m.frame_start, m.frame_end = 1, FRAMES
@@ -280,8 +300,8 @@ def main(argv) -> int:
     root = Path(argv[0])
     cases = argv[1:] or [*CASES, *RENDERED]
     for case in cases:
-        if case.removesuffix(DISPLACED) not in CASES and case not in RENDERED:
-            known = ", ".join([*CASES, *RENDERED, *(c + DISPLACED for c in CASES)])
+        if case.removesuffix(DISPLACED) not in {**CASES, **HELD_OUT} and case not in RENDERED:
+            known = ", ".join([*CASES, *RENDERED, *(c + DISPLACED for c in CASES), *HELD_OUT])
             print(f"unknown case {case!r}; known: {known}", file=sys.stderr)
             return 2
         make_case(case, root)
