@@ -800,7 +800,7 @@ def extract(
         skeletons = _crest_lines(heights, labels, video is not None, params, progress, pool,
                                  streamed=labels_out is not None, spacing=spacing)
     primary = _primary_id(labels, source)
-    drop_line_jumps(labels, skeletons)
+    drop_line_jumps(labels, skeletons, dry)
     bridge_gaps(labels, skeletons, dry)
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
 
@@ -959,42 +959,56 @@ WHOLE_JUMP = 8.0  # cells a crest's whole line may move in one frame and back in
 JUMP_BACK = 0.25  # how far short of where it was (a share of the jump there and back) a line jumping back comes
 
 
-def _line_move(a: np.ndarray, b: np.ndarray) -> float | None:
-    """The median move from line ``a`` to line ``b`` over the rows both cross (over half of ``b``'s; else None)."""
+def _line_move(a: np.ndarray, b: np.ndarray, rows: int) -> float | None:
+    """The median move from line ``a`` to line ``b`` over the rows both cross; None where they share fewer than
+    half of ``rows`` (the jumped line's), or fewer than 3."""
     both = np.isfinite(a) & np.isfinite(b)
-    if both.sum() < max(3, 0.5 * np.isfinite(b).sum()):
+    if both.sum() < max(3, 0.5 * rows):
         return None
     return float(np.median(b[both] - a[both]))
 
 
-def drop_line_jumps(labels, skeletons: dict, *, jump: float = WHOLE_JUMP) -> list:
+def drop_line_jumps(labels, skeletons: dict, dry=None, *, jump: float = WHOLE_JUMP) -> list:
     """Take each crest's id off the frames where its whole line jumps away for one frame and comes back (in
     place): the tracker gave the id to another patch there, and the crest went unseen (:func:`bridge_gaps` then
     carries it through those frames as through any other gap). Returns the ``(id, frame)`` pairs taken off.
 
     A video's mask on the sun-lit slope can lose a crest for a frame, and the id goes to a lit patch behind it:
     on the displaced JONSWAP render the 2nd crest's line jumped 14 cells back in frame 3 and forward again in
-    frame 4, 16 cells off the height ridge, with a mask 13 cells wide against 33 either side. Bent, the crest was
-    carried onto the curve only faintly there, and its neighbour's cells moved with it for that frame alone.
-    ``labels`` ``(T, H, W)`` (read and written a frame at a time); ``skeletons`` as :func:`extract` gives them.
+    frame 4, 16 cells off the height ridge, with a mask 13 cells across against 34 and 33 either side. Bent, the
+    crest was carried onto the curve only faintly there, and its neighbour's cells moved with it for that frame
+    alone. The patch is left to no wave in that frame. A jump is kept where the crest's last mask, carried along,
+    would find no free water in that frame (:func:`bridge_gaps` could not carry it, and the run would refuse to
+    bend it as lost there).
+
+    ``labels`` ``(T, H, W)`` (read and written a frame at a time); ``skeletons`` as :func:`extract` gives them;
+    ``dry`` ``(T, H, W)`` bool or None, as :func:`bridge_gaps` takes it.
     """
     dropped = []
     for w, sk in skeletons.items():
         lines = np.array(sk, np.float64)
         present = np.isfinite(lines).any(axis=1)
         for t in np.flatnonzero(present[:-2] & present[1:-1] & present[2:]) + 1:
-            if not present[t - 1]:  # (taken off just before)
+            if not present[t - 1]:  # (the frame before was taken off: this one is not judged against it)
                 continue
-            there, back = _line_move(lines[t - 1], lines[t]), _line_move(lines[t], lines[t + 1])
-            # away and back by as much: a crest that moves on to another place and stays there is not a jump
-            if there is None or back is None or min(abs(there), abs(back)) <= jump or there * back > 0 \
+            rows = int(np.isfinite(lines[t]).sum())
+            there, back = _line_move(lines[t - 1], lines[t], rows), _line_move(lines[t], lines[t + 1], rows)
+            # away and back by as much (which makes the two opposite): a crest that moves on to another place
+            # and stays there is not a jump
+            if there is None or back is None or min(abs(there), abs(back)) <= jump \
                     or abs(there + back) > JUMP_BACK * abs(there - back):
                 continue
             frame = np.asarray(labels[t]).copy()
             frame[frame == w] = 0
+            step = _line_move(lines[t - 1], lines[t + 1], 0)
+            carried = shift_columns(np.asarray(labels[t - 1]) == w, int(round(0.5 * (step or 0.0)))) & (frame == 0)
+            if dry is not None:
+                carried &= ~np.asarray(dry[t])
+            if not carried.any():
+                continue
             labels[t] = frame
             sk[t] = np.full(lines.shape[1], np.nan)
-            lines[t], present[t] = np.nan, False  # (the frame after is judged without the jumped line)
+            present[t] = False
             dropped.append((int(w), int(t)))
     return dropped
 

@@ -293,8 +293,9 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures["moved"], figures["moved_frames"] = int(res.moved), int(res.moved_frames)
     # the frames of the bend where the crest line the run follows is not on a crest of the input (the tracker's
     # id went to another patch for a frame)
-    figures["bent_off_crest"] = [t for t in range(frames + 1) if np.isfinite(sk.skeletons[wave][t]).any()
-                                 and not on_a_crest(heights[t], sk.skeletons[wave][t])]
+    followed = sk.skeletons[res.moved]
+    figures["bent_off_crest"] = [t for t in range(frames + 1) if np.isfinite(followed[t]).any()
+                                 and not on_a_crest(heights[t], followed[t])]
     figures["faint_frames"] = [int(i) for i in res.faint]  # bent, but the crest carried onto the curve faintly
     dist = [crest_distance(res.heights[t], target) for t in range(frames, n)]
     figures["crest_median_cells"] = float(np.median([d[0] for d in dist]))

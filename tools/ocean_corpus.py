@@ -301,7 +301,7 @@ def main(argv) -> int:
     cases = argv[1:] or [*CASES, *RENDERED]
     for case in cases:
         if case.removesuffix(DISPLACED) not in {**CASES, **HELD_OUT} and case not in RENDERED:
-            known = ", ".join([*CASES, *RENDERED, *(c + DISPLACED for c in CASES), *HELD_OUT])
+            known = ", ".join([*CASES, *RENDERED, *HELD_OUT, *(c + DISPLACED for c in {**CASES, **HELD_OUT})])
             print(f"unknown case {case!r}; known: {known}", file=sys.stderr)
             return 2
         make_case(case, root)

@@ -238,6 +238,13 @@ def test_a_crest_whose_id_jumps_to_a_patch_behind_it_for_a_frame_is_carried_thro
     skeletons = {1: lines.copy()}
     assert skeleton.drop_line_jumps(labels, skeletons) == []
     np.testing.assert_array_equal(skeletons[1], lines)
+    # nor is a jump where another wave holds all the water the crest would be carried onto: it could not be
+    # carried through that frame, and a run bending it would be refused as lost there
+    labels, lines = _crest_with_a_lit_patch_behind({2})
+    labels[2, :, 24:40] = 2
+    skeletons = {1: lines.copy()}
+    assert skeleton.drop_line_jumps(labels, skeletons) == []
+    np.testing.assert_array_equal(skeletons[1], lines)
 
 
 def test_a_crest_that_runs_into_another_for_a_few_frames_stays_on_the_curve():
