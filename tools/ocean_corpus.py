@@ -55,10 +55,7 @@ CASES = {
     # wave alignment 0.3 over shallow water: short crests that run into each other side by side for a few frames
     "tma_256_align03": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=16, choppiness=1.0, wind_velocity=11.0,
                             wave_alignment=0.3, depth=10.0, random_seed=32),
-}
-# held-out seas, tried once each after the code was tuned (bench/RESULTS.md gives their figures): made only when
-# named (``python tools/ocean_corpus.py OUT_DIR pm_256_wind6``), not by default, and no test reads them
-HELD_OUT = {
+    # held-out seas, each tried once after the code was tuned (bench/RESULTS.md gives their figures; HELD_OUT)
     "phillips_168_chop20": dict(spectrum="PHILLIPS", resolution=13, choppiness=2.0, wind_velocity=10.0,
                                 wave_alignment=0.85, random_seed=41),
     "jonswap_224_align05": dict(spectrum="JONSWAP", resolution=15, choppiness=1.2, wind_velocity=13.0,
@@ -75,6 +72,9 @@ HELD_OUT = {
     "tma_225_shallow": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=15, choppiness=1.0, wind_velocity=12.0,
                             wave_alignment=0.9, depth=15.0, random_seed=62),
 }
+# made only when named (``python tools/ocean_corpus.py OUT_DIR pm_256_wind6``), not by default; no test reads them
+HELD_OUT = ("phillips_168_chop20", "jonswap_224_align05", "tma_196_deep", "pm_256_wind6", "jonswap_196_chop18",
+            "tma_225_shallow")
 COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
               bake_foam_fade=0.9)
 
@@ -86,7 +86,7 @@ def bake(case: str, folder: Path) -> dict:
     bpy.ops.mesh.primitive_plane_add(size=2)
     ob = bpy.context.active_object
     m = ob.modifiers.new("Ocean", "OCEAN")
-    settings = dict(COMMON, **(CASES[case] if case in CASES else HELD_OUT[case]))
+    settings = dict(COMMON, **CASES[case])
     for key, value in settings.items():
         setattr(m, key, value)
     m.frame_start, m.frame_end = 1, FRAMES
@@ -298,10 +298,10 @@ def make_case(case: str, root: Path) -> Path:
 
 def main(argv) -> int:
     root = Path(argv[0])
-    cases = argv[1:] or [*CASES, *RENDERED]
+    cases = argv[1:] or [*(c for c in CASES if c not in HELD_OUT), *RENDERED]
     for case in cases:
-        if case.removesuffix(DISPLACED) not in {**CASES, **HELD_OUT} and case not in RENDERED:
-            known = ", ".join([*CASES, *RENDERED, *HELD_OUT, *(c + DISPLACED for c in {**CASES, **HELD_OUT})])
+        if case.removesuffix(DISPLACED) not in CASES and case not in RENDERED:
+            known = ", ".join([*CASES, *RENDERED, *(c + DISPLACED for c in CASES)])
             print(f"unknown case {case!r}; known: {known}", file=sys.stderr)
             return 2
         make_case(case, root)
