@@ -1000,11 +1000,9 @@ def drop_line_jumps(labels, skeletons: dict, dry=None, *, jump: float = WHOLE_JU
                 continue
             frame = np.asarray(labels[t]).copy()
             frame[frame == w] = 0
-            step = _line_move(lines[t - 1], lines[t + 1], 0)
-            carried = shift_columns(np.asarray(labels[t - 1]) == w, int(round(0.5 * (step or 0.0)))) & (frame == 0)
-            if dry is not None:
-                carried &= ~np.asarray(dry[t])
-            if not carried.any():
+            _, cells = _carried(np.asarray(labels[t - 1]) == w, lines[t - 1], lines[t + 1], 0.5, frame,
+                                None if dry is None else dry[t])
+            if not cells.any():
                 continue
             labels[t] = frame
             sk[t] = np.full(lines.shape[1], np.nan)
@@ -1029,18 +1027,25 @@ def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = No
             last = labels[a] == w
             for t in range(a + 1, b):
                 frame = labels[t]  # (a copy, from a store on disk: written back below)
-                u = (t - a) / (b - a)
-                line = (1 - u) * sk[a] + u * sk[b]
-                moved = line - sk[a]
-                # the two ends share no row (the crest broke and came back elsewhere): carried along unmoved
-                step = float(np.median(moved[~np.isnan(moved)])) if np.any(~np.isnan(moved)) else 0.0
-                line = np.where(np.isnan(line), sk[a] + step, line)
-                cells = shift_columns(last, int(round(step))) & (frame == 0)
-                if dry is not None:
-                    cells &= ~dry[t]
+                line, cells = _carried(last, sk[a], sk[b], (t - a) / (b - a), frame, None if dry is None else dry[t])
                 frame[cells] = w
                 labels[t] = frame
                 sk[t] = np.where(cells.any(axis=1), line, np.nan)
+
+
+def _carried(last: np.ndarray, before: np.ndarray, after: np.ndarray, u: float, frame: np.ndarray, dry=None):
+    """``(line, cells)``: a crest unseen in a frame ``u`` of the way from the frame it was last seen in to the one it
+    is seen in again. Its line is interpolated between ``before`` and ``after``; its cells are its last mask
+    ``last`` moved along with it, onto the cells no wave holds in ``frame`` (and not ``dry``)."""
+    line = (1 - u) * before + u * after
+    moved = line - before
+    # the two ends share no row (the crest broke and came back elsewhere): carried along unmoved
+    step = float(np.median(moved[~np.isnan(moved)])) if np.any(~np.isnan(moved)) else 0.0
+    line = np.where(np.isnan(line), before + step, line)
+    cells = shift_columns(last, int(round(step))) & (np.asarray(frame) == 0)
+    if dry is not None:
+        cells &= ~np.asarray(dry)
+    return line, cells
 
 
 def shift_columns(mask: np.ndarray, step: int) -> np.ndarray:
