@@ -345,8 +345,16 @@ def _crest_distance(pred: np.ndarray, line: np.ndarray, *, min_shared: int = 3) 
     return float(np.median(np.abs(pred[both] - line[both])))
 
 
+# frames tracked backwards to split the first frame's regions that span several crests. A choppy sea's crests join
+# in a network round its troughs (a held-out JONSWAP 196², choppiness 1.8: in frames 0-3 one region held every
+# crest, 43-46% of the grid), and nothing split it: the tracker splits a region by the crests it predicts from the
+# frame before, and the first frame has none. Tracked back from frame 7, where five crests are apart, frame 0 held
+# six; the crest a run followed then stayed on its crest (it had jumped between three, +12.6, +43.1 and -12.0 cells)
+SEED_FRAMES = 8
+
+
 def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, images: np.ndarray | None = None,
-          out=None, heights: bool = False) -> np.ndarray:
+          out=None, heights: bool = False, seed_frames: int = SEED_FRAMES) -> np.ndarray:
     """Label the waves of every frame with ids that persist across frames.
 
     Each crest is predicted from its own measured speed along ``x`` (a new crest from the sea's median
@@ -376,7 +384,11 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
         then read one frame at a time, so that nothing of the whole sequence is held.
     heights : bool
         ``images`` are the heights (not a video's brightness): a part of a split region that holds no ridge of
-        its own goes back to the crest it is the flank of (see :func:`split_merged`).
+        its own goes back to the crest it is the flank of (see :func:`split_merged`). The first frame's regions
+        are then also split where the first ``seed_frames`` frames, tracked backwards, run two crests side by
+        side through one of them (:func:`_first_frame_split`).
+    seed_frames : int
+        0 or 1: the first frame is not split so.
 
     Returns
     -------
@@ -389,8 +401,11 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
     labels = np.zeros(masks.shape, np.uint8) if out is None else out
     tracks: dict[int, _Track] = {}
     next_id = 1
+    head, first = _first_frame_split(masks, images, gate=gate, max_gap=max_gap, heights=heights, seed=seed_frames)
     for t in range(masks.shape[0]):
-        lab, n = label_frame(masks[t])
+        lab, n = label_frame(head[t] if t < len(head) else masks[t])
+        if t == 0 and first is not None:
+            lab, n = _split_by(lab, n, first, apart=gate)
         if n == 0:
             continue
         lines = row_centres(lab, n)
@@ -464,6 +479,58 @@ def track(masks: np.ndarray, *, gate: float | None = None, max_gap: int = 2, ima
             labels = labels.astype(np.uint16 if labels.dtype == np.uint8 else np.int32)
         labels[t] = ids[lab]
     return labels
+
+
+def _first_frame_split(masks, images, *, gate, max_gap, heights, seed):
+    """The first ``seed`` masks (read once, kept) and the first frame's labels as the same frames tracked
+    backwards give them (None when not worked out): a region of the first frame that spans several crests has
+    no prediction to split it, but the crests that are apart a few frames later do.
+
+    Only on the heights: the renders' lit patches, split so, gave the displaced JONSWAP render's bent crest a
+    line off any crest in 3 frames of its bend, and TMA 256²'s render its crest on 0.49 of the curve's rows
+    instead of 0.95 (bench/RESULTS.md)."""
+    k = min(seed, masks.shape[0])
+    if images is None or not heights or k < 2:
+        return [], None
+    head = [np.asarray(masks[i], bool) for i in range(k)]
+    back = track(np.stack(head[::-1]), gate=gate, max_gap=max_gap, heights=heights, seed_frames=0,
+                 images=np.stack([np.asarray(images[i]) for i in range(k - 1, -1, -1)]))
+    return head, back[-1]
+
+
+def _split_by(lab: np.ndarray, n: int, other: np.ndarray, *, apart: float | None) -> tuple[np.ndarray, int]:
+    """``lab``'s ``n`` regions cut where ``other`` (labels of the same cells) runs two crests side by side through
+    one of them, ``apart`` cells apart or more (None: :func:`_default_gate`'s), numbered 1..n again; the other
+    parts of a region (pieces of one crest, end to end) stay together, and no two regions are joined."""
+    if apart is None:
+        apart = _default_gate(row_centres(lab, n)[1:])
+    out, count = np.zeros(lab.shape, np.int32), 0
+    for j in range(1, n + 1):
+        region = lab == j
+        ids, sizes = np.unique(other[region], return_counts=True)
+        groups: list[list] = []  # each a crest: parts of ``other`` no two of which lie side by side
+        for w in ids[np.argsort(-sizes, kind="stable")]:
+            part = region & (other == w)
+            line = row_centres(part.astype(np.int32), 1)[1]
+            for g in groups:
+                if not any(_side_by_side(line, theirs, apart) for theirs, _ in g):
+                    g.append((line, part))
+                    break
+            else:
+                groups.append([(line, part)])
+        for g in groups:
+            count += 1
+            for _, part in g:
+                out[part] = count
+    return out, count
+
+
+def _side_by_side(a: np.ndarray, b: np.ndarray, apart: float) -> bool:
+    """Whether two crest lines (a column per row) run beside each other, at least ``apart`` cells apart (median),
+    over half the shorter one's rows or more: two crests, not two pieces of one."""
+    both = np.isfinite(a) & np.isfinite(b)
+    shorter = min(int(np.isfinite(a).sum()), int(np.isfinite(b).sum()))
+    return bool(both.sum() >= max(0.5 * shorter, 1) and np.median(np.abs(a[both] - b[both])) >= apart)
 
 
 def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min_rows: int = 8,

@@ -390,6 +390,32 @@ def test_two_crests_that_touch_for_a_frame_keep_their_own_ids():
     assert lab[2, 30, 20] == lab[0, 10, 15] and lab[2, 30, 32] == lab[0, 10, 35]
 
 
+def test_two_crests_one_region_from_the_first_frame_on_get_their_own_ids_there():
+    # a choppy sea's crests join in a network round its troughs: in the first frames one region held every
+    # crest, with no crest of an earlier frame to split it by, and the crest a run followed jumped between them
+    rows, cols, frames = 40, 70, 6
+    c = np.arange(cols)[None, :]
+    images, masks = [], []
+    for t in range(frames):
+        a, b = 15 + 2 * t, 40 + 2 * t
+        img = np.exp(-((c - a) / 3.0) ** 2) + np.exp(-((c - b) / 3.0) ** 2)
+        m = (np.abs(c - a) <= 2) | (np.abs(c - b) <= 2)
+        if t < 2:  # the saddle between them lies within the mask on every row
+            m = m | ((c > a) & (c < b))
+        images.append(np.repeat(img, rows, axis=0))
+        masks.append(np.repeat(m, rows, axis=0))
+    images, masks = np.array(images, np.float32), np.array(masks)
+    assert skeleton.label_frame(masks[0])[1] == 1
+    lab = skeleton.track(masks, images=images, heights=True)
+    for t in range(frames):
+        assert lab[t, 10, 15 + 2 * t] == lab[-1, 10, 25] and lab[t, 10, 40 + 2 * t] == lab[-1, 10, 50], t
+    assert lab[0, 10, 15] != lab[0, 10, 40]
+    # the cells between go to the crest they drain to
+    assert lab[0, 10, 20] == lab[0, 10, 15] and lab[0, 10, 35] == lab[0, 10, 40]
+    # without the first frames tracked backwards the region stays one crest there
+    alone = skeleton.track(masks, images=images, heights=True, seed_frames=0)
+    assert alone[0, 10, 15] == alone[0, 10, 40]
+
 def _forked_crest(frames=5, rows=60, cols=80):
     """A crest travelling a column a frame, forked at its top: its main ridge and, on rows 0-14, a second one
     16 columns ahead; labels, heights and the main line per frame."""
