@@ -184,8 +184,10 @@ def decay_change(height: np.ndarray, labels: np.ndarray, skeletons: dict, params
 # EASE (moved on by the sea's travel between the frames), but for detail finer than EASE_FINE cells: a wave's
 # mask gains or loses a strip from one frame to the next, or the wave is gone, and the water it held jumped
 # back in one frame (every wave of the bent corpus flattened: the worst frame-to-frame change 1.8-5.7x the
-# undecayed result's on the Ocean seas, 1.0-2.6x eased; bench/RESULTS.md, nineteenth session)
-EASE = 0.25
+# undecayed result's on the Ocean seas, 1.0-2.6x eased; bench/RESULTS.md, nineteenth session). Equal thirds,
+# not (1, 2, 1) / 4: the worst such change over the corpus, heights and renders, 2.76x -> 1.94x, and the bend's
+# worst pop after it 3.64x -> 2.81x, the crests' place and roughness within 0.1 (twenty-sixth session)
+EASE = 1 / 3
 EASE_FINE = 1.0
 
 

@@ -1087,7 +1087,8 @@ def shown_at(move: deform.Move, crest: np.ndarray) -> float:
 # moved water otherwise jumps in one frame. On the corpus the worst frame-to-frame change after the bend went
 # from 6.0x the input's to 3.1x (the TMA 144² render), 4.1x to 2.0x (JONSWAP 256²), the roughness and the crest's
 # place as they were within 0.01 but for the coastal run's spike, 1.31x -> 1.44x (bench/RESULTS.md, eighteenth
-# session). The video layer moved with the wave and the decay's masks are the frame's own, not eased
+# session; the weights are equal thirds since the twenty-sixth: 3.6x -> 2.8x at worst, the renders included).
+# The video layer moved with the wave and the decay's masks are the frame's own, not eased
 EASE, EASE_FINE = decay_mod.EASE, decay_mod.EASE_FINE  # (the decay eases its frames with the same weights)
 HOLE_RIM = 2.0  # cells over which a hole's rim is eased from the hole's own water to the input's (see eased)
 
@@ -1205,7 +1206,7 @@ def faded_layer(layer_then: np.ndarray, layer_now: np.ndarray, level: float, fad
 
 
 def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
-    """``f`` with its change to the sea averaged with the neighbouring frames' as ``(1, 2, 1) / 4``, but for
+    """``f`` with its change to the sea averaged with the neighbouring frames' in equal thirds (``EASE``), but for
     detail finer than ``EASE_FINE`` cells, which stays the frame's own.
 
     ``before``, ``after``: ``(layers, step)`` of the frames either side, or None past the shot's ends (this
@@ -1261,6 +1262,22 @@ def _shifted(field: np.ndarray, step: float, *, cubic: bool = True) -> np.ndarra
     return field if step == 0 else deform.shift_rows(field, np.full(field.shape[0], -float(step)), cubic=cubic)
 
 
+def _moved_on(shapes, j: int, g: BentFrame, k: int, f: BentFrame) -> float:
+    """The moved crest's travel from frame ``j`` (its :class:`BentFrame` ``g``) to frame ``k`` (``f``), columns:
+    the shapes' (:func:`_travel`), but a frame that lets go of a dead crest has no shape of its own, and is as
+    far on from the last bent frame as :func:`let_go` carried it (counted as 0, the eased neighbour stayed
+    behind the fading crest, by a column a frame in follow mode)."""
+    going = next((x.fading for x in (f, g) if x.fading is not None), None)
+    if going is None:
+        return _travel(shapes, j, k)
+    last = (k if f.fading is not None else j) - going[0]  # the last bent frame
+
+    def on(i, x):
+        return x.fading[3] if x.fading is not None else _travel(shapes, last, i)
+
+    return on(k, f) - on(j, g)
+
+
 def _travel(lines, i: int, j: int) -> float:
     """A crest's median shift along the rows from frame ``i`` to frame ``j`` (0: held in place, or no row in
     both); ``lines`` ``(T, H)``, NaN where it has none."""
@@ -1311,7 +1328,7 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
             # out over two frames (the displaced TMA 144²'s pop where its crest dies 3.97x -> 3.10x); past the
             # shot's end this frame's own change stands in
             sides = [(None if k + d > last else (_unchanged(here[1]), 0.0)) if s is None
-                     else (s[1], _travel(plan.shapes, k + d, k)) for s, d in ((before, -1), (after_, 1))]
+                     else (s[1], _moved_on(plan.shapes, k + d, s[0], k, f)) for s, d in ((before, -1), (after_, 1))]
             f = eased(f, here[1], *sides)
         return f, (None if after is None else after(k, f))
 

@@ -20,9 +20,9 @@ def _swell(t, rows=20, cols=60, speed=2.5):
     return np.repeat(0.3 * np.cos(2 * np.pi * c / 17.0), rows, axis=0)
 
 
-def test_a_strip_that_joins_the_moved_wave_for_one_frame_comes_in_at_half_its_height():
-    # the moved wave, held on the curve, and moved water that a mask holds in one frame only: (1, 2, 1) / 4 of a
-    # one-frame jump is half of it, so the output's change from frame to frame is halved there
+def test_a_strip_that_joins_the_moved_wave_for_one_frame_comes_in_at_a_third_of_its_height():
+    # the moved wave, held on the curve, and moved water that a mask holds in one frame only: (1, 1, 1) / 3 of a
+    # one-frame jump is a third of it, so the output's change from frame to frame is a third there
     rows, cols = 20, 60
     crest = np.zeros((rows, cols))
     crest[:, 28:33] = 1.0
@@ -34,15 +34,15 @@ def test_a_strip_that_joins_the_moved_wave_for_one_frame_comes_in_at_half_its_he
               _frame(sea, crest, covered)]
     f, here = frames[1]
     out = pipeline.eased(f, here, (frames[0][1], 0.0), (frames[2][1], 0.0)).heights
-    assert np.allclose(out[:, 40:44], 0.25, atol=0.01)
+    assert np.allclose(out[:, 40:44], 0.5 / 3, atol=0.01)
     assert np.allclose(out[:, 28:33], 1.0, atol=1e-3)  # the wave held in all three frames is as it was
     # a frame whose neighbour has no bent wave takes its own change in its place
     alone = pipeline.eased(f, here, None, (frames[2][1], 0.0)).heights
-    assert np.allclose(alone[:, 40:44], 0.375, atol=0.01)
+    assert np.allclose(alone[:, 40:44], 0.5 * 2 / 3, atol=0.01)
     # a neighbour in the shot with no bent wave (the wave has died there) changes nothing: the wave fades out
     dying = pipeline.eased(f, here, (frames[0][1], 0.0), (pipeline._unchanged(here), 0.0)).heights
     # (the crest is 5 cells wide, so a little of its loss is the frame's own finer detail, kept)
-    assert np.all((dying[:, 30] > 0.74) & (dying[:, 30] < 0.8))
+    assert np.all((dying[:, 30] > 0.66) & (dying[:, 30] < 0.72))
     # and the dry beach is never changed, whatever the neighbours did there
     dry = np.zeros((rows, cols), bool)
     dry[:, 40:] = True  # (the strip's right half)
@@ -67,7 +67,7 @@ def test_the_held_wave_over_a_travelling_sea_comes_out_as_it_was():
     out = pipeline.eased(f, here, (frames[0][1], 0.0), (frames[2][1], 0.0)).heights
     assert np.abs(out - f.heights).max() < 1e-5
     # as they were, the copy is there
-    naive = here.height + 0.5 * here.change + 0.25 * (frames[0][1].change + frames[2][1].change)
+    naive = here.height + (here.change + frames[0][1].change + frames[2][1].change) / 3
     assert np.abs(naive - f.heights).max() > 0.05
 
 
