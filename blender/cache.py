@@ -41,7 +41,8 @@ from ..swell_addon import SwellInputError
 
 CACHE_DIR = "swell_cache"
 KEEP_RESULTS = 8  # results of one grid kept for undo; older ones are deleted
-RESULT_ARRAYS = ("deformed", "out_labels", "out_skeleton_ids", "out_skeleton_lines", "out_video", "moved")
+RESULT_ARRAYS = ("deformed", "out_labels", "out_skeleton_ids", "out_skeleton_lines", "out_video", "moved",
+                 "decay_grow")
 _META = ("_owner", "_shape")
 
 ORPHAN_DAYS = 3  # an unsaved session's files outlive it this long: Recover Last Session / Auto Save need them

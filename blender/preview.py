@@ -1,9 +1,11 @@
 """Live preview of the decay slider: decay the current frame of the cached, deformed result in place."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..swell_addon import SwellInputError, decayed_frame
-from ..swell_addon.decay import ChangeCache, decay_change
+from ..swell_addon.decay import ChangeCache, decay_change, resolved
 from . import cache, grid, image_frames
 from .settings import decay_params
 from .synthesis import RUNNING
@@ -25,11 +27,14 @@ def _changes(ob, deformed, labels, skels, params) -> ChangeCache:
 
 
 def cached_result(ob):
+    """The grid's cached undecayed result: ``(deformed, labels, skeletons, grow)``, the last the decay's skirt
+    the run measured (None in a result cached before it was kept: measured on the result then), or None."""
     data = cache.load(ob)
     if "deformed" not in data:
         return None
     skels = {int(i): data["out_skeleton_lines"][k] for k, i in enumerate(data["out_skeleton_ids"])}
-    return data["deformed"], data["out_labels"], skels
+    grow = int(np.asarray(data["decay_grow"])) if "decay_grow" in data else None
+    return data["deformed"], data["out_labels"], skels, grow
 
 
 def preview_decay(ob, scene) -> bool:
@@ -45,7 +50,7 @@ def preview_decay(ob, scene) -> bool:
         return False
     if res is None:
         return False
-    deformed, labels, skels = res
+    deformed, labels, skels, grow = res
     i = scene.frame_current - s.frame_start
     if not 0 <= i < deformed.shape[0]:
         return False
@@ -54,6 +59,7 @@ def preview_decay(ob, scene) -> bool:
     if not images and kb is None:
         return False
     params = decay_params(s)
+    params = replace(params, grow=grow) if grow is not None else resolved(params, deformed, labels, skels)
     # eased into the frames either side, as Synthesize writes them
     frame = np.asarray(decayed_frame(i, deformed, labels, skels, params,
                                      changes=_changes(ob, deformed, labels, skels, params)))

@@ -80,7 +80,8 @@ def apply_result(context, ob, res, sk_was_cached, progress=None) -> str:
     try:
         # no decayed copy is kept: the frames hold the result, and the slider decays the cached undecayed ones
         cache.store(ob, deformed=res.deformed, out_labels=res.out_labels, out_skeleton_ids=ids,
-                    out_skeleton_lines=lines, out_video=res.video, moved=np.int32(res.moved))
+                    out_skeleton_lines=lines, out_video=res.video, moved=np.int32(res.moved),
+                    decay_grow=np.int32(res.decay.grow))  # the skirt the run measured: the slider's too
         if not sk_was_cached:
             store_skeleton(ob, res.input)
         if kind == "IMAGE_SEQUENCE":

@@ -12,7 +12,7 @@ detail, goes with the wave.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -49,9 +49,10 @@ class DecayParams:
         Across-crest Gaussian sigma (cells) of eq. 18; None: half the wave's width.
     ring : int
         Width (cells) of the ring around the mask where ``h_end`` is measured (eq. 15).
-    grow : int
+    grow : int or None
         Cells the wave's mask is grown by first, so the decay covers the wave's skirt (the mask of §3.1 holds
-        only the top of the crest) and the ring lies on calm water.
+        only the top of the crest) and the ring lies on calm water. None: measured on the shot, so that the
+        skirt and ring reach the troughs beside the waves (:func:`skirt_for`, at least :data:`SKIRT_LEAST`).
     """
 
     ratio: float = field(default=1.0, metadata={
@@ -65,7 +66,7 @@ class DecayParams:
     sigma_base: float = 2.5
     sigma: float | None = None
     ring: int = 4
-    grow: int = 12
+    grow: int | None = None
 
     def validate(self):
         if not (0.0 <= self.ratio <= 1.0):
@@ -74,9 +75,82 @@ class DecayParams:
             raise SwellInputError(f"decay frames must satisfy 0 <= start <= end, got {self.start}..{self.end}")
         if self.schedule.upper() not in SCHEDULES:
             raise SwellInputError(f"decay schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
-        if self.sigma_base <= 0 or (self.sigma is not None and self.sigma <= 0) or self.ring < 1 or self.grow < 0:
-            raise SwellInputError("decay sigma_base, sigma and ring must be > 0")
+        if self.sigma_base <= 0 or (self.sigma is not None and self.sigma <= 0) or self.ring < 1:
+            raise SwellInputError(f"decay sigma_base, sigma and ring must be > 0, got {self.sigma_base!r}, "
+                                  f"{self.sigma!r}, {self.ring!r}")
+        if self.grow is not None and self.grow < 0:
+            raise SwellInputError(f"decay grow must be >= 0 cells (or None: measured), got {self.grow!r}")
         return self
+
+
+# a wave's mask is grown by at least SKIRT_LEAST cells before its decay and by at most SKIRT_MOST: most seas' troughs
+# lie 10-19 cells (median) past the masks, where the 12 cells (and the 4 of the ring) reach; a long swell's lie 36
+# cells past them (a held-out PM 256², wind 6 m/s), and the decay stopped half way down the flanks, every crest
+# flattened to a plateau with a crease round its rim (|Laplacian| 2.8x the sea's; bench/RESULTS.md, twenty-sixth
+# session)
+SKIRT_LEAST, SKIRT_MOST = 12, 48
+SKIRT_FRAMES = 8  # frames of a shot sampled (evenly) for its troughs' distance
+
+
+def skirt_for(heights, labels, skeletons: dict, params: DecayParams, *, frames: int = SKIRT_FRAMES) -> int:
+    """How many cells a shot's wave masks are grown by before the decay (``params.grow`` when it is set): the
+    median over the waves' crest rows of the distance, along the row, from the mask's edge to the first
+    trough past it (where the water, smoothed as eq. 14's base is, rises again), less the ring, within
+    ``[SKIRT_LEAST, SKIRT_MOST]``. Troughs the grid's side cuts off do not count.
+
+    ``heights``, ``labels``: ``(T, H, W)`` sequences, read frame by frame; ``skeletons``: wave id to ``(T, H)``
+    crest lines. ``frames`` of them, evenly spaced, are looked at.
+    """
+    if params.grow is not None:
+        return int(params.grow)
+    n = len(heights)
+    reach = []
+    for t in np.unique(np.linspace(0, n - 1, min(frames, n)).round().astype(np.int64)) if n else ():
+        lab = np.asarray(labels[t])
+        if not lab.any():
+            continue
+        base = ndi.gaussian_filter(np.asarray(heights[t], np.float32), params.sigma_base, mode="nearest")
+        for w in np.unique(lab):
+            if w == 0 or int(w) not in skeletons:
+                continue
+            line = np.asarray(skeletons[int(w)][t], np.float64)
+            rows = np.flatnonzero(np.isfinite(line))
+            if rows.size:
+                reach.append(_troughs_past(base, lab == w, rows, line[rows], most=SKIRT_MOST + params.ring))
+    found = np.concatenate(reach) if reach else np.zeros(0)
+    if found.size == 0:
+        return SKIRT_LEAST
+    return int(np.clip(round(float(np.median(found))) - params.ring, SKIRT_LEAST, SKIRT_MOST))
+
+
+def _troughs_past(base, mine, rows, cols, *, most: int) -> np.ndarray:
+    """On each of ``rows`` (a crest at ``cols``), either side: the distance from the edge of ``mine`` (the wave's
+    cells) to the first cell past it where ``base`` rises again, ``most`` where there is none that near; only
+    troughs inside the grid."""
+    width = base.shape[1]
+    c = np.clip(np.rint(cols).astype(np.int64), 0, width - 1)
+    run = mine[rows].sum(axis=1).max()  # (the crest lies in its mask: its edge is no farther off than this)
+    steps = np.arange(min(width, int(run) + most + 2))
+    out = []
+    for sign in (-1, 1):
+        at = c[:, None] + sign * steps[None, :]
+        inside = (at >= 0) & (at < width)
+        at = np.clip(at, 0, width - 1)
+        edge = np.argmax(~(mine[rows[:, None], at] & inside), axis=1)  # the first step off the wave
+        prof = base[rows[:, None], at]
+        rises = np.zeros(at.shape, bool)
+        rises[:, :-1] = (prof[:, 1:] >= prof[:, :-1]) & inside[:, 1:]
+        rises &= steps[None, :] >= edge[:, None]
+        # a trough the grid's side cuts off is not counted; one past the window is at least ``most`` off
+        beyond = ~rises.any(axis=1) & inside[:, -1]
+        found = (rises.any(axis=1) | beyond) & (edge > 0)
+        out.append(np.where(beyond, most, np.argmax(rises, axis=1) - edge)[found])
+    return np.concatenate(out)
+
+
+def resolved(params: DecayParams, heights, labels, skeletons: dict) -> DecayParams:
+    """``params`` with its ``grow`` measured on the shot (:func:`skirt_for`) when it is None."""
+    return params if params.grow is not None else replace(params, grow=skirt_for(heights, labels, skeletons, params))
 
 
 def ratio_at(frame: int, params: DecayParams) -> float:
@@ -313,6 +387,8 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     ids = [w for w in np.flatnonzero(np.bincount(labels.ravel())) if w > 0 and w in skeletons]
     if not ids:
         return None
+    # a frame on its own, not a shot's (whose callers measure the skirt on the whole shot): measured on the frame
+    params = resolved(params, height[None], labels[None], {w: np.asarray(s)[None] for w, s in skeletons.items()})
     rows, cols = height.shape
     lines = {w: _line_cells(skeletons[w], cols) for w in ids}
     ys, xs = np.nonzero(labels)

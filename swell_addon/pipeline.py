@@ -246,6 +246,14 @@ def faint_warning(moved: int, faint) -> str | None:
             f"another crest there, or the water it is moved from lies past the grid's side")
 
 
+def _skirt_measured(params: SwellParams, heights, sk, seconds) -> SwellParams:
+    """``params`` with the decay's skirt measured on the input's waves where it is not set
+    (:func:`~swell_addon.decay.skirt_for`): the bend moves one wave, the troughs stay where they are."""
+    if params.decay.grow is not None:
+        return params
+    return replace(params, decay=_timed(seconds, decay_mod.resolved, params.decay, heights, sk.labels, sk.skeletons))
+
+
 def _decays_any(params, frames: int) -> bool:
     return params.ratio < 1.0 and any(decay_mod.ratio_at(i, params) < 1.0 for i in range(frames))
 
@@ -367,6 +375,7 @@ def synthesize(seq, params: SwellParams | None = None, frames=None, target=None,
                                            else None)
     seconds["skeleton"] = time.perf_counter() - t0
     sk = skeleton_result
+    params = _skirt_measured(params, heights, sk, seconds)
     out_labels = _copied(allocate, "out_labels", sk.labels)
     out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
     # nothing is written into ``deformed`` unless a wave moves, so without a target it can be the input itself
@@ -541,6 +550,7 @@ def synthesize_stream(source, write, params: SwellParams | None = None, *, frame
         sk = skeleton.extract(source, video=frames, land=land, params=params.skeleton, labels_out=labels,
                               progress=lambda f, m: report(0.3 * f, m))
         seconds["skeleton"] = time.perf_counter() - t0
+        params = _skirt_measured(params, source, sk, seconds)
         out_skel = dict(sk.skeletons)  # only the moved wave's lines change: it gets a copy of its own below
         moved = moved_frames = 0
         faint: list = []

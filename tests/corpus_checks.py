@@ -6,6 +6,7 @@ curve is the distance from each curve row to the nearest height maximum of that 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -252,8 +253,8 @@ def sea_figures(heights: np.ndarray, sk) -> dict:
                                                                    (0, 100))]
     figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
                                                                  (0, 100))]
-    flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, decay.DecayParams(ratio=0.0))
-                     for i in range(n)])
+    p = decay.resolved(decay.DecayParams(ratio=0.0), heights, sk.labels, sk.skeletons)  # as a run measures it
+    flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, p) for i in range(n)])
     figures["decay_input_lap_spike"] = float(np.nanmax([roughness(heights[i], flat[i], edges=False)[1]
                                                         for i in range(n)]))
     figures["decay_input_step"] = float(max(frame_step(heights[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
@@ -330,7 +331,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     figures["lap_spike_max"] = float(np.nanmax(rough[:, 1]))
     # every wave of every frame flattened, as the decay slider at 0 does: the worst frame's roughness, and the
     # worst frame-to-frame change over the undecayed result's
-    p = decay.DecayParams(ratio=0.0)
+    p = decay.DecayParams(ratio=0.0, grow=res.decay.grow)  # (the skirt the run measured on the sea)
     # (a frame's full change does not depend on the ratio: made once, it serves the three decays below)
     changes = decay.ChangeCache(lambda j: decay.decay_change(res.deformed[j], res.out_labels[j],
                                                              {w: s[j] for w, s in res.out_skeletons.items()}, p),
@@ -345,8 +346,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
         figures["dry_cells_changed_by_decay"] = int(sum((np.abs(flat[i] - res.deformed[i]) > 0)[dry[i]].sum()
                                                         for i in range(n)))
     # the same at half height, and dying down over the whole shot (the slider's default smooth schedule)
-    for key, p_other in (("half", decay.DecayParams(ratio=0.5)),
-                         ("over_shot", decay.DecayParams(ratio=0.0, end=n - 1))):
+    for key, p_other in (("half", replace(p, ratio=0.5)), ("over_shot", replace(p, end=n - 1))):
         other = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p_other,
                                               changes=changes) for i in range(n)])
         figures[f"decay_{key}_lap_spike"] = float(np.nanmax([roughness(res.deformed[i], other[i], edges=False)[1]

@@ -2,6 +2,7 @@
 
 import os
 import shutil
+from dataclasses import replace
 
 import bpy
 import numpy as np
@@ -269,7 +270,8 @@ def test_undo_of_a_synthesis_brings_back_the_result_the_slider_decays():
     ob.swell.decay_ratio = 0.0
     data = cache().load(ob)
     np.testing.assert_array_equal(data["deformed"][5], first_deformed)
-    params = addon_module("blender.settings").decay_params(ob.swell)
+    # (with the decay's skirt the run measured, kept with the result)
+    params = replace(addon_module("blender.settings").decay_params(ob.swell), grow=int(data["decay_grow"]))
     skels = {int(i): data["out_skeleton_lines"][k] for k, i in enumerate(data["out_skeleton_ids"])}
     expected = decay_core.decayed_frame(5, data["deformed"], data["out_labels"], skels, params)
     np.testing.assert_allclose(key_z(ob, 6), expected, atol=1e-5)

@@ -6,6 +6,7 @@ checked against the output heights (see tests/corpus_checks.py), so the add-on's
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -553,6 +554,35 @@ def test_a_bend_never_changes_the_dry_beach(coastal_run):
 def test_a_full_decay_never_changes_the_dry_beach(coastal_run):
     # the decay's fade reached the beach beside the waves (1410 dry cells of the last frame, by up to 25 mm)
     assert coastal_run["dry_cells_changed_by_decay"] == 0, coastal_run
+
+
+def test_a_long_swells_crest_is_flattened_down_to_its_troughs_not_to_a_plateau():
+    # a long swell's masks hold only its crests' tops and its troughs lie far past them (a held-out PM 256²: 36
+    # cells): a skirt of 12 cells ended half way down the flanks, and each crest was left a plateau at the
+    # flanks' height with a crease round its rim. The skirt is measured on the shot: the troughs' distance
+    from swell_addon import decay
+
+    rows, cols = 60, 240
+    rng = np.random.default_rng(3)
+    x = np.arange(cols)[None, :]
+    height = (np.cos(2 * np.pi * (x - 60) / 120.0) * np.ones((rows, 1))
+              + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)).astype(np.float32)
+    labels = np.zeros((rows, cols), np.int32)
+    labels[:, 45:76], labels[:, 165:196] = 1, 2  # the crests' tops, 30 cells across
+    lines = {1: np.full(rows, 60.0), 2: np.full(rows, 180.0)}
+    p = decay.resolved(decay.DecayParams(ratio=0.0), height[None], labels[None], {w: v[None] for w, v in lines.items()})
+    assert 36 <= p.grow <= 44, p.grow  # the trough between them is 45 cells past the masks (the ring's 4 less)
+    trough = height[:, 115:126].mean()
+
+    def left(grow):  # the crest's prominence over the trough after a full decay, as a share of the input's, and spike
+        flat = decay.decay_frame(height, labels, lines, 0.0, replace(p, grow=grow))
+        share = (flat[:, 55:66].mean() - trough) / (height[:, 55:66].mean() - trough)
+        return share, cc.roughness(height, flat, edges=False)[1]
+
+    share, spike = left(p.grow)
+    assert share <= 0.05 and spike <= 1.2, (share, spike)
+    share, spike = left(decay.SKIRT_LEAST)  # the fixed skirt: a plateau half as high as the crest, creased
+    assert share >= 0.4 and spike >= 1.8, (share, spike)
 
 
 def test_a_flattened_broad_crest_leaves_no_crease_where_its_profile_ends():
