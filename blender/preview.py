@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..swell_addon import SwellInputError, decayed_frame
-from ..swell_addon.decay import ChangeCache, decay_change, resolved
+from ..swell_addon.decay import SKIRT_LEAST, ChangeCache, decay_change
 from . import cache, grid, image_frames
 from .settings import decay_params
 from .synthesis import RUNNING
@@ -28,12 +28,13 @@ def _changes(ob, deformed, labels, skels, params) -> ChangeCache:
 
 def cached_result(ob):
     """The grid's cached undecayed result: ``(deformed, labels, skeletons, grow)``, the last the decay's skirt
-    the run measured (None in a result cached before it was kept: measured on the result then), or None."""
+    the run measured (a result cached before it was kept was baked with the fixed skirt of old,
+    :data:`~swell_addon.decay.SKIRT_LEAST`), or None."""
     data = cache.load(ob)
     if "deformed" not in data:
         return None
     skels = {int(i): data["out_skeleton_lines"][k] for k, i in enumerate(data["out_skeleton_ids"])}
-    grow = int(np.asarray(data["decay_grow"])) if "decay_grow" in data else None
+    grow = int(np.asarray(data["decay_grow"])) if "decay_grow" in data else SKIRT_LEAST
     return data["deformed"], data["out_labels"], skels, grow
 
 
@@ -59,7 +60,7 @@ def preview_decay(ob, scene) -> bool:
     if not images and kb is None:
         return False
     params = decay_params(s)
-    params = replace(params, grow=grow) if grow is not None else resolved(params, deformed, labels, skels)
+    params = replace(params, grow=grow)
     # eased into the frames either side, as Synthesize writes them
     frame = np.asarray(decayed_frame(i, deformed, labels, skels, params,
                                      changes=_changes(ob, deformed, labels, skels, params)))

@@ -52,7 +52,8 @@ class DecayParams:
     grow : int or None
         Cells the wave's mask is grown by first, so the decay covers the wave's skirt (the mask of §3.1 holds
         only the top of the crest) and the ring lies on calm water. None: measured on the shot, so that the
-        skirt and ring reach the troughs beside the waves (:func:`skirt_for`, at least :data:`SKIRT_LEAST`).
+        skirt and ring reach the troughs beside the waves (:func:`skirt_for`, at least :data:`SKIRT_LEAST`); a
+        frame decayed on its own (:func:`decay_frame`) measures it on that frame.
     """
 
     ratio: float = field(default=1.0, metadata={
@@ -110,13 +111,16 @@ def skirt_for(heights, labels, skeletons: dict, params: DecayParams, *, frames: 
         if not lab.any():
             continue
         base = ndi.gaussian_filter(np.asarray(heights[t], np.float32), params.sigma_base, mode="nearest")
-        for w in np.unique(lab):
-            if w == 0 or int(w) not in skeletons:
+        boxes = ndi.find_objects(lab)
+        for w, box in enumerate(boxes, start=1):
+            if box is None or w not in skeletons:
                 continue
-            line = np.asarray(skeletons[int(w)][t], np.float64)
+            r0, r1 = box[0].start, box[0].stop  # (a wave's rows only: the walk runs along them, off its box)
+            line = np.asarray(skeletons[w][t], np.float64)[r0:r1]
             rows = np.flatnonzero(np.isfinite(line))
             if rows.size:
-                reach.append(_troughs_past(base, lab == w, rows, line[rows], most=SKIRT_MOST + params.ring))
+                reach.append(_troughs_past(base[r0:r1], lab[r0:r1] == w, rows, line[rows],
+                                           most=SKIRT_MOST + params.ring))
     found = np.concatenate(reach) if reach else np.zeros(0)
     if found.size == 0:
         return SKIRT_LEAST
@@ -338,8 +342,12 @@ def decayed_frame(i: int, heights, labels, skeletons: dict, params: DecayParams,
 
     ``heights``, ``labels``: the shot's ``(T, H, W)`` heights and wave ids, read frame by frame; ``skeletons``:
     wave id to ``(T, H)`` crest lines. ``changes``, optional: a callable ``j -> decay_change`` for frame ``j``
-    (a :class:`ChangeCache`), in place of computing them here.
+    (a :class:`ChangeCache`), in place of computing them here. A ``params.grow`` of None is measured on the
+    shot (:func:`resolved`) at each call: pass the resolved params (a run's ``SynthResult.decay``) for a shot's
+    frames.
     """
+    params = resolved(params, heights, labels, skeletons)
+
     def change(j):
         return decay_change(np.asarray(heights[j]), np.asarray(labels[j]), {w: s[j] for w, s in skeletons.items()},
                             params)
@@ -387,7 +395,8 @@ def decay_parts(height, labels, skeletons, ratio, params) -> DecayParts | None:
     ids = [w for w in np.flatnonzero(np.bincount(labels.ravel())) if w > 0 and w in skeletons]
     if not ids:
         return None
-    # a frame on its own, not a shot's (whose callers measure the skirt on the whole shot): measured on the frame
+    # unresolved (a frame decayed on its own, decay_frame): the skirt is measured on this frame alone; a run, and
+    # decayed_frame, measure it once on the whole shot
     params = resolved(params, height[None], labels[None], {w: np.asarray(s)[None] for w, s in skeletons.items()})
     rows, cols = height.shape
     lines = {w: _line_cells(skeletons[w], cols) for w in ids}

@@ -98,6 +98,9 @@ class SynthResult:
         Wall seconds per stage, summed over frames.
     input : SkeletonResult
         The input's masks, labels and skeletons (to cache for the next run).
+    decay : DecayParams
+        The run's decay, its ``grow`` (the skirt) measured on the input when it was None: what a later decay of
+        ``deformed`` (the slider) must use to match ``heights``.
     video : (T, H, W) ndarray of uint8, or None
         The video's brightness (0-255) moved with the wave as the heights were, when the run had a video: the
         foam follows it (:func:`swell_addon.foam_and_velocity`).
@@ -248,7 +251,8 @@ def faint_warning(moved: int, faint) -> str | None:
 
 def _skirt_measured(params: SwellParams, heights, sk, seconds) -> SwellParams:
     """``params`` with the decay's skirt measured on the input's waves where it is not set
-    (:func:`~swell_addon.decay.skirt_for`): the bend moves one wave, the troughs stay where they are."""
+    (:func:`~swell_addon.decay.skirt_for`): the bend moves one wave, the troughs stay where they are. Measured
+    even when the run decays nothing: the result carries it, and Blender's slider decays the result later."""
     if params.decay.grow is not None:
         return params
     return replace(params, decay=_timed(seconds, decay_mod.resolved, params.decay, heights, sk.labels, sk.skeletons))

@@ -493,15 +493,19 @@ def _first_frame_split(masks, images, *, gate, max_gap, heights, seed):
     if images is None or not heights or k < 2:
         return [], None
     head = [np.asarray(masks[i], bool) for i in range(k)]
-    back = track(np.stack(head[::-1]), gate=gate, max_gap=max_gap, heights=heights, seed_frames=0,
-                 images=np.stack([np.asarray(images[i]) for i in range(k - 1, -1, -1)]))
+    shape = head[0].shape
+    # (read backwards frame by frame, as the tracker reads: no copy of the frames is stacked)
+    back = track(LazyFrames(k, shape, bool, lambda i: head[k - 1 - i]), gate=gate, max_gap=max_gap,
+                 heights=heights, seed_frames=0,
+                 images=LazyFrames(k, shape, np.float32, lambda i: np.asarray(images[k - 1 - i])))
     return head, back[-1]
 
 
 def _split_by(lab: np.ndarray, n: int, other: np.ndarray, *, apart: float | None) -> tuple[np.ndarray, int]:
     """``lab``'s ``n`` regions cut where ``other`` (labels of the same cells) runs two crests side by side through
-    one of them, ``apart`` cells apart or more (None: :func:`_default_gate`'s), numbered 1..n again; the other
-    parts of a region (pieces of one crest, end to end) stay together, and no two regions are joined."""
+    one of them, ``apart`` cells apart or more (None: :func:`_default_gate`'s): the new labels, numbered from 1,
+    and their count. The other parts of a region (pieces of one crest, end to end) stay together, and no two
+    regions are joined."""
     if apart is None:
         apart = _default_gate(row_centres(lab, n)[1:])
     out, count = np.zeros(lab.shape, np.int32), 0

@@ -1,6 +1,7 @@
 """Regenerate the README pictures in docs/ from the sample (small PNGs)."""
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from swell_addon import (  # noqa: E402
-    DecayParams,
     SwellParams,
     columns_from_strokes,
     decayed_frame,
@@ -74,7 +74,7 @@ def main():
     filled = rgb(gray(res.heights[t], lo, hi))
     Image.fromarray(np.hstack([hole, filled])).save(DOCS / "holefill.png", optimize=True)
 
-    dp = DecayParams(ratio=0.0, start=16, end=47, schedule="SMOOTH")
+    dp = replace(res.decay, ratio=0.0, start=16, end=47, schedule="SMOOTH")  # (with the skirt the run measured)
     frames = []
     for f in (16, 32, 47):
         r = ratio_at(f, dp)

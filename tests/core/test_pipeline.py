@@ -325,11 +325,12 @@ def test_the_hole_a_crest_moved_a_little_uncovers_keeps_the_curve_of_its_water()
 def test_decay_to_zero_flattens_the_crest_and_keeps_detail(sample):
     sk = skeleton.extract(sample.seq.heights[:1])
     h = sample.seq.heights[0]
-    p = decay.DecayParams(ratio=0.0)
+    p = decay.resolved(decay.DecayParams(ratio=0.0), sample.seq.heights[:1], sk.labels, sk.skeletons)
     out = decay.decay_frame(h, sk.labels[0], {w: s[0] for w, s in sk.skeletons.items()}, 0.0, p)
     w = sk.primary
     mask = sk.labels[0] == w
-    ring = ndi.binary_dilation(mask, iterations=20) & ~ndi.binary_dilation(mask, iterations=16)
+    reach = p.grow + p.ring  # the level is measured on the water just past the decay's reach
+    ring = ndi.binary_dilation(mask, iterations=reach + 4) & ~ndi.binary_dilation(mask, iterations=reach)
     level_in, level_out = h[ring].mean(), out[ring].mean()
     before = np.percentile(h[mask], 95) - level_in
     after = np.percentile(out[mask], 95) - level_out

@@ -417,6 +417,7 @@ def test_two_crests_one_region_from_the_first_frame_on_get_their_own_ids_there()
     alone = skeleton.track(masks, images=images, heights=True, seed_frames=0)
     assert alone[0, 10, 15] == alone[0, 10, 40]
 
+
 def _forked_crest(frames=5, rows=60, cols=80):
     """A crest travelling a column a frame, forked at its top: its main ridge and, on rows 0-14, a second one
     16 columns ahead; labels, heights and the main line per frame."""
@@ -747,8 +748,8 @@ def test_a_wave_whose_mask_drops_out_for_a_frame_does_not_spring_back_in_the_dec
     p = decay.DecayParams(ratio=0.0)
     out = np.stack([decay.decayed_frame(i, heights, labels, lines, p) for i in range(frames)])
     crest = (out - texture)[:, :, 30].mean(axis=1)
-    # on its own, frame 4 kept the whole crest (1.0) between two flattened frames; eased, half of it
-    assert crest[4] - crest[3] <= 0.6, crest
+    # on its own, frame 4 kept the whole crest (1.0) between two flattened frames; eased in thirds, a third of it
+    assert crest[4] <= 0.45 and crest[4] - crest[3] <= 0.2, crest
     assert crest[[0, 1, 2, 6, 7, 8]].max() <= 0.15, crest  # and the frames around it are as flat as before
 
 
