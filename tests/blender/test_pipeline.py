@@ -143,6 +143,30 @@ def test_slider_preview_equals_the_full_apply(sample_grid):
     np.testing.assert_allclose(key_co(ob, "swell_0009"), preview, atol=1e-6)
 
 
+def test_on_a_long_swell_the_slider_uses_the_skirt_the_run_measured(empty_scene, tmp_path):
+    # a long swell's troughs lie far past its masks: the run measures the decay's skirt on the shot, and the
+    # slider's preview must decay with the same one, not with a skirt of its own (or the old fixed 12 cells)
+    rng = np.random.default_rng(4)
+    frames, rows, cols = 8, 60, 240
+    x = np.arange(cols)[None, :]
+    heights = np.stack([np.cos(2 * np.pi * (x - 60 - t) / 120.0) * np.ones((rows, 1))
+                        + 0.02 * rng.normal(size=(rows, cols)) for t in range(frames)]).astype(np.float32)
+    path = tmp_path / "swell.npz"
+    np.savez(path, heights=heights, cell_size=np.float32(1.0))
+    assert bpy.ops.swell.import_height_fields(filepath=str(path)) == {"FINISHED"}
+    ob = bpy.context.active_object
+    s = ob.swell
+    s.target_source, s.formula, s.formula_amplitude, s.formula_column = "FORMULA", "LINE", 0.0, 66.0 / (cols - 1)
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}
+    grow = int(addon_module("blender.cache").load(ob)["decay_grow"])
+    assert grow >= 30, grow  # (12 at the least, where most seas' troughs are)
+    bpy.context.scene.frame_set(s.frame_start + 4)
+    s.decay_ratio = 0.0  # the preview rewrites the frame's key
+    preview = key_co(ob, f"swell_{s.frame_start + 4:04d}")
+    assert bpy.ops.swell.synthesize() == {"FINISHED"}  # the full apply writes every frame
+    np.testing.assert_allclose(key_co(ob, f"swell_{s.frame_start + 4:04d}"), preview, atol=1e-6)
+
+
 def test_formula_and_a_straight_stroke_give_the_same_rows(sample_grid):
     ob = sample_grid
     s = ob.swell
