@@ -1279,8 +1279,8 @@ def _shifted(field: np.ndarray, step: float, *, cubic: bool = True) -> np.ndarra
 def _moved_on(shapes, j: int, g: BentFrame, k: int, f: BentFrame) -> float:
     """The moved crest's travel from frame ``j`` (its :class:`BentFrame` ``g``) to frame ``k`` (``f``), columns:
     the shapes' (:func:`_travel`), but a frame that lets go of a dead crest has no shape of its own, and is as
-    far on from the last bent frame as :func:`let_go` carried it (counted as 0, the eased neighbour stayed
-    behind the fading crest, by a column a frame in follow mode)."""
+    far on from the last bent frame as :func:`let_go` carried it (taken as 0, a neighbour's change was averaged
+    in where the fading crest had been, a column a frame behind it in follow mode)."""
     going = next((x.fading for x in (f, g) if x.fading is not None), None)
     if going is None:
         return _travel(shapes, j, k)
