@@ -531,10 +531,11 @@ def _split_by(lab: np.ndarray, n: int, other: np.ndarray, *, apart: float | None
 
 def _side_by_side(a: np.ndarray, b: np.ndarray, apart: float) -> bool:
     """Whether two crest lines (a column per row) run beside each other, at least ``apart`` cells apart (median),
-    over half the shorter one's rows or more: two crests, not two pieces of one."""
+    over half the shorter one's rows or more (:func:`_overlap`): two crests, not two pieces of one."""
+    if _overlap(a, b) < 0.5:
+        return False
     both = np.isfinite(a) & np.isfinite(b)
-    shorter = min(int(np.isfinite(a).sum()), int(np.isfinite(b).sum()))
-    return bool(both.sum() >= max(0.5 * shorter, 1) and np.median(np.abs(a[both] - b[both])) >= apart)
+    return bool(np.median(np.abs(a[both] - b[both])) >= apart)
 
 
 def split_merged(lab: np.ndarray, n: int, preds: list, image: np.ndarray, *, min_rows: int = 8,
