@@ -686,7 +686,7 @@ def longest_path(skel: np.ndarray, *, along: float | None = None) -> np.ndarray:
 
 
 def skeleton_columns(
-    region: np.ndarray, height: np.ndarray | None = None, *, search: int = 3, smooth: float = 2.0
+    region: np.ndarray, height: np.ndarray | None = None, *, search: int = 3, smooth: float = 2.0, climb: int = 0
 ) -> np.ndarray:
     """One crest column per row of one wave region (paper eq. 5, reduced to rows).
 
@@ -702,6 +702,9 @@ def skeleton_columns(
     smooth : float
         Gaussian sigma in rows of the smoothing along the crest: a crest line is smooth along ``y``, while the
         surface detail moves the per-row maximum by a cell or so at random.
+    climb : int
+        Up to how many cells past ``search`` a row whose highest cell in the search is at its end goes on uphill,
+        inside the mask (see :func:`refine_to_ridge`).
 
     Returns
     -------
@@ -710,9 +713,9 @@ def skeleton_columns(
     """
     parts, n = label_frame(region)
     if n > 1:  # a broken crest keeps one id (see track): each part gives its own rows
-        lines = np.stack([_thinned_columns(parts == k, height, search) for k in range(1, n + 1)])
+        lines = np.stack([_thinned_columns(parts == k, height, search, climb) for k in range(1, n + 1)])
         return smooth_along_rows(_merge_lines(lines), sigma=smooth)
-    return smooth_along_rows(_thinned_columns(region, height, search), sigma=smooth)
+    return smooth_along_rows(_thinned_columns(region, height, search, climb), sigma=smooth)
 
 
 # (_path_across_rows) a longest path with more than ALONG_SHARE of its steps along a row runs along the rows: a
@@ -738,7 +741,7 @@ def _path_across_rows(skel: np.ndarray) -> np.ndarray:
     return across if np.unique(across[:, 0]).size > np.unique(path[:, 0]).size else path
 
 
-def _thinned_columns(region, height, search):
+def _thinned_columns(region, height, search, climb=0):
     """One connected region's crest column per row: thinned, longest path, gaps filled, refined to the ridge."""
     rows, cols = region.shape
     out = np.full(rows, np.nan)
@@ -760,7 +763,7 @@ def _thinned_columns(region, height, search):
         inner = np.arange(covered[0], covered[-1] + 1)
         out[inner] = np.interp(inner, covered, out[covered])
     if height is not None:
-        out = refine_to_ridge(out, height, region, search=search)
+        out = refine_to_ridge(out, height, region, search=search, climb=climb)
     return out
 
 
@@ -779,8 +782,14 @@ def smooth_along_rows(columns: np.ndarray, *, sigma: float) -> np.ndarray:
     return out
 
 
-def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray, *, search: int = 3) -> np.ndarray:
+def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray, *, search: int = 3,
+                    climb: int = 0) -> np.ndarray:
     """Move each row's column to the sub-pixel crest of ``height`` within ``search`` cells, inside the mask.
+
+    Where the highest cell within ``search`` is the search's last and the row still rises past it inside the
+    mask, the row goes on uphill for up to ``climb`` more cells to the top: a wide mask's middle can lie farther
+    than ``search`` from its crest (a short crest on a long swell's flank, 8-14 cells), and the line, left at the
+    search's end, was carried onto the curve that far from the crest.
 
     The crest of a swell is sharp and lopsided (steep front, long back), so a parabola through the top three
     samples leans half a cell towards the back. Instead the two flanks are taken as straight lines (through
@@ -798,6 +807,18 @@ def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray,
     inside = region[valid[:, None], cc] & (np.abs(offs) <= search)[None, :]
     k = np.argmax(np.where(inside, vals, -np.inf), axis=1)
     n = np.arange(valid.size)
+    if climb > 0:
+        # only runs of rows: a row alone at the search's end has a second top beside its crest (a broad or
+        # double crest), and climbed to it, it put a kink in the line (TMA 144² displaced: 4-10 cells on a row
+        # here and there, and the sea flattened under the bend changed 1.4x as much from one frame to the next)
+        ends = np.zeros(rows, bool)
+        ends[valid] = np.abs(offs[k]) == search
+        ends = ndi.binary_opening(ends, np.ones(CLIMB_ROWS, bool))[valid]
+        top = _uphill(valid, cc[n, k], np.sign(offs[k]) * ends, height, region, climb)
+        if top is not None:
+            moved = columns.copy()
+            moved[valid] = top
+            return refine_to_ridge(moved, height, region, search=search)
     best = cc[n, k].astype(np.float64)
     at = lambda d: vals[n, np.clip(k + d, 0, offs.size - 1)]  # noqa: E731
     l2, l1, mid, r1, r2 = at(-2), at(-1), at(0), at(1), at(2)
@@ -814,6 +835,23 @@ def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray,
     out = columns.copy()
     out[valid] = best + np.clip(shift, -1.0, 1.0)
     return out
+
+
+CLIMB_ROWS = 5  # the fewest rows in a row at the search's end that climb on (refine_to_ridge)
+
+
+def _uphill(rows, start, step, height, region, most):
+    """``(N,)`` columns: each of ``rows`` walked from ``start`` by ``step`` (-1, 0 or +1 a cell) while the next cell
+    is in ``region`` and higher, for up to ``most`` cells; None when no row moves."""
+    cols = height.shape[1]
+    at, going = start.copy(), step != 0
+    for _ in range(most):
+        nxt = np.clip(at + step, 0, cols - 1)
+        going &= (nxt != at) & region[rows, nxt] & (height[rows, nxt] > height[rows, at])
+        if not going.any():
+            break
+        at = np.where(going, nxt, at)
+    return None if np.array_equal(at, start) else at.astype(np.float64)
 
 
 def extract(
@@ -873,6 +911,8 @@ def extract(
                                  streamed=labels_out is not None, spacing=spacing)
     primary = _primary_id(labels, source)
     drop_line_jumps(labels, skeletons, dry)
+    if video is None:  # (a video's lines lie on lit patches, which come and go: see split_line_jumps)
+        labels, _ = split_line_jumps(labels, skeletons, max_gap=params.max_gap)
     bridge_gaps(labels, skeletons, dry)
     return SkeletonResult(labels=labels, skeletons=skeletons, primary=primary, spacing=spacing)
 
@@ -884,6 +924,8 @@ def extract(
 # over the shot / where its crest is (0.87 / 0.87 at a quarter); at 0.35 the TMA 144² render's changed cells
 # were 1.55x as rough as its input (1.39x at a quarter, 1.46x at 0.3)
 VIDEO_RIDGE_SEARCH = 0.3
+# (heights) how far past its search a crest row goes on uphill to the ridge's top, in crest spacings
+CLIMB = 0.25
 
 
 def _crest_lines(heights, labels, from_video, params, progress, pool, *, streamed, spacing):
@@ -894,6 +936,7 @@ def _crest_lines(heights, labels, from_video, params, progress, pool, *, streame
     # for within VIDEO_RIDGE_SEARCH of the crest spacing, which never reaches the next crest (Ocean renders: the
     # crest landed 0.8-1.3 cells from the curve instead of 1.8-3.9; a short-crested JONSWAP sea 7.4 instead of 5.2)
     search = max(3, 2 * params.downsample)
+    climb = 0 if from_video else int(round(CLIMB * spacing))
     if from_video:
         search = max(search, int(round(VIDEO_RIDGE_SEARCH * spacing)))
 
@@ -901,7 +944,7 @@ def _crest_lines(heights, labels, from_video, params, progress, pool, *, streame
         ridge = _smooth_ridge(heights[i])
         frame = labels[i]
         ids = np.unique(frame)
-        return {int(w): skeleton_columns(frame == w, ridge, search=search) for w in ids[ids > 0]}
+        return {int(w): skeleton_columns(frame == w, ridge, search=search, climb=climb) for w in ids[ids > 0]}
 
     skeletons = {}
     with ReadAhead(t, (), object, frame_lines, pool) as lines:
@@ -1081,6 +1124,101 @@ def drop_line_jumps(labels, skeletons: dict, dry=None, *, jump: float = WHOLE_JU
             present[t] = False
             dropped.append((int(w), int(t)))
     return dropped
+
+
+def split_line_jumps(labels, skeletons: dict, *, max_gap: int = 2, jump: float = WHOLE_JUMP):
+    """Give a crest's frames from the one its whole line jumps in onwards a new id: there the tracker handed its
+    id to another crest, and the crest it had followed was gone.
+
+    The tracker pairs a crest with a region by the masks' middles, which wander as a mask grows and shrinks, so it
+    lets a known crest's prediction reach half its gate (32 cells on a long swell, crests 128 apart). A short crest
+    riding on a long swell (PM 256², wind 6 m/s) ran into the next crest and was gone in frame 13; in frame 14 its
+    id went to another crest 20 cells behind, which a run that had bent the first then pulled onto the curve. The
+    crest lines are on the ridges, so their move tells: a line that moves more than ``jump`` cells farther than
+    its own travel so far (its median move a frame, averaged as :func:`track` does) and stays there (a jump away
+    and back is :func:`drop_line_jumps`'s) has gone to another crest. Its travel is known once two moves in a
+    row agree within ``jump``; no move is judged before that, nor one over fewer than half its rows' worth of
+    shared rows, nor across a gap of more than ``max_gap`` frames.
+
+    In heights mode only (:func:`extract`): a video's crest lines lie on sun-lit patches, which come and go. Split
+    there too, the held-out Phillips render (wave alignment 0) lost its bent crest 10 frames after the bend, and
+    the crest lay within 3 cells of the curve on 0.27 of its rows over the shot instead of 0.54.
+
+    Parameters
+    ----------
+    labels : (T, H, W) ndarray of int, or a writable sequence of such frames
+        The tracked ids (:func:`track`); frames are rewritten where an id is split, one frame at a time.
+    skeletons : dict
+        The crest lines, as :func:`extract` gives them (changed in place).
+
+    Returns
+    -------
+    (labels, split) : the labels (an array moved up to a larger integer type when the new ids need it) and
+    ``{new id: the id it was split from}``.
+    """
+    split, starts = {}, {}  # new id -> the id it was split from, and the first frame it holds
+    todo = list(skeletons)
+    next_id = max(skeletons, default=0) + 1
+    while todo:
+        w = todo.pop()
+        at = _jump_frame(np.array(skeletons[w], np.float64), max_gap=max_gap, jump=jump)
+        if at is None:
+            continue
+        new, next_id = next_id, next_id + 1
+        tail = skeletons[w].copy()
+        for t in range(len(tail)):
+            if t < at:
+                tail[t] = np.nan
+            else:
+                skeletons[w][t] = np.nan
+        skeletons[new], split[new], starts[new] = tail, w, at
+        todo.append(new)
+    if not split:
+        return labels, split
+    if isinstance(labels, np.ndarray) and next_id - 1 > np.iinfo(labels.dtype).max:
+        labels = labels.astype(np.int32)
+    # each tracked id's frames from a split on belong to the last id split off it by then
+    owners: dict[int, list] = {}
+    for new in sorted(split, key=starts.get):
+        root = new
+        while root in split:
+            root = split[root]
+        owners.setdefault(root, []).append((starts[new], new))
+    for t in range(len(labels)):
+        now = {root: [w for start, w in chain if start <= t] for root, chain in owners.items()}
+        now = {root: ws[-1] for root, ws in now.items() if ws}
+        if not now:
+            continue
+        frame = np.asarray(labels[t])
+        hit = [root for root in now if (frame == root).any()]
+        if hit:
+            frame = frame.copy()
+            for root in hit:
+                frame[frame == root] = now[root]
+            labels[t] = frame
+    return labels, split
+
+
+def _jump_frame(lines: np.ndarray, *, max_gap: int, jump: float) -> int | None:
+    """The first frame whose crest line (``lines``, ``(T, H)``) moves more than ``jump`` cells off the crest's own
+    travel (see :func:`split_line_jumps`); None when none does."""
+    present = np.flatnonzero(np.isfinite(lines).any(axis=1))
+    speed, known = None, False
+    for a, b in zip(present[:-1], present[1:]):
+        if b - a > max_gap + 1:
+            speed, known = None, False
+            continue
+        move = _line_move(lines[a], lines[b], int(np.isfinite(lines[b]).sum()))
+        if move is None:
+            continue
+        off = speed is not None and abs(move - speed * (b - a)) > jump
+        if known and off:
+            return int(b)
+        step = move / (b - a)
+        # its travel is known once two moves in a row agree: a first move that was itself a jump starts over
+        known = speed is not None and not off
+        speed = step if speed is None or off else 0.5 * (speed + step)
+    return None
 
 
 def bridge_gaps(labels: np.ndarray, skeletons: dict, dry: np.ndarray | None = None) -> None:

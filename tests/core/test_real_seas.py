@@ -248,6 +248,68 @@ def test_a_crest_whose_id_jumps_to_a_patch_behind_it_for_a_frame_is_carried_thro
     np.testing.assert_array_equal(skeletons[1], lines)
 
 
+def _crest_whose_id_goes_to_another(at: int, *, frames: int = 8, speed: float = 1.0):
+    """A crest travelling ``speed`` columns a frame (mask 6 wide); from frame ``at`` on its id is on another crest
+    20 columns behind where it would be, travelling a column a frame the other way (the first ran into the next
+    crest and was gone)."""
+    rows, cols = 40, 120
+    labels = np.zeros((frames, rows, cols), np.uint8)
+    lines = np.full((frames, rows), np.nan)
+    for t in range(frames):
+        c = 60 + speed * t if t < at else 60 + speed * at - 20 - (t - at)
+        labels[t, :, int(c) - 3 : int(c) + 3] = 1
+        lines[t] = c
+    return labels, lines
+
+
+def test_a_crest_whose_id_goes_over_to_another_crest_for_good_is_split_off_there():
+    # a held-out long swell (PM 256², wind 6 m/s): a short crest ran into the next and was gone in frame 13; in
+    # frame 14 its id went to another crest 20 cells behind, which the run then pulled onto the curve in its
+    # place (the output's change after the bend 2.8x the input's, 1.1x once split)
+    labels, lines = _crest_whose_id_goes_to_another(5)
+    skeletons = {1: lines.copy()}
+    labels, split = skeleton.split_line_jumps(labels, skeletons)
+    assert split == {2: 1}
+    np.testing.assert_array_equal(skeletons[1][:5], lines[:5])
+    assert np.isnan(skeletons[1][5:]).all() and np.isnan(skeletons[2][:5]).all()
+    np.testing.assert_array_equal(skeletons[2][5:], lines[5:])
+    assert set(np.unique(labels[:5])) == {0, 1} and set(np.unique(labels[5:])) == {0, 2}
+    # a fast crest is judged against its own travel: 12 columns a frame is no jump
+    labels, lines = _crest_whose_id_goes_to_another(99, speed=12.0)
+    skeletons = {1: lines.copy()}
+    assert skeleton.split_line_jumps(labels, skeletons)[1] == {}
+    np.testing.assert_array_equal(skeletons[1], lines)
+    # ...and no move is judged before two in a row agree: a first move that was itself a jump starts over
+    for at in (1, 2):
+        labels, lines = _crest_whose_id_goes_to_another(at)
+        assert skeleton.split_line_jumps(labels, {1: lines.copy()})[1] == {}
+
+
+def test_a_split_off_id_past_255_waves_moves_the_labels_up_a_type():
+    labels, lines = _crest_whose_id_goes_to_another(5)
+    labels[labels == 1] = 255
+    labels, split = skeleton.split_line_jumps(labels, {255: lines.copy()})
+    assert split == {256: 255} and labels.dtype == np.int32 and np.all(labels[5:].max(axis=(1, 2)) == 256)
+
+
+def test_a_crest_line_on_a_wide_mask_lies_on_the_ridge_not_at_the_searchs_end():
+    # a short crest on a long swell's flank (PM 256², wind 6 m/s): its mask's middle lay 8-14 cells from the
+    # ridge, and the line, left where the search ended, was carried onto the curve that far from the crest
+    rows, cols = 80, 100
+    c = np.arange(cols, dtype=np.float64)
+    heights = np.repeat(np.exp(-(((c - 62.0) / 25.0) ** 2))[None, :], rows, axis=0)  # rises all the way to 62
+    region = np.zeros((rows, cols), bool)
+    region[:, 20:71] = True  # its middle, 45, is 17 cells from the ridge
+    inner = slice(30, 50)  # (the thinned mask's ends fork into its corners)
+    np.testing.assert_allclose(skeleton.skeleton_columns(region, heights, search=8)[inner], 54.0, atol=1.0)
+    np.testing.assert_allclose(skeleton.skeleton_columns(region, heights, search=8, climb=16)[inner], 62.0,
+                               atol=0.5)
+    # the climb stays inside the mask: where the ridge lies beyond it, the line stops at the mask's edge
+    region[:, 56:] = False
+    np.testing.assert_allclose(skeleton.skeleton_columns(region, heights, search=8, climb=16)[inner], 55.0,
+                               atol=1.0)
+
+
 def test_a_crest_that_runs_into_another_for_a_few_frames_stays_on_the_curve():
     # a held-out TMA 256² sea (wave alignment 0.3): a short crest ran into a long one side by side for a few
     # frames, its mask there the flank the other's leaves; the bend moved the flank, the ridge stayed where it
