@@ -144,16 +144,33 @@ def on_a_crest(frame: np.ndarray, line: np.ndarray) -> bool:
     return bool(np.isfinite(line).any()) and crest_distance(frame, line)[1] >= 0.5
 
 
+def curvature(a: np.ndarray) -> np.ndarray:
+    """``|Laplacian|`` of a ``(H, W)`` field, ``(H, W)`` float64: the sum of the second differences along both
+    axes, taken at the grid's outermost cells one cell in (the same three cells as there).
+
+    ``scipy.ndimage.laplace`` mirrors the grid past its edge, so on the outermost cells it gives the slope into
+    the edge, not a curvature: a crest held a few cells from the grid's side has a steep face there, and it read
+    as a spike of 3.0x the sea's (a held-out TMA 196²) where the surface is as smooth as anywhere (1.4x). A strip
+    cut along the side still shows: the second difference one cell in spans the outermost cell.
+    """
+    a = np.asarray(a, np.float64)
+    out = np.zeros_like(a)
+    for axis in (0, 1):
+        second = np.diff(a, 2, axis=axis)
+        out += np.concatenate([second.take([0], axis), second, second.take([-1], axis)], axis=axis)
+    return np.abs(out)
+
+
 def roughness(inp: np.ndarray, out: np.ndarray, *, edges: bool = True) -> tuple[float, float]:
     """Over the cells a run changed in one frame: mean |Laplacian| of the output over the input's on the same
-    cells, and the output's 99.9th-percentile |Laplacian| there over the input frame's own 99.9th percentile.
+    cells, and the output's 99.9th-percentile |Laplacian| there over the input frame's own 99.9th percentile
+    (:func:`curvature`).
 
-    ``edges=False`` leaves out the grid's outermost rows and columns, where the Laplacian (the grid mirrored
-    past its edge) is the slope into the edge, not a curvature. ``(nan, nan)`` when no cell changed.
+    ``edges=False`` leaves out the grid's outermost rows and columns. ``(nan, nan)`` when no cell changed.
     """
     changed = np.abs(out - inp) > 1e-4 * max(float(np.ptp(inp)), 1e-9)
-    la = np.abs(ndi.laplace(inp.astype(np.float64)))
-    lb = np.abs(ndi.laplace(out.astype(np.float64)))
+    la = curvature(inp)
+    lb = curvature(out)
     if not edges:
         inner = (slice(1, -1), slice(1, -1))
         changed, la, lb = changed[inner], la[inner], lb[inner]
