@@ -786,10 +786,11 @@ def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray,
                     climb: int = 0) -> np.ndarray:
     """Move each row's column to the sub-pixel crest of ``height`` within ``search`` cells, inside the mask.
 
-    Where the highest cell within ``search`` is the search's last and the row still rises past it inside the
-    mask, the row goes on uphill for up to ``climb`` more cells to the top: a wide mask's middle can lie farther
-    than ``search`` from its crest (a short crest on a long swell's flank, 8-14 cells), and the line, left at the
-    search's end, was carried onto the curve that far from the crest.
+    Where the highest cell within ``search`` is the search's last on ``CLIMB_ROWS`` rows in a row or more and
+    a row still rises past it inside the mask, that row goes on uphill for up to ``climb`` more cells to the top
+    (and is refined about it): a wide mask's middle can lie farther than ``search`` from its crest (a short crest
+    on a long swell's flank, 8-14 cells), and the line, left at the search's end, was carried onto the curve that
+    far from the crest.
 
     The crest of a swell is sharp and lopsided (steep front, long back), so a parabola through the top three
     samples leans half a cell towards the back. Instead the two flanks are taken as straight lines (through
@@ -807,18 +808,6 @@ def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray,
     inside = region[valid[:, None], cc] & (np.abs(offs) <= search)[None, :]
     k = np.argmax(np.where(inside, vals, -np.inf), axis=1)
     n = np.arange(valid.size)
-    if climb > 0:
-        # only runs of rows: a row alone at the search's end has a second top beside its crest (a broad or
-        # double crest), and climbed to it, it put a kink in the line (TMA 144² displaced: 4-10 cells on a row
-        # here and there, and the sea flattened under the bend changed 1.4x as much from one frame to the next)
-        ends = np.zeros(rows, bool)
-        ends[valid] = np.abs(offs[k]) == search
-        ends = ndi.binary_opening(ends, np.ones(CLIMB_ROWS, bool))[valid]
-        top = _uphill(valid, cc[n, k], np.sign(offs[k]) * ends, height, region, climb)
-        if top is not None:
-            moved = columns.copy()
-            moved[valid] = top
-            return refine_to_ridge(moved, height, region, search=search)
     best = cc[n, k].astype(np.float64)
     at = lambda d: vals[n, np.clip(k + d, 0, offs.size - 1)]  # noqa: E731
     l2, l1, mid, r1, r2 = at(-2), at(-1), at(0), at(1), at(2)
@@ -834,6 +823,20 @@ def refine_to_ridge(columns: np.ndarray, height: np.ndarray, region: np.ndarray,
     shift[fallback] = parabola[fallback]
     out = columns.copy()
     out[valid] = best + np.clip(shift, -1.0, 1.0)
+    if climb > 0:
+        # only runs of rows: a row alone at the search's end has a second top beside its crest (a broad or
+        # double crest), and climbed to it, it put a kink in the line (TMA 144² displaced: 4-10 cells on a row
+        # here and there, and the sea flattened under the bend changed 1.4x as much from one frame to the next)
+        ends = np.zeros(rows, bool)
+        ends[valid] = np.abs(offs[k]) == search
+        ends = ndi.binary_opening(ends, np.ones(CLIMB_ROWS, bool))[valid]
+        start = cc[n, k]
+        top = _uphill(valid, start, np.sign(offs[k]) * ends, height, region, climb)
+        climbed = valid[top != start]
+        if climbed.size:  # (the rows that climbed only, each refined about the top it reached)
+            at = np.full(columns.shape, np.nan)
+            at[climbed] = top[top != start]
+            out[climbed] = refine_to_ridge(at, height, region, search=1)[climbed]
     return out
 
 
@@ -841,8 +844,8 @@ CLIMB_ROWS = 5  # the fewest rows in a row at the search's end that climb on (re
 
 
 def _uphill(rows, start, step, height, region, most):
-    """``(N,)`` columns: each of ``rows`` walked from ``start`` by ``step`` (-1, 0 or +1 a cell) while the next cell
-    is in ``region`` and higher, for up to ``most`` cells; None when no row moves."""
+    """``(N,)`` int columns: each of ``rows`` walked from ``start`` by ``step`` (-1, 0 or +1 a cell) while the next
+    cell is in ``region`` and higher, for up to ``most`` cells."""
     cols = height.shape[1]
     at, going = start.copy(), step != 0
     for _ in range(most):
@@ -851,7 +854,7 @@ def _uphill(rows, start, step, height, region, most):
         if not going.any():
             break
         at = np.where(going, nxt, at)
-    return None if np.array_equal(at, start) else at.astype(np.float64)
+    return at
 
 
 def extract(
@@ -1135,10 +1138,11 @@ def split_line_jumps(labels, skeletons: dict, *, max_gap: int = 2, jump: float =
     riding on a long swell (PM 256², wind 6 m/s) ran into the next crest and was gone in frame 13; in frame 14 its
     id went to another crest 20 cells behind, which a run that had bent the first then pulled onto the curve. The
     crest lines are on the ridges, so their move tells: a line that moves more than ``jump`` cells farther than
-    its own travel so far (its median move a frame, averaged as :func:`track` does) and stays there (a jump away
-    and back is :func:`drop_line_jumps`'s) has gone to another crest. Its travel is known once two moves in a
-    row agree within ``jump``; no move is judged before that, nor one over fewer than half its rows' worth of
-    shared rows, nor across a gap of more than ``max_gap`` frames.
+    its own travel so far (its median move a frame, each new frame's move averaged in by half, as :func:`track`
+    does) and is not back within ``max_gap`` frames has gone to another crest (a jump away for a frame and back
+    is mostly :func:`drop_line_jumps`'s). Its travel is known once two moves in a row agree within
+    ``jump``; no move is judged before that, nor one over fewer than half its rows' worth of shared rows, nor
+    across a gap of more than ``max_gap`` frames.
 
     In heights mode only (:func:`extract`): a video's crest lines lie on sun-lit patches, which come and go. Split
     there too, the held-out Phillips render (wave alignment 0) lost its bent crest 10 frames after the bend, and
@@ -1150,6 +1154,10 @@ def split_line_jumps(labels, skeletons: dict, *, max_gap: int = 2, jump: float =
         The tracked ids (:func:`track`); frames are rewritten where an id is split, one frame at a time.
     skeletons : dict
         The crest lines, as :func:`extract` gives them (changed in place).
+    max_gap : int
+        Frames a crest may go unseen and keep its id (:func:`track`'s).
+    jump : float
+        Cells off its own travel past which a crest line has gone to another crest.
 
     Returns
     -------
@@ -1175,8 +1183,8 @@ def split_line_jumps(labels, skeletons: dict, *, max_gap: int = 2, jump: float =
         todo.append(new)
     if not split:
         return labels, split
-    if isinstance(labels, np.ndarray) and next_id - 1 > np.iinfo(labels.dtype).max:
-        labels = labels.astype(np.int32)
+    if isinstance(labels, np.ndarray) and next_id - 1 > np.iinfo(labels.dtype).max:  # (as track moves them up)
+        labels = labels.astype(np.uint16 if next_id - 1 <= np.iinfo(np.uint16).max else np.int32)
     # each tracked id's frames from a split on belong to the last id split off it by then
     owners: dict[int, list] = {}
     for new in sorted(split, key=starts.get):
@@ -1201,23 +1209,44 @@ def split_line_jumps(labels, skeletons: dict, *, max_gap: int = 2, jump: float =
 
 def _jump_frame(lines: np.ndarray, *, max_gap: int, jump: float) -> int | None:
     """The first frame whose crest line (``lines``, ``(T, H)``) moves more than ``jump`` cells off the crest's own
-    travel (see :func:`split_line_jumps`); None when none does."""
+    travel and is not back within ``max_gap`` frames (see :func:`split_line_jumps`); None when none does."""
     present = np.flatnonzero(np.isfinite(lines).any(axis=1))
-    speed, known = None, False
-    for a, b in zip(present[:-1], present[1:]):
-        if b - a > max_gap + 1:
-            speed, known = None, False
+    speed, known, ka, k = None, False, 0, 1  # (ka, k: the indices into ``present`` of the two frames compared)
+    while k < present.size:
+        a, b = present[ka], present[k]
+        if (b - a) - (k - ka) > max_gap:  # (frames with no line between them; frames jumped away are not counted)
+            speed, known, ka, k = None, False, k, k + 1
             continue
         move = _line_move(lines[a], lines[b], int(np.isfinite(lines[b]).sum()))
         if move is None:
+            ka, k = k, k + 1
             continue
         off = speed is not None and abs(move - speed * (b - a)) > jump
         if known and off:
-            return int(b)
+            back = _back_at(lines, present, k, a, speed, max_gap=max_gap, jump=jump)
+            if back is None:
+                return int(b)
+            k = back  # away and back: judged from the frame before it left again
+            continue
         step = move / (b - a)
         # its travel is known once two moves in a row agree: a first move that was itself a jump starts over
         known = speed is not None and not off
         speed = step if speed is None or off else 0.5 * (speed + step)
+        ka, k = k, k + 1
+    return None
+
+
+def _back_at(lines, present, k, a, speed, *, max_gap, jump):
+    """The index into ``present`` of the first frame after ``present[k]`` (at most ``max_gap`` frames after it)
+    whose line is back where the crest's travel from frame ``a`` takes it, within ``jump``; None if none is."""
+    b = present[k]
+    for j in range(k + 1, present.size):
+        c = present[j]
+        if c - b > max_gap:
+            break
+        move = _line_move(lines[a], lines[c], int(np.isfinite(lines[c]).sum()))
+        if move is not None and abs(move - speed * (c - a)) <= jump:
+            return j
     return None
 
 

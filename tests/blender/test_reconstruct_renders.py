@@ -49,10 +49,7 @@ def test_with_the_sun_given_the_slopes_and_the_crests_come_back(renders, case):
     rows = crest_rows_on_truth(rec.heights, heights, land)
     print(case, "slope correlation", round(corr, 3), "crest rows within 3 cells", round(rows, 3))
     assert corr >= 0.7
-    # (Phillips 144², the lowest: 0.803 of its rows; 0.796 since the rows of a crest line left at the ridge
-    # search's end climb on to the top, skeleton.refine_to_ridge, on the truth's lines and on the
-    # reconstruction's alike)
-    assert rows >= 0.78
+    assert rows >= 0.8
 
 
 @pytest.mark.parametrize("case", [c for c in CASES if c not in FOAMY])

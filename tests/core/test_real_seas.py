@@ -248,15 +248,17 @@ def test_a_crest_whose_id_jumps_to_a_patch_behind_it_for_a_frame_is_carried_thro
     np.testing.assert_array_equal(skeletons[1], lines)
 
 
-def _crest_whose_id_goes_to_another(at: int, *, frames: int = 8, speed: float = 1.0):
+def _crest_whose_id_goes_to_another(at: int, *, frames: int = 8, speed: float = 1.0, back=()):
     """A crest travelling ``speed`` columns a frame (mask 6 wide); from frame ``at`` on its id is on another crest
     20 columns behind where it would be, travelling a column a frame the other way (the first ran into the next
-    crest and was gone)."""
-    rows, cols = 40, 120
+    crest and was gone), but in the ``back`` frames on its own crest again."""
+    rows, cols = 40, int(80 + speed * frames)
     labels = np.zeros((frames, rows, cols), np.uint8)
     lines = np.full((frames, rows), np.nan)
     for t in range(frames):
         c = 60 + speed * t if t < at else 60 + speed * at - 20 - (t - at)
+        if t in back:  # back on its own crest
+            c = 60 + speed * t
         labels[t, :, int(c) - 3 : int(c) + 3] = 1
         lines[t] = c
     return labels, lines
@@ -283,13 +285,22 @@ def test_a_crest_whose_id_goes_over_to_another_crest_for_good_is_split_off_there
     for at in (1, 2):
         labels, lines = _crest_whose_id_goes_to_another(at)
         assert skeleton.split_line_jumps(labels, {1: lines.copy()})[1] == {}
+    # a line away for two frames (up to the frames a crest may go unseen, 2) and back keeps its id; for 3, not
+    labels, lines = _crest_whose_id_goes_to_another(4, back={6, 7})
+    skeletons = {1: lines.copy()}
+    assert skeleton.split_line_jumps(labels, skeletons)[1] == {}
+    np.testing.assert_array_equal(skeletons[1], lines)
+    labels, lines = _crest_whose_id_goes_to_another(4, back={7})
+    labels, split = skeleton.split_line_jumps(labels, {1: lines.copy()})
+    # (frames 4-6 a new wave; frame 7, back on the first crest, a third: a crest's id is not given back)
+    assert split == {2: 1, 3: 2} and np.all(labels[4:7].max(axis=(1, 2)) == 2) and labels[7].max() == 3
 
 
 def test_a_split_off_id_past_255_waves_moves_the_labels_up_a_type():
     labels, lines = _crest_whose_id_goes_to_another(5)
     labels[labels == 1] = 255
     labels, split = skeleton.split_line_jumps(labels, {255: lines.copy()})
-    assert split == {256: 255} and labels.dtype == np.int32 and np.all(labels[5:].max(axis=(1, 2)) == 256)
+    assert split == {256: 255} and labels.dtype == np.uint16 and np.all(labels[5:].max(axis=(1, 2)) == 256)
 
 
 def test_a_crest_line_on_a_wide_mask_lies_on_the_ridge_not_at_the_searchs_end():
@@ -308,6 +319,14 @@ def test_a_crest_line_on_a_wide_mask_lies_on_the_ridge_not_at_the_searchs_end():
     region[:, 56:] = False
     np.testing.assert_allclose(skeleton.skeleton_columns(region, heights, search=8, climb=16)[inner], 55.0,
                                atol=1.0)
+    # and only runs of rows climb: a row alone at the search's end keeps its place, and so do the rows beside it
+    region[:, 56:71] = True
+    line = np.full(rows, 45.0)
+    lone = np.repeat(np.exp(-(((c - 45.0) / 4.0) ** 2))[None, :], rows, axis=0)  # the crest on the mask's middle
+    lone[40] = np.exp(-(((c - 62.0) / 25.0) ** 2))  # but on one row the water rises past the search's end
+    got = skeleton.refine_to_ridge(line, lone, region, search=8, climb=16)
+    np.testing.assert_allclose(got[[39, 41]], 45.0, atol=0.5)
+    assert abs(got[40] - 54.0) <= 1.0, got[40]  # the search's end, as without the climb
 
 
 def test_a_crest_that_runs_into_another_for_a_few_frames_stays_on_the_curve():
