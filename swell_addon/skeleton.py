@@ -1192,7 +1192,7 @@ def split_line_jumps(labels, skeletons: dict, *, max_gap: int = 2, jump: float =
         while root in split:
             root = split[root]
         owners.setdefault(root, []).append((starts[new], new))
-    for t in range(len(labels)):
+    for t in range(min(starts.values()), len(labels)):  # (a frame before every split is read not at all)
         now = {root: [w for start, w in chain if start <= t] for root, chain in owners.items()}
         now = {root: ws[-1] for root, ws in now.items() if ws}
         if not now:

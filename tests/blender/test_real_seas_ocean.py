@@ -34,9 +34,11 @@ SEAS = (*OCEAN_CASES, *OCEAN_DISPLACED)
 # every case but these, which exceed it and are held at what they measure so that none grows (key: case, mask
 # source, and the crest bent where each long-lived crest is, in turn). Measured before with the grid mirrored
 # past its edge, the input's own percentile was the slope into the grid's side, 2-5x its curvature, and hid them
-# (corpus_checks.curvature, twenty-seventh session). What they are (bench/RESULTS.md): the moved water's own
-# curvature where the bend shears it, creases where the fill meets it, and on the turned seas tears where the
-# curve runs within a few cells of the grid's side
+# (corpus_checks.curvature, twenty-seventh session). What they are (bench/RESULTS.md): a V-shaped trough in the
+# fade ahead of a crest held far from where the sea carries it, creases where the fill meets the moved water,
+# and on the turned seas tears where the curve runs within a few cells of the grid's side
+# (a crest bent in turn is keyed by the tracker's id for it: a tracker change that numbers the crests otherwise
+# moves these bounds onto other crests, and they are to be measured again)
 OVER_2 = {
     ("tma_144_chop15", "heights"): 2.50, ("tma_256_chop05", "heights"): 2.25, ("pm_196_chop10", "heights"): 2.35,
     ("pm_196_chop10_displaced", "heights"): 2.23,
