@@ -381,6 +381,18 @@ class Move:
         out = base + self.alpha * (shifted - base)
         return np.where(self.active[:, None], out, field).astype(np.float32)
 
+    def from_the_grid(self) -> np.ndarray:
+        """``(H, W)`` bool: where the moved water's samples all lie on the grid, a cell from its side (the second
+        difference of the moved water there is the water's own, not the carried-on edge's); the rows that do not
+        move, everywhere."""
+        rows, cols = self.window
+        inside = np.ones(self.alpha.shape, bool)
+        ones = np.ones(self.alpha[self.window].shape, np.float32)
+        sampled = shift_rows(ones, self.offsets[rows], cubic=False, warp=self._warp()) >= 1.0
+        # a cubic's taps reach 2 columns past its cell, and the second difference one more
+        inside[self.window] = ndi.binary_erosion(sampled, np.ones((1, 7), bool), border_value=1)
+        return inside | ~self.active[:, None]
+
     def shift_mask(self, mask: np.ndarray) -> np.ndarray:
         """Where the cells of ``mask`` (inside the moving region) are after the move."""
         out = mask.copy()

@@ -13,7 +13,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from . import decay as decay_mod
-from . import deform, holefill, skeleton
+from . import creases, deform, holefill, skeleton
 from .errors import SwellCancelled, SwellInputError
 from .frames import ReadAhead, worker_pool
 from .heightfield import HeightSequence, validate_heights
@@ -1270,6 +1270,22 @@ def eased(f: BentFrame, here: _Layers, before, after) -> BentFrame:
     return replace(f, heights=out)
 
 
+def unfolded(f: BentFrame, height: np.ndarray) -> BentFrame:
+    """``f`` with the creases its bend left relaxed away (:func:`creases.smoothed`); where it shows the moved water
+    in full, that water may bend as sharply as it did in ``height``, its input. The time it takes counts as the
+    deformation's."""
+    t0 = time.perf_counter()
+    move = f.move
+
+    def own():  # the input's own bends, carried with the water it shows in full (not what shearing its rows makes)
+        shown = (move.alpha >= 1.0) & move.from_the_grid()
+        return np.where(shown, move.carry(creases.curvature(height), 0.0), 0.0)
+
+    out = creases.smoothed(height, f.heights, own=None if move is None else own)
+    return replace(f, heights=out, seconds=f.seconds | {"deform": f.seconds.get("deform", 0.0)
+                                                                  + time.perf_counter() - t0})
+
+
 def _shifted(field: np.ndarray, step: float, *, cubic: bool = True) -> np.ndarray:
     """``field`` moved ``step`` columns along its rows (towards higher columns), 0 where it comes in from off
     the grid; ``cubic``: Keys-cubic samples, else linear."""
@@ -1330,6 +1346,8 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         if p is None:
             return None
         f = compose_bend(p, plan, background, seconds)
+        if i <= plan.params.deform_frames:  # (a frame after it is, once it is eased)
+            f = unfolded(f, p.height)
         # (a frame before the last of the bend is neither eased nor a neighbour of one that is)
         keep = i >= plan.params.deform_frames
         return f, (layers_of(p.height, f.heights, f.move, p.dry) if keep else None)
@@ -1344,6 +1362,7 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
             sides = [(None if k + d > last else (_unchanged(here[1]), 0.0)) if s is None
                      else (s[1], _moved_on(plan.shapes, k + d, s[0], k, f)) for s, d in ((before, -1), (after_, 1))]
             f = eased(f, here[1], *sides)
+            f = unfolded(f, here[1].height)  # (last: nothing after it bends the frame again)
         return f, (None if after is None else after(k, f))
 
     def submit(fn, *args):

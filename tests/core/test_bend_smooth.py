@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage as ndi
 from scipy.sparse import linalg as sparse_linalg
 
-from swell_addon import decay, deform, pipeline, skeleton, structure
+from swell_addon import creases, decay, deform, pipeline, skeleton, structure
 
 
 def _fade_scene(rows=60, cols=100):
@@ -486,3 +486,43 @@ def test_a_dead_crest_let_go_of_fades_from_the_video_as_from_the_heights():
     assert np.all(np.diff(change[6:11]) < 0) and np.all(change[10:] == 0), change
     steps = np.abs(np.diff(res.video.astype(np.float32), axis=0)[6:]).max(axis=(1, 2))
     assert steps.max() <= 0.35 * change[6], (steps, change)
+
+
+def _swell_with_a_cliff(rows=60, cols=90):
+    """A swell of 30-cell waves and, in its first 20 columns, the same swell's crest moved to column 10 with its
+    back (columns 0-3) at the fill's level: the cliff a crest pulled in from the grid's side leaves."""
+    rng = np.random.default_rng(3)
+    c = np.arange(cols)[None, :]
+    texture = ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5) * 0.02
+    height = (0.5 * np.cos(2 * np.pi * c / 30.0) + texture).astype(np.float32)
+    out = height.copy()
+    moved = 0.5 * np.cos(2 * np.pi * (c[:, :20] - 10) / 30.0) + texture[:, :20]  # meets the sea at column 20
+    out[:, :20] = np.where(c[:, :20] < 4, np.float32(-0.3), moved)
+    return height, out
+
+
+def _spike(height, out):
+    changed = out != height
+    return np.percentile(creases.curvature(out)[changed], 99.9) / creases.sharpest(height)
+
+
+def test_a_cliff_the_bend_leaves_is_relaxed_away_and_the_crest_and_the_water_it_did_not_change_are_kept():
+    height, out = _swell_with_a_cliff()
+    assert _spike(height, out) > 3.0  # the cliff
+    result = creases.smoothed(height, out)
+    assert _spike(height, result) <= 1.51  # (the limit, 1.5x)
+    changed = out != height
+    assert np.array_equal(result[~changed], height[~changed])
+    # the crest is still its row's top, as high, and the water away from the cliff is as it was
+    assert np.mean(result[:, :20].argmax(axis=1) == 10) >= 0.9
+    assert np.abs(result[:, 10] - out[:, 10]).max() < 0.01
+    assert np.abs(result[:, 14:] - out[:, 14:]).max() < 1e-3
+
+
+def test_a_change_without_a_crease_is_left_exactly_as_it_is():
+    height, _ = _swell_with_a_cliff()
+    bump = np.exp(-((np.arange(90)[None, :] - 45.0) / 10.0) ** 2).astype(np.float32)
+    out = height + 0.1 * bump
+    assert np.array_equal(creases.smoothed(height, out), out)
+    with pytest.raises(ValueError, match="limit must be > 0, got 0"):
+        creases.smoothed(height, out, limit=0)

@@ -1,0 +1,176 @@
+"""Creases a bend leaves, relaxed away: the last step of a bent frame.
+
+Where the moved wave fades into the water around it, or into the water synthesised behind it, the two surfaces
+seldom meet with the same slope; where a crest is moved in from the grid's side, what lay past the side is not
+there to move in at all, and the fade leaves a cliff as high as the wave. The surface then bends more sharply
+there than anything in the sea does: a crease.
+
+A changed cell may bend (its ``|Laplacian|``) as sharply as ``LIMIT`` times the input frame's own 99.9th
+percentile, or as sharply as the moved wave's own water it shows (a cusp of a choppy crest stays a cusp). Where a
+cell bends more, the excess is taken off by raising or lowering the cell itself, a little at a time, until no
+cell exceeds its limit: a crease is rounded off to the sea's sharpest bend, and everything that bends less is
+left as it is. Cells the run did not change are never touched.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage as ndi
+
+from .morph import bbox
+
+# a changed cell bends at most LIMIT times the input frame's 99.9th-percentile |Laplacian| (or as much as the moved
+# water it shows); the excess is relaxed away in up to PASSES steps, over-relaxed by RELAX (successive
+# over-relaxation: on the Ocean seas' frames it needs 10 steps a frame at 1.6, 40 taking off half the excess a step)
+LIMIT = 1.5
+PASSES = 300
+RELAX = 1.5
+# a round of ROUND steps relaxes the box round the cells still creased, SPREAD cells wider than them
+ROUND, SPREAD = 10, 8
+
+
+def curvature(height: np.ndarray) -> np.ndarray:
+    """``|Laplacian|`` of a ``(H, W)`` field: the sum of its second differences along the two axes, each
+    taken one cell in on the grid's outermost cells along it (a mirrored or carried-on edge reads the slope into
+    the side as curvature)."""
+    return np.abs(_second_differences(height, edge="inside"))
+
+
+def _second_differences(height: np.ndarray, *, edge: str) -> np.ndarray:
+    """The sum of a field's second differences along both axes, ``(H, W)`` (float32 for float32 heights, else
+    float64); on the outermost cells along an axis, that axis's is taken one cell in (``edge="inside"``) or is 0
+    (``"none"``: the surface goes on past the side as it leaves it)."""
+    a = np.asarray(height)
+    a = a if a.dtype in (np.float32, np.float64) else a.astype(np.float64)
+    out = np.zeros(a.shape, a.dtype)
+    if a.shape[0] >= 3:
+        out[1:-1] += a[:-2] - 2 * a[1:-1] + a[2:]
+        if edge == "inside":
+            out[0] += out[1]
+            out[-1] += out[-2]
+    if a.shape[1] >= 3:
+        along = a[:, :-2] - 2 * a[:, 1:-1] + a[:, 2:]
+        out[:, 1:-1] += along
+        if edge == "inside":
+            out[:, 0] += along[:, 0]
+            out[:, -1] += along[:, -1]
+    return out
+
+
+def _own_weight(shape) -> np.ndarray:
+    """How much each cell's :func:`_second_differences` (``edge="none"``) changes as the cell itself rises by 1:
+    -2 per axis it is not on the outermost cells of."""
+    weight = np.zeros(shape)
+    for axis, n in enumerate(shape):
+        along = np.full(n, -2.0)
+        along[[0, -1]] = 0.0
+        weight += along.reshape((-1, 1) if axis == 0 else (1, -1))
+    return weight
+
+
+def _excess(local, free, most, tolerance: float):
+    """How much more each ``free`` cell of ``local`` bends than ``most`` lets it (signed as its bend), or None where
+    none bends more by over ``tolerance``."""
+    bend = _second_differences(local, edge="none")
+    excess = np.where(free, np.sign(bend) * np.maximum(np.abs(bend) - most, 0.0), 0.0)
+    return excess if np.any(np.abs(excess) > tolerance) else None
+
+
+def _relax(local, free, most, weight, steps: int, tolerance: float) -> None:
+    """Up to ``steps`` relaxation steps on ``local`` (in place), stopping once no free cell bends more than it may.
+
+    A step moves each free cell by the excess over its own weight in its bend, which takes the excess off it and
+    changes its neighbours': over-relaxed (``RELAX``), the cells of a checkerboard's one colour, then the other's
+    (none of a colour is another's neighbour, so each half step does what it means to).
+    """
+    divide = np.where(free, weight, 1.0)
+    rows, cols = np.indices(local.shape)
+    colours = ((rows + cols) % 2 == 0, (rows + cols) % 2 == 1)
+    for _ in range(steps):
+        relaxed = False
+        for colour in colours:
+            excess = _excess(local, free & colour, most, tolerance)
+            if excess is not None:
+                local -= RELAX * excess / divide
+                relaxed = True
+        if not relaxed:
+            return
+
+
+def sharpest(height: np.ndarray) -> float:
+    """A frame's yardstick of sharp: its 99.9th-percentile :func:`curvature` (the nearest cell's)."""
+    bends = curvature(np.asarray(height, np.float32)).ravel()
+    k = int(round(0.999 * (bends.size - 1)))
+    return float(np.partition(bends, k)[k])
+
+
+def smoothed(height: np.ndarray, out: np.ndarray, *, own: np.ndarray | None = None, limit: float = LIMIT,
+             passes: int = PASSES) -> np.ndarray:
+    """``out`` with its creases relaxed away.
+
+    Parameters
+    ----------
+    height : (H, W) ndarray of float32
+        The input frame.
+    out : (H, W) ndarray of float32
+        The bent frame.
+    own : callable, optional
+        ``own()``, ``(H, W)`` float (≥ 0): how sharply each cell may bend in any case (the water's own bend where
+        the moved wave shows it); called only when a cell bends more than ``limit`` lets it.
+    limit : float
+        A changed cell may bend ``limit`` times ``height``'s 99.9th-percentile ``|Laplacian|`` (> 0).
+    passes : int
+        The most relaxation steps (≥ 0).
+
+    Returns
+    -------
+    (H, W) ndarray of float32
+        ``out`` where nothing bends more than it may; the cells the run did not change exactly as they were.
+    """
+    if limit <= 0:
+        raise ValueError(f"a crease's limit must be > 0, got {limit!r}")
+    if passes < 0:
+        raise ValueError(f"passes must be >= 0, got {passes!r}")
+    height = np.asarray(height, np.float32)
+    out = np.asarray(out, np.float32)
+    changed = out != height
+    box = bbox(changed, 1)
+    if box is None or passes == 0:
+        return out
+    r0, r1, c0, c1 = box
+    win = (slice(r0, r1), slice(c0, c1))
+    most = limit * sharpest(height)
+    if most == 0:  # (a frame flat but for what the run put on it has no sharpness to measure against)
+        return out
+    if not np.any(changed[win] & (curvature(out[win]) > most)):
+        return out  # (the window's own sides are unchanged water or the grid's: read as the frame's)
+    if own is not None:
+        most = np.maximum(most, own()[win])
+    # the window reaches a cell past what changed (unchanged water) but where it ends at the grid's side: a free
+    # cell's second differences read the same cells in the window as in the frame
+    local, free = out[win].astype(np.float64), changed[win]
+    if min(local.shape) < 3:
+        return out
+    weight = _own_weight(local.shape)
+    free = free & (weight != 0)  # (a corner of the grid bends along neither side)
+    most = np.broadcast_to(most, local.shape)
+    tolerance = 1e-3 * float(np.min(most))
+    done = 0
+    while done < passes:
+        excess = _excess(local, free, most, tolerance)
+        if excess is None:
+            break
+        # the creases are few and small: relax them on their own box for a while, then look at the whole again
+        r0, r1, c0, c1 = bbox(np.abs(excess) > tolerance, SPREAD)
+        sub = (slice(r0, r1), slice(c0, c1))
+        inside = free[sub].copy()
+        for side, at_edge in ((np.s_[0, :], r0 > 0), (np.s_[-1, :], r1 < local.shape[0]),
+                              (np.s_[:, 0], c0 > 0), (np.s_[:, -1], c1 < local.shape[1])):
+            if at_edge:
+                inside[side] = False  # (a cell on the box's side has neighbours outside it)
+        steps = min(ROUND, passes - done)
+        _relax(local[sub], inside, most[sub], weight[sub], steps, tolerance)
+        done += steps
+    result = out.copy()
+    result[win] = local
+    return result
