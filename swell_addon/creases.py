@@ -15,7 +15,6 @@ left as it is. Cells the run did not change are never touched.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage as ndi
 
 from .morph import bbox
 

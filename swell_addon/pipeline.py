@@ -12,8 +12,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
-from . import decay as decay_mod
 from . import creases, deform, holefill, skeleton
+from . import decay as decay_mod
 from .errors import SwellCancelled, SwellInputError
 from .frames import ReadAhead, worker_pool
 from .heightfield import HeightSequence, validate_heights
