@@ -30,38 +30,17 @@ from corpus_checks import (
 CORPUS = ROOT / "build" / "corpus"
 SEAS = (*OCEAN_CASES, *OCEAN_DISPLACED)
 
-# The bound on spikes (the changed cells' 99.9th-percentile |Laplacian| at most 2x the input frame's own) holds on
-# every case but these, which exceed it and are held at what they measure so that none grows (key: case, mask
-# source, and the crest bent where each long-lived crest is, in turn). Measured before with the grid mirrored
-# past its edge, the input's own percentile was the slope into the grid's side, 2-5x its curvature, and hid them
-# (corpus_checks.curvature, twenty-seventh session). What they are (bench/RESULTS.md): a V-shaped trough in the
-# fade ahead of a crest held far from where the sea carries it, creases where the fill meets the moved water,
-# and on the turned seas tears where the curve runs within a few cells of the grid's side
-# (a crest bent in turn is keyed by the tracker's id for it: a tracker change that numbers the crests otherwise
-# moves these bounds onto other crests, and they are to be measured again)
-OVER_2 = {
-    ("tma_144_chop15", "heights"): 2.50, ("tma_256_chop05", "heights"): 2.25, ("pm_196_chop10", "heights"): 2.35,
-    ("pm_196_chop10_displaced", "heights"): 2.23,
-    ("jonswap_256_chop15", "video"): 2.07, ("tma_144_chop15", "video"): 2.69, ("tma_256_chop05", "video"): 3.14,
-    ("pm_196_chop10", "video"): 3.69,
-    ("jonswap_256_chop15", "heights", 2): 2.10, ("tma_144_chop15", "heights", 2): 2.50,
-    ("tma_256_chop05", "heights", 2): 2.61, ("tma_256_chop05", "heights", 4): 2.25,
-    ("pm_196_chop10", "heights", 3): 2.35, ("pm_196_chop10_displaced", "heights", 3): 2.23,
-    ("jonswap_256_chop15_turned30", "heights", 5): 2.83, ("tma_144_chop15_turned30", "heights", 1): 8.61,
-    ("tma_144_chop15_turned30", "heights", 2): 2.34, ("tma_256_chop05_turned30", "heights", 1): 3.40,
-    ("tma_256_chop05_turned30", "heights", 2): 2.46, ("tma_256_chop05_turned30", "heights", 3): 2.22,
-    ("pm_196_chop10_turned30", "heights", 1): 5.56,
-}
+# The bound on spikes, the changed cells' 99.9th-percentile |Laplacian| at most 2x the input frame's own, holds on
+# every case: the creases a bend leaves are relaxed away (creases.smoothed, twenty-eighth session). Before, 21 of
+# the cases here measured 2.07-8.61x on the corpus_checks.curvature of the twenty-seventh session: a V-shaped
+# trough in the fade ahead of a crest held far from where the sea carries it, creases where the fill meets the
+# moved water, and on the turned seas cliffs where a crest is pulled in from the grid's side; now 1.50-1.55x.
+SPIKE = 2.0
 
 
 # ...and the bound on the mean (1.5x the input's) on every case but this one, measured 1.42x before (its grid's
 # outermost cells, which the bend changes, read the slope into the side as curvature)
 MEAN_OVER_1_5 = {("tma_144_chop15_displaced", "video"): 1.535}
-
-
-def spike_bound(*key) -> float:
-    """The most a case's spike may be: 2x, or for the ones over it (``OVER_2``) what they measure and a tenth."""
-    return round(1.1 * OVER_2[key], 2) if key in OVER_2 else 2.0
 
 
 def mean_bound(*key) -> float:
@@ -137,10 +116,11 @@ def test_the_bent_sea_is_no_rougher_than_the_input(figures, case):
     # over the cells the run changed, every frame: the cross-fade keeps the two surfaces' own curvature and the
     # fill is no grainier than the sea; before the curvature fit the heights-mode runs spiked to 1.5-3.2x, and
     # in earlier sessions tore to 20x (measured against the input's percentile with the grid mirrored past its
-    # edge; on its curvature, see OVER_2, the spikes are 1.19-2.50x, the displaced seas' 0.43-2.23x)
+    # edge; on its curvature, see SPIKE, the spikes were 1.19-2.50x, the displaced seas' 0.43-2.23x, until the creases
+    # were relaxed away: 0.43-1.51x)
     f = figures[case, "heights"]
     assert f["lap_mean_max"] <= 1.5, f
-    assert f["lap_spike_max"] <= spike_bound(case, "heights"), f
+    assert f["lap_spike_max"] <= SPIKE, f
 
 
 @pytest.fixture(scope="session")
@@ -156,11 +136,11 @@ def test_every_crest_an_artist_could_pick_bends_without_tearing(every_wave_figur
     # from crest to crest (bench/RESULTS.md, twenty-first session). Their pops after the bend are held to the
     # best-followed crest's bounds: JONSWAP 256²'s second popped 4.0x where a short track beside it took its
     # lower part, until the tracker summed its cost over crest rows (2.65x; twenty-second session)
-    _every_crest_bends_without_tearing(every_wave_figures[case], case, pop=3.5 if case in OCEAN_DISPLACED else 3.0)
+    _every_crest_bends_without_tearing(every_wave_figures[case], pop=3.5 if case in OCEAN_DISPLACED else 3.0)
 
 
-def _every_crest_bends_without_tearing(f, case, *, pop):
-    """Each crest :func:`every_wave` bent: within both roughness bounds (``case``'s, :func:`spike_bound`) and,
+def _every_crest_bends_without_tearing(f, *, pop):
+    """Each crest :func:`every_wave` bent: within both roughness bounds (mean 1.5x, spike ``SPIKE``) and,
     where ``pop`` is given, its worst pop after the bend at most ``pop``; a crest it could not bend was refused as
     lost, never bent wrongly."""
     assert f["waves"], f
@@ -169,7 +149,7 @@ def _every_crest_bends_without_tearing(f, case, *, pop):
             assert "lost in frame" in g["error"], (w, g)
             continue
         assert g["faint_frames"] == [], (w, g)  # the crest shows on the curve in every frame it is bent in
-        assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= spike_bound(case, "heights", w), (w, g)
+        assert g["lap_mean_max"] <= 1.5 and g["lap_spike_max"] <= SPIKE, (w, g)
         assert pop is None or g["frame_step_after_bend"] <= pop, (w, g)
 
 
@@ -186,7 +166,7 @@ def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wav
     # ran off its own way was held on the curve with it, shearing the rows between (pipeline.drifts_off; 1.46x
     # and 1.18x now). The pops after the bend are held as the plain seas' are, but TMA 256²'s, which reaches
     # 5.0x where two crests cross in an X and another id goes on with the lower part (the others' 2.0-2.7x)
-    _every_crest_bends_without_tearing(turned_wave_figures[case], f"{case}_turned30",
+    _every_crest_bends_without_tearing(turned_wave_figures[case],
                                        pop=None if case == "tma_256_chop05" else 3.0)
 
 
@@ -294,10 +274,11 @@ def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
     # crest, is held on the curve as far from where the sea carries it as the plain render's was: 1.52x once the
     # offsets were smoothed after the shear limit, 1.44x with each frame eased into its neighbours.
     # (The figures above were measured against the input's percentile with the grid mirrored past its edge;
-    # measured on its curvature, see OVER_2, the spikes are 1.59-3.69x and the displaced TMA 144²'s mean 1.54x)
+    # measured on its curvature, see SPIKE, the spikes were 1.59-3.69x, 0.49-1.52x once the creases were relaxed
+    # away, and the displaced TMA 144²'s mean 1.54x)
     f = figures[case, "video"]
     assert f["lap_mean_max"] <= mean_bound(case, "video"), f
-    assert f["lap_spike_max"] <= spike_bound(case, "video"), f
+    assert f["lap_spike_max"] <= SPIKE, f
 
 
 @pytest.mark.parametrize("case", SEAS)
