@@ -387,10 +387,10 @@ class Move:
         move, everywhere."""
         rows, cols = self.window
         inside = np.ones(self.alpha.shape, bool)
-        ones = np.ones(self.alpha[self.window].shape, np.float32)
-        sampled = shift_rows(ones, self.offsets[rows], cubic=False, warp=self._warp()) >= 1.0
-        # a cubic's taps reach 2 columns past its cell, and the second difference one more
-        inside[self.window] = ndi.binary_erosion(sampled, np.ones((1, 7), bool), border_value=1)
+        width = self.alpha[self.window].shape[1]
+        # (the window holds the moved region with room for its shift, so only the grid's sides bound the samples)
+        src = _source_columns(width, self.offsets[rows], self._warp())
+        inside[self.window] = (src >= 2) & (src <= width - 3)  # a cubic's taps reach a cell left, two right
         return inside | ~self.active[:, None]
 
     def shift_mask(self, mask: np.ndarray) -> np.ndarray:
