@@ -6,10 +6,13 @@ there to move in at all, and the fade leaves a cliff as high as the wave. The su
 there than anything in the sea does: a crease.
 
 A changed cell may bend (its ``|Laplacian|``) as sharply as ``LIMIT`` times the input frame's own 99.9th
-percentile, or as sharply as the moved wave's own water it shows (a cusp of a choppy crest stays a cusp). Where a
-cell bends more, the excess is taken off by raising or lowering the cell itself, a little at a time, until no
-cell exceeds its limit: a crease is rounded off to the sea's sharpest bend, and everything that bends less is
-left as it is. Cells the run did not change are never touched.
+percentile, as sharply as it did in the input, or as sharply as the moved wave's own water it shows (a cusp of a
+choppy crest stays a cusp). Where a cell bends more, the excess is taken off by raising or lowering the cell
+itself, a little at a time, until no cell exceeds its limit or ``PASSES`` steps are done: a crease is rounded off
+to the sea's sharpest bend, and everything that bends less is left as it is. Cells the run did not change are
+never touched. On the grid's outermost rows and columns a cell's bend along the side is relaxed; its bend across
+the side, which :func:`curvature` takes one cell in, is the next cell's (a corner bends along neither side and
+is left).
 """
 
 from __future__ import annotations
@@ -18,9 +21,9 @@ import numpy as np
 
 from .morph import bbox
 
-# a changed cell bends at most LIMIT times the input frame's 99.9th-percentile |Laplacian| (or as much as the moved
-# water it shows); the excess is relaxed away in up to PASSES steps, over-relaxed by RELAX (successive
-# over-relaxation: on the Ocean seas' frames it needs 10 steps a frame at 1.6, 40 taking off half the excess a step)
+# a changed cell bends at most LIMIT times the input frame's 99.9th-percentile |Laplacian| (or as much as it did, or
+# as the moved water it shows); the excess is relaxed away in up to PASSES steps, over-relaxed by RELAX (red-black
+# successive over-relaxation: on TMA 256² and PM 196² 14 steps a frame, against 73 taking off half the excess a step)
 LIMIT = 1.5
 PASSES = 300
 RELAX = 1.5
@@ -103,7 +106,7 @@ def sharpest(height: np.ndarray) -> float:
     return float(np.partition(bends, k)[k])
 
 
-def smoothed(height: np.ndarray, out: np.ndarray, *, own: np.ndarray | None = None, limit: float = LIMIT,
+def smoothed(height: np.ndarray, out: np.ndarray, *, own=None, limit: float = LIMIT,
              passes: int = PASSES) -> np.ndarray:
     """``out`` with its creases relaxed away.
 
@@ -117,7 +120,8 @@ def smoothed(height: np.ndarray, out: np.ndarray, *, own: np.ndarray | None = No
         ``own()``, ``(H, W)`` float (≥ 0): how sharply each cell may bend in any case (the water's own bend where
         the moved wave shows it); called only when a cell bends more than ``limit`` lets it.
     limit : float
-        A changed cell may bend ``limit`` times ``height``'s 99.9th-percentile ``|Laplacian|`` (> 0).
+        A changed cell may bend ``limit`` times ``height``'s 99.9th-percentile ``|Laplacian|``, or as much as it
+        did in ``height`` (> 0).
     passes : int
         The most relaxation steps (≥ 0).
 
@@ -139,8 +143,11 @@ def smoothed(height: np.ndarray, out: np.ndarray, *, own: np.ndarray | None = No
     r0, r1, c0, c1 = box
     win = (slice(r0, r1), slice(c0, c1))
     most = limit * sharpest(height)
-    if most == 0:  # (a frame flat but for what the run put on it has no sharpness to measure against)
+    if most == 0 or not np.isfinite(out[win]).all():
+        # (a frame flat but for what the run put on it has no sharpness to measure against; a relaxed NaN spreads)
         return out
+    # a cell may bend as it did: the input's own sharp folds, under a change too small to crease them, stay
+    most = np.maximum(most, curvature(height[win]))
     if not np.any(changed[win] & (curvature(out[win]) > most)):
         return out  # (the window's own sides are unchanged water or the grid's: read as the frame's)
     if own is not None:
@@ -148,11 +155,8 @@ def smoothed(height: np.ndarray, out: np.ndarray, *, own: np.ndarray | None = No
     # the window reaches a cell past what changed (unchanged water) but where it ends at the grid's side: a free
     # cell's second differences read the same cells in the window as in the frame
     local, free = out[win].astype(np.float64), changed[win]
-    if min(local.shape) < 3:
-        return out
     weight = _own_weight(local.shape)
     free = free & (weight != 0)  # (a corner of the grid bends along neither side)
-    most = np.broadcast_to(most, local.shape)
     tolerance = 1e-3 * float(np.min(most))
     done = 0
     while done < passes:

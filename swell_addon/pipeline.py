@@ -1278,7 +1278,7 @@ def unfolded(f: BentFrame, height: np.ndarray) -> BentFrame:
     move = f.move
 
     def own():  # the input's own bends, carried with the water it shows in full (not what shearing its rows makes)
-        shown = (move.alpha >= 1.0) & move.from_the_grid()
+        shown = (move.alpha >= 1.0 - 1e-4) & move.from_the_grid()  # (as move_wave's fully covered cells)
         return np.where(shown, move.carry(creases.curvature(height), 0.0), 0.0)
 
     out = creases.smoothed(height, f.heights, own=None if move is None else own)
@@ -1362,7 +1362,7 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
             sides = [(None if k + d > last else (_unchanged(here[1]), 0.0)) if s is None
                      else (s[1], _moved_on(plan.shapes, k + d, s[0], k, f)) for s, d in ((before, -1), (after_, 1))]
             f = eased(f, here[1], *sides)
-            f = unfolded(f, here[1].height)  # (last: nothing after it bends the frame again)
+            f = unfolded(f, here[1].height)  # (last of the bend's steps: only the decay comes after)
         return f, (None if after is None else after(k, f))
 
     def submit(fn, *args):

@@ -35,7 +35,10 @@ SEAS = (*OCEAN_CASES, *OCEAN_DISPLACED)
 # the cases here measured 2.07-8.61x on the corpus_checks.curvature of the twenty-seventh session: a V-shaped
 # trough in the fade ahead of a crest held far from where the sea carries it, creases where the fill meets the
 # moved water, and on the turned seas cliffs where a crest is pulled in from the grid's side; now 1.50-1.55x.
-SPIKE = 2.0
+# Held to 1.75x, under the 2x: the relaxation brings every crease to 1.5x (the highest, 1.55x, on the
+# grid's side, where the bend across the side is taken one cell in), so a relaxation that lets creases through
+# shows before they reach 2x
+SPIKE = 1.75
 
 
 # ...and the bound on the mean (1.5x the input's) on every case but this one, measured 1.42x before (its grid's

@@ -526,3 +526,42 @@ def test_a_change_without_a_crease_is_left_exactly_as_it_is():
     assert np.array_equal(creases.smoothed(height, out), out)
     with pytest.raises(ValueError, match="limit must be > 0, got 0"):
         creases.smoothed(height, out, limit=0)
+
+
+def test_a_cusp_the_sea_had_or_the_moved_water_shows_in_full_stays_sharp():
+    height, _ = _swell_with_a_cliff()
+    q = creases.sharpest(height)
+    cusp = np.zeros(height.shape, np.float32)
+    cusp[20:40, 45] = 1.5 * q  # a fold 3x as sharp as the sea's 99.9th percentile (its second differences: -3q)
+    sea = height + cusp  # the input's own fold...
+    barely = sea + 1e-4 * np.exp(-((np.arange(90)[None, :] - 45.0) / 8.0) ** 2).astype(np.float32)
+    assert np.array_equal(creases.smoothed(sea, barely), barely)  # ...under a change too small to crease it
+    # a fold the moved wave brings in full: kept where the frame shows that water's own bend, relaxed elsewhere
+    moved = height + cusp
+    allowed = np.where(cusp > 0, 4.0 * q, 0.0)
+    assert np.array_equal(creases.smoothed(height, moved, own=lambda: allowed), moved)
+    relaxed = creases.smoothed(height, moved)
+    assert _spike(height, relaxed) <= 1.51 and not np.array_equal(relaxed, moved)
+
+
+def test_a_change_along_the_grids_side_is_relaxed_along_the_side():
+    height, _ = _swell_with_a_cliff()
+    out = height.copy()
+    out[0, 10:60] += np.where(np.arange(50) % 2 == 0, 0.3, -0.3).astype(np.float32)  # the first row only, jagged
+    result = creases.smoothed(height, out)
+    along = np.abs(np.diff(result[0].astype(np.float64), 2))[9:59]  # (at the changed columns, 10-59)
+    assert np.abs(np.diff(out[0].astype(np.float64), 2))[9:59].min() > 20 * creases.sharpest(height)  # before
+    assert along.max() <= 1.51 * creases.sharpest(height) and np.array_equal(result[1:], height[1:])
+
+
+def test_a_move_knows_where_its_water_comes_from_past_the_grids_side():
+    rows, cols = 20, 40
+    height = np.tile(np.cos(np.arange(cols) / 3.0), (rows, 1)).astype(np.float32)
+    region = np.zeros((rows, cols), bool)
+    region[5:15, :12] = True  # a wave at the grid's left side
+    offsets = np.zeros(rows)
+    offsets[5:15] = -6.0  # moved 6 cells right: its first 6 columns come from past the side
+    inside = deform.move_wave(height, region, offsets, soft=2.0).from_the_grid()
+    assert inside[:5].all() and inside[15:].all()  # rows that do not move
+    assert not inside[5:15, :8].any()  # samples 6 cells past the side, and the 2 cells a cubic reaches past it
+    assert inside[5:15, 8:20].all()
