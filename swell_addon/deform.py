@@ -385,7 +385,7 @@ class Move:
         """``(H, W)`` bool: where the moved water's samples all lie on the grid, a cell from its side (the second
         difference of the moved water there is the water's own, not the carried-on edge's); the rows that do not
         move, everywhere."""
-        rows, cols = self.window
+        rows, _ = self.window
         inside = np.ones(self.alpha.shape, bool)
         width = self.alpha[self.window].shape[1]
         # (the window holds the moved region with room for its shift, so only the grid's sides bound the samples)

@@ -1346,7 +1346,7 @@ def _bend_all(heights, sk, plan: _Bend, report, *, pool=None, after=None):
         if p is None:
             return None
         f = compose_bend(p, plan, background, seconds)
-        if i <= plan.params.deform_frames:  # (a frame after it is, once it is eased)
+        if i <= plan.params.deform_frames:  # (the frames after the bend's last are unfolded once eased)
             f = unfolded(f, p.height)
         # (a frame before the last of the bend is neither eased nor a neighbour of one that is)
         keep = i >= plan.params.deform_frames
