@@ -101,9 +101,14 @@ def _relax(local, free, most, weight, steps: int, tolerance: float) -> None:
 
 def sharpest(height: np.ndarray) -> float:
     """A frame's yardstick of sharp: its 99.9th-percentile :func:`curvature` (the nearest cell's)."""
-    bends = curvature(np.asarray(height, np.float32)).ravel()
-    k = int(round(0.999 * (bends.size - 1)))
-    return float(np.partition(bends, k)[k])
+    return _top(curvature(np.asarray(height, np.float32)))
+
+
+def _top(bends: np.ndarray) -> float:
+    """The 99.9th percentile of ``bends`` (the nearest cell's)."""
+    flat = bends.ravel()
+    k = int(round(0.999 * (flat.size - 1)))
+    return float(np.partition(flat, k)[k])
 
 
 def smoothed(height: np.ndarray, out: np.ndarray, *, own=None, limit: float = LIMIT,
@@ -117,8 +122,9 @@ def smoothed(height: np.ndarray, out: np.ndarray, *, own=None, limit: float = LI
     out : (H, W) ndarray of float32
         The bent frame.
     own : callable, optional
-        ``own()``, ``(H, W)`` float (≥ 0): how sharply each cell may bend in any case (the water's own bend where
-        the moved wave shows it); called only when a cell bends more than ``limit`` lets it.
+        ``own(bends)``, ``(H, W)`` float (≥ 0), given ``height``'s :func:`curvature`: how sharply each cell may
+        bend in any case (the water's own bend where the moved wave shows it); called only when a cell bends more
+        than ``limit`` lets it.
     limit : float
         A changed cell may bend ``limit`` times ``height``'s 99.9th-percentile ``|Laplacian|``, or as much as it
         did in ``height`` (> 0).
@@ -142,16 +148,17 @@ def smoothed(height: np.ndarray, out: np.ndarray, *, own=None, limit: float = LI
         return out
     r0, r1, c0, c1 = box
     win = (slice(r0, r1), slice(c0, c1))
-    most = limit * sharpest(height)
+    bends = curvature(height)  # (the input's, once: the yardstick, each cell's own and the moved water's)
+    most = limit * _top(bends)
     if most == 0 or not np.isfinite(out[win]).all():
         # (a frame flat but for what the run put on it has no sharpness to measure against; a relaxed NaN spreads)
         return out
     # a cell may bend as it did: the input's own sharp folds, under a change too small to crease them, stay
-    most = np.maximum(most, curvature(height[win]))
+    most = np.maximum(most, bends[win])
     if not np.any(changed[win] & (curvature(out[win]) > most)):
         return out  # (the window's own sides are unchanged water or the grid's: read as the frame's)
     if own is not None:
-        most = np.maximum(most, own()[win])
+        most = np.maximum(most, own(bends)[win])
     # the window reaches a cell past what changed (unchanged water) but where it ends at the grid's side: a free
     # cell's second differences read the same cells in the window as in the frame
     local, free = out[win].astype(np.float64), changed[win]

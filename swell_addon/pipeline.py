@@ -1277,9 +1277,9 @@ def unfolded(f: BentFrame, height: np.ndarray) -> BentFrame:
     t0 = time.perf_counter()
     move = f.move
 
-    def own():  # the input's own bends, carried with the water it shows in full (not what shearing its rows makes)
+    def own(bends):  # the input's own bends, carried with the water it shows in full (not what shearing rows makes)
         shown = (move.alpha >= 1.0 - 1e-4) & move.from_the_grid()  # (as move_wave's fully covered cells)
-        return np.where(shown, move.carry(creases.curvature(height), 0.0), 0.0)
+        return np.where(shown, move.carry(bends, 0.0), 0.0)
 
     out = creases.smoothed(height, f.heights, own=None if move is None else own)
     return replace(f, heights=out, seconds=f.seconds | {"deform": f.seconds.get("deform", 0.0)

@@ -151,14 +151,12 @@ def curvature(a: np.ndarray) -> np.ndarray:
     ``scipy.ndimage.laplace`` mirrors the grid past its edge, so on the outermost cells it gives the slope into
     the edge, not a curvature: a crest held a few cells from the grid's side has a steep face there, and it read
     as a spike of 3.0x the sea's (a held-out TMA 196²) where the surface is as smooth as anywhere (1.4x). A strip
-    cut along the side still shows: the second difference one cell in spans the outermost cell.
+    cut along the side still shows: the second difference one cell in spans the outermost cell. (The core's own,
+    :func:`swell_addon.creases.curvature`, in double precision: the crease relaxation bounds what this measures.)
     """
-    a = np.asarray(a, np.float64)
-    out = np.zeros_like(a)
-    for axis in (0, 1):
-        second = np.diff(a, 2, axis=axis)
-        out += np.concatenate([second.take([0], axis), second, second.take([-1], axis)], axis=axis)
-    return np.abs(out)
+    from swell_addon import creases
+
+    return creases.curvature(np.asarray(a, np.float64))
 
 
 def roughness(inp: np.ndarray, out: np.ndarray, *, edges: bool = True) -> tuple[float, float]:

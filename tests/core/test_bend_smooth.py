@@ -539,7 +539,7 @@ def test_a_cusp_the_sea_had_or_the_moved_water_shows_in_full_stays_sharp():
     # a fold the moved wave brings in full: kept where the frame shows that water's own bend, relaxed elsewhere
     moved = height + cusp
     allowed = np.where(cusp > 0, 4.0 * q, 0.0)
-    assert np.array_equal(creases.smoothed(height, moved, own=lambda: allowed), moved)
+    assert np.array_equal(creases.smoothed(height, moved, own=lambda bends: allowed), moved)
     relaxed = creases.smoothed(height, moved)
     assert _spike(height, relaxed) <= 1.51 and not np.array_equal(relaxed, moved)
 
@@ -565,3 +565,15 @@ def test_a_move_knows_where_its_water_comes_from_past_the_grids_side():
     assert inside[:5].all() and inside[15:].all()  # rows that do not move
     assert not inside[5:15, :8].any()  # samples 6 cells past the side, and the 2 cells a cubic reaches past it
     assert inside[5:15, 8:20].all()
+
+
+def test_the_curvature_is_the_laplacian_inside_and_taken_one_cell_in_on_the_grids_side():
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(9, 12))
+    bends = creases.curvature(a)
+    assert np.allclose(bends[1:-1, 1:-1], np.abs(ndi.laplace(a))[1:-1, 1:-1])
+    # the first row: its second difference along the row, and across the side the second row's
+    assert np.allclose(bends[0, 1:-1], np.abs(a[0, :-2] - 2 * a[0, 1:-1] + a[0, 2:] + a[0, 1:-1] - 2 * a[1, 1:-1]
+                                              + a[2, 1:-1]))
+    assert np.isclose(bends[0, 0], abs(a[0, 0] - 2 * a[0, 1] + a[0, 2] + a[0, 0] - 2 * a[1, 0] + a[2, 0]))
+    assert creases.curvature(a.astype(np.float32)).dtype == np.float32 and bends.dtype == np.float64
