@@ -20,11 +20,9 @@ from .morph import bbox, grow
 from .structure import CROSS, spd_solve
 
 MODES = ("absolute", "follow")
-# the cross-fade's curvature fit (Move.composite(fit=True), _keep_curvature): a residual above CREASE times the
-# fade's 99th-percentile wanted curvature counts as a crease, solved CREASE_REACH cells around it; the crest's
-# cells are held where the moved wave's opacity is at least HOLD_ALPHA, by a penalty of HOLD_WEIGHT on moving them
-# (the Laplacian's normal equations have 20 on their diagonal; 1 or 5 let JONSWAP's crest drift off the curve)
-CREASE, CREASE_REACH = 0.3, 4
+# the cross-fade's curvature fit (Move.composite(fit=True), _keep_curvature): the crest's cells are held where the
+# moved wave's opacity is at least HOLD_ALPHA, by a penalty of HOLD_WEIGHT on moving them (the Laplacian's normal
+# equations have 20 on their diagonal; 1 or 5 let JONSWAP's crest drift off the curve)
 HOLD_ALPHA, HOLD_WEIGHT = 0.5, 20.0
 # a moved crest's offsets change by at most this many cells from one row to the next: where a crest line jumps
 # between two real crests (a video mask's lit patch spanning both), following it shears the water between into
@@ -450,17 +448,10 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     held = fade & keep & (a >= HOLD_ALPHA) if keep is not None else np.zeros_like(fade)
     if not fade.any():
         return blend
-    r, c = np.nonzero(fade)
-    aa = a[r, c]
-    wanted = aa * laplace_at(top, r, c) + (1 - aa) * laplace_at(bottom, r, c)
-    residual = wanted - laplace_at(blend, r, c)
-    # only where the fade creases the water (most of a fade over calm water does not), and a few cells around
-    creased = np.abs(residual) > CREASE * np.percentile(np.abs(wanted), 99)
-    if not creased.any():
-        return blend
-    near = np.zeros(fade.shape, bool)
-    near[r[creased], c[creased]] = True
-    fade &= ndi.binary_dilation(near, iterations=CREASE_REACH)
+    # on every cell of the fade: fitted only where it creased the water (a residual over 0.3 of the fade's
+    # 99th-percentile curvature), the rest of a fade across a moved wave's flank stayed as rough as the cross-fade
+    # made it, twice the two surfaces' own (the displaced TMA 144²'s render: changed cells 1.54x the input's, 1.22x
+    # fitted everywhere)
     fitted = ndi.binary_dilation(fade, structure=CROSS)
     fr, fc = np.nonzero(fitted)
     fa = a[fr, fc]

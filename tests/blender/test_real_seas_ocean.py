@@ -41,16 +41,6 @@ SEAS = (*OCEAN_CASES, *OCEAN_DISPLACED)
 SPIKE = 1.75
 
 
-# ...and the bound on the mean (1.5x the input's) on every case but this one, measured 1.42x before (its grid's
-# outermost cells, which the bend changes, read the slope into the side as curvature)
-MEAN_OVER_1_5 = {("tma_144_chop15_displaced", "video"): 1.535}
-
-
-def mean_bound(*key) -> float:
-    """The most a case's mean roughness may be: 1.5x, or what the one over it measures and a twentieth."""
-    return round(1.05 * MEAN_OVER_1_5[key], 2) if key in MEAN_OVER_1_5 else 1.5
-
-
 @pytest.fixture(scope="session")
 def ocean_corpus():
     return ensure_corpus(CORPUS, SEAS)
@@ -278,9 +268,10 @@ def test_the_bent_sea_is_no_rougher_than_the_input_in_video_mode(figures, case):
     # offsets were smoothed after the shear limit, 1.44x with each frame eased into its neighbours.
     # (The figures above were measured against the input's percentile with the grid mirrored past its edge;
     # measured on its curvature, see SPIKE, the spikes were 1.59-3.69x, 0.49-1.52x once the creases were relaxed
-    # away, and the displaced TMA 144²'s mean 1.54x)
+    # away, and the displaced TMA 144²'s mean 1.54x: the cross-fade across its moved wave's flank, fitted only where
+    # it creased the water, was left twice as curved as the two surfaces' own; 1.28x fitted on the whole fade)
     f = figures[case, "video"]
-    assert f["lap_mean_max"] <= mean_bound(case, "video"), f
+    assert f["lap_mean_max"] <= 1.5, f
     assert f["lap_spike_max"] <= SPIKE, f
 
 

@@ -48,6 +48,33 @@ def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
     np.testing.assert_array_equal(out[outside], bottom[outside])
 
 
+def test_a_fade_across_calm_water_beside_chop_is_fitted_too():
+    # the fade runs across choppy water (top half: its cusps are the fade's sharpest curvature) and calm water
+    # (bottom half), where the moved wave stands 0.1 above the water around it: the cross-fade's bend there is
+    # small beside the cusps, but twice the calm water's own. Fitted only where it was large beside the cusps, the
+    # calm half was left as the linear fade made it (the displaced TMA 144²'s render: changed cells 1.54x the
+    # input's)
+    rows, cols = 60, 100
+    c, r = np.arange(cols)[None, :], np.arange(rows)[:, None]
+    rng = np.random.default_rng(5)
+    chop = np.zeros((rows, cols))
+    chop.flat[rng.integers(0, rows * cols, 300)] = rng.normal(size=300)
+    chop = ndi.gaussian_filter(chop, 0.8) * 0.15
+    bottom = (0.02 * np.cos(2 * np.pi * c / 26.0) + np.where(r < rows // 2, chop, 0.0)).astype(np.float32)
+    top = (bottom + 0.1 + 0.05 * np.cos(2 * np.pi * (c - 50) / 40.0)).astype(np.float32)
+    region = np.zeros((rows, cols), bool)
+    region[:, 30:70] = True
+    mv = _move(top, region, soft=8.0)
+    out = mv.composite(top, bottom, fit=True)
+    linear = bottom + mv.alpha * (top - bottom)
+    calm = ndi.binary_dilation((mv.alpha > 0) & (mv.alpha < 1))
+    calm[: rows // 2 + 5] = False
+    a = mv.alpha[calm]
+    own = (a * _curvature(top)[calm] + (1 - a) * _curvature(bottom)[calm]).mean()
+    assert _curvature(linear)[calm].mean() > 2.0 * own
+    assert _curvature(out)[calm].mean() <= 0.8 * _curvature(linear)[calm].mean()
+
+
 def test_crest_cells_are_held_where_the_moved_wave_shows():
     top, bottom, region = _fade_scene()
     mv = _move(top, region, soft=8.0)
