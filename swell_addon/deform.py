@@ -448,10 +448,10 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     held = fade & keep & (a >= HOLD_ALPHA) if keep is not None else np.zeros_like(fade)
     if not fade.any():
         return blend
-    # on every cell of the fade: fitted only where it creased the water (a residual over 0.3 of the fade's
-    # 99th-percentile curvature), the rest of a fade across a moved wave's flank stayed as rough as the cross-fade
-    # made it, twice the two surfaces' own (the displaced TMA 144²'s render: changed cells 1.54x the input's, 1.22x
-    # fitted everywhere)
+    # fitted on every cell of the fade. Fitted only where it creased the water (before: a residual over 0.3 of the
+    # fade's 99th-percentile curvature), the rest of a fade across a moved wave's flank stayed as rough as the
+    # cross-fade made it, twice the two surfaces' own (the displaced TMA 144²'s render: changed cells 1.54x the
+    # input's, 1.28x fitted everywhere)
     fitted = ndi.binary_dilation(fade, structure=CROSS)
     fr, fc = np.nonzero(fitted)
     fa = a[fr, fc]

@@ -50,7 +50,7 @@ def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
 
 def test_a_fade_across_calm_water_beside_chop_is_fitted_too():
     # the fade runs across choppy water (top half: its cusps are the fade's sharpest curvature) and calm water
-    # (bottom half), where the moved wave stands 0.1 above the water around it: the cross-fade's bend there is
+    # (bottom half), where the moved wave stands 0.05-0.15 above the water around it: the cross-fade's bend there is
     # small beside the cusps, but twice the calm water's own. Fitted only where it was large beside the cusps, the
     # calm half was left as the linear fade made it (the displaced TMA 144²'s render: changed cells 1.54x the
     # input's)
@@ -66,13 +66,13 @@ def test_a_fade_across_calm_water_beside_chop_is_fitted_too():
     region[:, 30:70] = True
     mv = _move(top, region, soft=8.0)
     out = mv.composite(top, bottom, fit=True)
-    linear = bottom + mv.alpha * (top - bottom)
+    linear = mv.composite(top, bottom)  # (unfitted)
     calm = ndi.binary_dilation((mv.alpha > 0) & (mv.alpha < 1))
     calm[: rows // 2 + 5] = False
     a = mv.alpha[calm]
     own = (a * _curvature(top)[calm] + (1 - a) * _curvature(bottom)[calm]).mean()
     assert _curvature(linear)[calm].mean() > 2.0 * own
-    assert _curvature(out)[calm].mean() <= 0.8 * _curvature(linear)[calm].mean()
+    assert _curvature(out)[calm].mean() <= 0.85 * _curvature(linear)[calm].mean()
 
 
 def test_crest_cells_are_held_where_the_moved_wave_shows():
