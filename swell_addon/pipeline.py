@@ -884,7 +884,7 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
     first row 0, 16, 0, 11): a bend that stops moving them there shows the water they hold jump back to where
     it was and forth again (the output changed 5× as much as the input from one frame to the next). Those
     rows go on with the crest for ``frames`` frames: their line the last one seen, moved on as the crest
-    travelled since, their cells the mask they had then, whichever wave's mask holds them now.
+    travelled since, their cells the mask they had then (the caller keeps them off the other waves).
 
     Returns ``(line, cells)``: ``(H,)`` columns, NaN where nothing is carried, and ``(H, W)`` bool; or None
     when no row is carried.
@@ -945,10 +945,10 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
     if carried is not None:
         line = np.where(np.isnan(line), carried[0], line)
-        # onto another wave's cells too: where two crests cross in an X and the other's mask takes over rows this
-        # crest had, kept off them the arm bent the frame before sprang back in one frame (TMA 256² turned 30°:
-        # a pop of 4.4x the input's change, 2.4x carried)
-        moving = mine | carried[1]
+        # never onto another wave: where two crests cross in an X and the other's mask takes over rows this crest
+        # had, carrying them onto its cells took the pop from 4.4x to 2.4x (TMA 256² turned 30°), but the other
+        # crest's water moved away from under them left a crater in it for the two frames
+        moving = mine | (carried[1] & (labels == 0))
     offsets = deform.row_offsets(line, plan.shapes[i])
     soft = deform.fade_for_shift(plan.soft, offsets, plan.mismatch, plan.spacing) if plan.crowded else plan.soft
     region, enclosed, dry, crest, mv = _moved(height, labels, i, plan, moving, mine, line, whole_line, offsets, soft)

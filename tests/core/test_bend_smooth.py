@@ -246,26 +246,6 @@ def test_a_crest_tip_that_drops_out_of_the_mask_for_a_frame_stays_bent():
     assert step <= 0.2, step  # the crest (height 1) does not come and go
 
 
-def test_a_crest_tip_another_crests_mask_takes_over_stays_bent_while_it_is_carried():
-    # frame 4 on: the tip's first 20 rows lie in the mask of another crest (id 2, its ridge at column 80), as
-    # where two crests cross in an X; kept off the other wave's cells, the tip sprang back to column 40 at once
-    heights, sk = _flickering_tip_sea()
-    heights[:] += np.exp(-(((np.arange(100) - 80.0) / 4.0) ** 2))[None, None, :].astype(np.float32)
-    labels, lines = sk.labels.copy(), dict(sk.skeletons)
-    lines[1] = lines[1].copy()
-    labels[:, :, 76:85] = 2
-    labels[4:, :20, 36:85] = 2  # (the two masks joined across the trough on those rows)
-    lines[1][4:, :20] = np.nan
-    lines[2] = np.full(lines[1].shape, 80.0)
-    sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
-    target = np.full(heights.shape[1], 52.0)
-    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), target=target, skeleton_result=sk)
-    peak = res.heights[:, :20, 30:66].argmax(axis=2) + 30
-    assert np.all(np.abs(peak[3:6] - 52) <= 1), peak[3:6]  # carried for CARRY_FRAMES frames (4 and 5)
-    # the other crest's ridge stays where it is
-    np.testing.assert_allclose(res.heights[3:6, :20, 78:83], heights[3:6, :20, 78:83], atol=1e-3)
-
-
 def _swell(rows=80, cols=288, wavelength=72.0, seed=3):
     c = np.arange(cols)[None, :]
     rng = np.random.default_rng(seed)
