@@ -370,15 +370,14 @@ def test_a_crest_pulled_in_from_the_grids_side_has_no_cliff_behind_it():
     # what lay behind the crest is past the side: the moved crest fades in over its shift, and the fade met the
     # water behind it at a cliff (the changed cells' 99.9th-percentile |Laplacian| 2.2-2.9x the sea's)
     heights, sk = cc.edge_crest_sea()
+    bent = {}
     for curve in (6.0, 10.0, 16.0):
-        res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3),
-                                  target=np.full(heights.shape[1], curve), skeleton_result=sk)
+        res = bent[curve] = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3),
+                                                target=np.full(heights.shape[1], curve), skeleton_result=sk)
         spikes = [cc.roughness(heights[t], res.heights[t])[1] for t in range(1, heights.shape[0])]
         assert max(spikes) <= 2.0, (curve, spikes)
     # and 10 cells in, the crest is on the curve at its height
-    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=3), target=np.full(heights.shape[1], 10.0),
-                              skeleton_result=sk)
-    crest = res.heights[3:, :, :30]
+    crest = bent[10.0].heights[3:, :, :30]
     assert np.all(np.median(crest.argmax(axis=2), axis=1) == 10) and np.all(np.median(crest.max(axis=2), axis=1) > 0.9)
 
 
