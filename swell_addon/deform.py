@@ -24,6 +24,10 @@ MODES = ("absolute", "follow")
 # moved wave's opacity is at least HOLD_ALPHA, by a penalty of HOLD_WEIGHT on moving them (the Laplacian's normal
 # equations have 20 on their diagonal; 1 or 5 let JONSWAP's crest drift off the curve)
 HOLD_ALPHA, HOLD_WEIGHT = 0.5, 20.0
+# and it runs this many cells past the fade into the water the moved wave does not cover: a fade bridging a step
+# between the two surfaces is curved ~3·step/width² whatever the fit does, and the water beyond spreads the bend
+# (the held-out TMA 225² sea, a crest moved 41 cells: the changed cells' mean |Laplacian| 1.54x the input's, 1.44x)
+FIT_REACH = 6
 # a moved crest's offsets change by at most this many cells from one row to the next: where a crest line jumps
 # between two real crests (a video mask's lit patch spanning both), following it shears the water between into
 # chevrons (Phillips render: spike 2.4x the input's; 0.5-1.0 pulled crests off the curve elsewhere)
@@ -402,14 +406,14 @@ class Move:
         return out
 
     def composite(self, height: np.ndarray, background: np.ndarray, *, sigma: float = 2.0,
-                  keep: np.ndarray | None = None, fit: bool = False) -> np.ndarray:
+                  keep: np.ndarray | None = None, fit: bool = False, still: np.ndarray | None = None) -> np.ndarray:
         """The moved wave over the background, on rows that move; ``height`` elsewhere.
 
         Smooth parts blend linearly, ``alpha·shifted + (1 - alpha)·background``. Fine detail blends with
         weights normalised to keep its variance, ``(a·d1 + (1-a)·d2) / sqrt(a² + (1-a)²)``: a plain linear
         mix of two unrelated textures is up to √2 smoother where they cross-fade. With ``fit``, the fade's
         curvature is then fitted to the two surfaces' own (see :func:`_keep_curvature`), the ``keep`` cells
-        (``(H, W)`` bool) held close to where they are.
+        (``(H, W)`` bool) held close to where they are and the ``still`` cells (``(H, W)`` bool: dry land) not moved.
         """
         a = self.alpha
         out = background + a * (self.shifted - background)
@@ -425,12 +429,17 @@ class Move:
             norm = np.sqrt(w * w + (1 - w) * (1 - w))
             out[sub] = np.where(edge[sub], out[sub] - linear + linear / norm, out[sub])
         if fit and box is not None and sigma > 0:
+            r0, r1, c0, c1 = bbox(edge, int(3 * sigma) + 1 + FIT_REACH)
+            sub = (slice(r0, r1), slice(c0, c1))
+            free = np.broadcast_to(self.active[r0:r1, None], (r1 - r0, c1 - c0))
+            if still is not None:
+                free = free & ~still[sub]
             out[sub] = _keep_curvature(out[sub], self.shifted[sub], background[sub], a[sub],
-                                       None if keep is None else keep[sub])
+                                       None if keep is None else keep[sub], free=free)
         return np.where(self.active[:, None], out, height).astype(np.float32)
 
 
-def _keep_curvature(blend, top, bottom, a, keep=None):
+def _keep_curvature(blend, top, bottom, a, keep=None, free=None):
     """``blend`` on the cross-fade ``0 < a < 1``, corrected so its Laplacian is the two surfaces' own, mixed.
 
     A linear cross-fade of two surfaces at different heights adds ``2∇a·∇(top - bottom) + (top - bottom)Δa`` to the
@@ -439,7 +448,8 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     Laplacian there and on the ring around it the mix ``a·Δtop + (1 - a)·Δbottom`` in the least-squares sense:
     fitting the ring too keeps the correction's slope continuous where the fade ends (Poisson's equation
     alone, exact on the fade, leaves a kink all along its edges). The ``keep`` cells the moved wave shows on
-    are moved only against a penalty of ``HOLD_WEIGHT`` per unit squared.
+    are moved only against a penalty of ``HOLD_WEIGHT`` per unit squared. With ``free`` (``(h, w)`` bool), the
+    correction also reaches ``FIT_REACH`` cells into the free water past the fade's outer edge.
     """
     fade = (a > 0) & (a < 1)
     # held only where the moved wave shows more than the water under it: where the fade runs across the crest's
@@ -448,21 +458,26 @@ def _keep_curvature(blend, top, bottom, a, keep=None):
     held = fade & keep & (a >= HOLD_ALPHA) if keep is not None else np.zeros_like(fade)
     if not fade.any():
         return blend
+    # the fade and the water within FIT_REACH of it on the ``free`` cells (rows that move, no land), never the
+    # moved wave's side (its crest is where the curve asks)
+    solve = fade
+    if FIT_REACH > 0 and free is not None:
+        solve = fade | (ndi.binary_dilation(fade, structure=CROSS, iterations=FIT_REACH) & (a <= 0) & free)
     # fitted on every cell of the fade. Fitted only where it creased the water (before: a residual over 0.3 of the
     # fade's 99th-percentile curvature), the rest of a fade across a moved wave's flank stayed as rough as the
     # cross-fade made it, twice the two surfaces' own (the displaced TMA 144²'s render: changed cells 1.54x the
     # input's, 1.28x fitted everywhere)
-    fitted = ndi.binary_dilation(fade, structure=CROSS)
+    fitted = ndi.binary_dilation(solve, structure=CROSS)
     fr, fc = np.nonzero(fitted)
     fa = a[fr, fc]
     target = fa * laplace_at(top, fr, fc) + (1 - fa) * laplace_at(bottom, fr, fc) - laplace_at(blend, fr, fc)
-    lap = _laplacian_matrix(fitted, fade)
+    lap = _laplacian_matrix(fitted, solve)
     normal = lap.T @ lap
     if held.any():
-        normal = normal + sparse.diags(HOLD_WEIGHT * held[fade].astype(np.float64))
-    fix = spd_solve(normal.tocsr(), fade, lap.T @ target)
+        normal = normal + sparse.diags(HOLD_WEIGHT * held[solve].astype(np.float64))
+    fix = spd_solve(normal.tocsr(), solve, lap.T @ target)
     out = blend.copy()
-    out[fade] += fix.astype(np.float32)
+    out[solve] += fix.astype(np.float32)
     return out
 
 

@@ -1068,7 +1068,7 @@ def compose_bend(p: _Prepared, plan: _Bend, background, fill_seconds) -> BentFra
     t0 = time.perf_counter()
     seam = holefill.blend_seam(background, holefill.seam_band(mv.hole, p.offsets), sigma=plan.params.fill.seam)
     held = deform.near_line(p.crest, height.shape, KEEP_CREST) if plan.crowded else None
-    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held, fit=plan.crowded)
+    out = mv.composite(height, np.where(mv.ignore, mv.shifted, seam), keep=held, fit=plan.crowded, still=p.dry)
     if p.dry is not None:  # nor is the moved wave laid over it
         out = np.where(p.dry, height, out)
     wave_mask = mv.shift_mask(p.mine)

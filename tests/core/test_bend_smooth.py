@@ -42,10 +42,38 @@ def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
     assert _curvature(out)[fade].mean() / own <= 1.0  # ... the corrected one no more than the two surfaces
     spike = np.percentile(_curvature(out)[fade], 99.9)
     assert spike <= max(np.percentile(_curvature(top), 99.9), np.percentile(_curvature(bottom), 99.9))
-    # and it is still a cross-fade: the moved sea inside, the other water outside, untouched
+    # and it is still a cross-fade: the moved sea inside, the other water past the fit's reach untouched
     np.testing.assert_allclose(out[mv.alpha >= 1], top[mv.alpha >= 1], atol=1e-6)
-    outside = ~ndi.binary_dilation(region)
+    outside = ~ndi.binary_dilation(region, iterations=deform.FIT_REACH + 1)
     np.testing.assert_array_equal(out[outside], bottom[outside])
+
+
+def test_a_step_across_the_fade_is_spread_into_the_water_beyond_it(monkeypatch):
+    # the moved wave stands 0.5 above the water it fades into (a crest moved half a wavelength: the held-out TMA
+    # 225² sea's 41 cells): over an 8-cell fade the fit alone cannot bend it less than ~3·step/width²; reaching
+    # FIT_REACH cells into the water beyond spreads it
+    rows, cols = 60, 100
+    c = np.arange(cols)[None, :]
+    texture = ndi.gaussian_filter(np.random.default_rng(5).normal(size=(rows, cols)), 1.5) * 0.005
+    top = (0.5 + 0.05 * np.cos(2 * np.pi * (c - 50) / 60.0) + texture).astype(np.float32)
+    bottom = (0.05 * np.cos(2 * np.pi * c / 50.0) + texture[::-1]).astype(np.float32)
+    region = np.zeros((rows, cols), bool)
+    region[:, 30:70] = True
+    mv = _move(top, region, soft=8.0)
+    dry = np.zeros_like(region)
+    dry[:, :20] = True  # land beside the fade's outer edge: never moved
+    monkeypatch.setattr(deform, "FIT_REACH", 0)
+    within = mv.composite(top, bottom, fit=True, still=dry)
+    monkeypatch.setattr(deform, "FIT_REACH", 6)
+    spread = mv.composite(top, bottom, fit=True, still=dry)
+    changed = ndi.binary_dilation(region, iterations=8) & ~(mv.alpha >= 1)
+    a = np.clip(mv.alpha[changed], 0, 1)
+    own = (a * _curvature(top)[changed] + (1 - a) * _curvature(bottom)[changed]).mean()
+    assert _curvature(within)[changed].mean() > 1.3 * own
+    assert _curvature(spread)[changed].mean() <= 0.8 * _curvature(within)[changed].mean()
+    assert np.percentile(_curvature(spread)[changed], 99) <= 0.8 * np.percentile(_curvature(within)[changed], 99)
+    np.testing.assert_array_equal(spread[dry], bottom[dry])
+    np.testing.assert_allclose(spread[mv.alpha >= 1], top[mv.alpha >= 1], atol=1e-6)
 
 
 def test_a_fade_across_calm_water_beside_chop_is_fitted_too():
@@ -261,7 +289,7 @@ def test_shift_mismatch_of_a_swell_is_zero_a_wavelength_on_and_largest_half_way(
     assert 0.9 < m[18] < 1.2  # a quarter: unrelated
 
 
-def test_a_crest_moved_a_third_of_a_wavelength_fades_into_the_sea_without_a_ridge():
+def test_a_crest_moved_a_third_of_a_wavelength_fades_into_the_sea_without_a_ridge(monkeypatch):
     sea, lam = _swell(), 72.0
     region = np.zeros(sea.shape, bool)
     region[:, 124:165] = True  # the crest at column 144 and its faces
@@ -279,7 +307,11 @@ def test_a_crest_moved_a_third_of_a_wavelength_fades_into_the_sea_without_a_ridg
         fade = (mv.alpha > 0) & (mv.alpha < 1)
         return np.abs(ndi.laplace(out.astype(np.float64)))[fade].mean() / np.abs(ndi.laplace(sea)).mean()
 
-    assert fade_roughness(narrow) > 1.5  # the step from crest skirt to trough, bent over a few cells: a ridge
+    # the fit spread into the water past the fade (FIT_REACH) bends the step little even over the narrow fade
+    assert fade_roughness(narrow) < 1.4 and fade_roughness(wide) < 1.4
+    # fitted on the fade alone, the step from crest skirt to trough bent over a few cells is a ridge: widened, none
+    monkeypatch.setattr(deform, "FIT_REACH", 0)
+    assert fade_roughness(narrow) > 1.5
     assert fade_roughness(wide) < 1.4
 
 
