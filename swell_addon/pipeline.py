@@ -754,6 +754,7 @@ class _Bend:
     mismatch: np.ndarray = field(default_factory=lambda: np.zeros(0))  # deform.shift_mismatch of the first frame
     pieces: dict = field(default_factory=dict)  # broken_off(): id -> the frame it broke off in
     lines: np.ndarray | None = None  # (T, H): the crest's lines with its parts' (with_pieces)
+    skeletons: dict = field(default_factory=dict)  # every wave's crest lines (SkeletonResult.skeletons)
 
     def pieces_in(self, i: int) -> list:
         return [p for p, born in self.pieces.items() if born <= i]
@@ -777,7 +778,8 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     if crowded:
         mismatch = deform.shift_mismatch(heights[0], None if dry is None else ~np.asarray(dry[0]))
     return _Bend(moved, own, shapes, margin, soft, params, crowded, reach=LEAN_REACH * spacing, dry=dry,
-                 labels=sk.labels, spacing=spacing, mismatch=mismatch, pieces=pieces, lines=lines)
+                 labels=sk.labels, spacing=spacing, mismatch=mismatch, pieces=pieces, lines=lines,
+                 skeletons=sk.skeletons)
 
 
 # a new region is a piece broken off the moved crest when at least PIECE_SHARE of it lay in the crest's mask the
@@ -884,16 +886,18 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
     first row 0, 16, 0, 11): a bend that stops moving them there shows the water they hold jump back to where
     it was and forth again (the output changed 5× as much as the input from one frame to the next). Those
     rows go on with the crest for ``frames`` frames: their line the last one seen, moved on as the crest
-    travelled since, their cells the mask they had then (the caller keeps them off the other waves).
+    travelled since, their cells the mask they had then, whichever wave's mask holds them now.
 
-    Returns ``(line, cells)``: ``(H,)`` columns, NaN where nothing is carried, and ``(H, W)`` bool; or None
-    when no row is carried.
+    Returns ``(line, cells, age)``: ``(H,)`` columns, NaN where nothing is carried, ``(H, W)`` bool, and
+    ``(H,)`` int, how many frames ago each carried row was last seen (0 where none is carried); or None when no
+    row is carried.
     """
     now = np.asarray(own[i], np.float64)
     missing = np.isnan(now)
     if not missing.any() or labels is None:
         return None
     line = np.full(now.shape, np.nan)
+    age = np.zeros(now.shape, np.int64)
     cells = None
     for k in range(1, frames + 1):
         j = i - k
@@ -906,10 +910,44 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
             continue
         step = _travel(own, j, i)  # the crest's travel from frame j to frame i
         line[take] = before[take] + step
+        age[take] = k
         mask = skeleton.shift_columns(np.asarray(labels[j]) == wave, int(round(step)))
         mask[~take] = False
         cells = mask if cells is None else cells | mask
-    return None if cells is None else (line, cells)
+    return None if cells is None else (line, cells, age)
+
+
+def travelling_with(plan: _Bend, labels, cells, i: int) -> np.ndarray:
+    """``(H, W)`` bool: the cells of the other waves on ``cells`` in frame ``i`` that travel with the moved crest
+    (:func:`drifts_off` says they do not go their own way from frame ``i`` on): an id that goes on with the same
+    crest, not another crest that touched it and runs off."""
+    ids = [int(w) for w in np.unique(labels[cells]) if w > 0 and w != plan.wave and int(w) in plan.skeletons]
+    along = [w for w in ids if not drifts_off(plan.own, plan.skeletons[w], i)]
+    return np.isin(labels, along) if along else np.zeros(labels.shape, bool)
+
+
+def hand_over(line, cells, age, waves, mine, shape, *, frames: int = CARRY_FRAMES):
+    """The carried rows another wave's mask has taken over, let go of over ``frames + 1`` frames:
+    ``(line, taken)``, the carried ``line`` with those rows' offsets scaled by ``1 - age / (frames + 1)`` and
+    ``(H, W)`` bool, the other wave's cells on them, which move with the crest. ``waves``: ``(H, W)`` bool, the
+    other waves' cells that may be taken (:func:`travelling_with`).
+
+    Where two crests cross in an X and the other's mask takes over rows this crest had, those rows, bent the
+    frame before, sprang back in one frame (TMA 256² turned 30°: the output changed 4.4x as much as the input).
+    Often the other id goes on with the same crest. Carried in full onto its cells for two frames (2.4x), then
+    dropped, the water moved off them was filled for those frames, a crater 10 cells across in that crest; let go
+    of a third at a time (2.7x), the crest steps back to its own place and the cells it leaves are filled as
+    behind any moved crest, the filled strip narrowing frame by frame. (Its own water left under them instead,
+    unfilled, showed the crest twice, at its old place and at its new one.)
+    """
+    other = cells & waves & ~mine
+    rows = np.isfinite(line) & (other.sum(axis=1) > 0.5 * np.maximum(cells.sum(axis=1), 1))
+    shape = np.asarray(shape, np.float64)
+    rows &= np.isfinite(shape)
+    if not rows.any():
+        return line, np.zeros(cells.shape, bool)
+    kept = 1.0 - age / (frames + 1.0)
+    return np.where(rows, shape + kept * (line - shape), line), other & rows[:, None]
 
 
 @dataclass
@@ -944,11 +982,11 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     # sheared the water at a render's crest ends into streaks: TMA 256² render, |Laplacian| spike 1.86x)
     carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
     if carried is not None:
-        line = np.where(np.isnan(line), carried[0], line)
-        # never onto another wave: where two crests cross in an X and the other's mask takes over rows this crest
-        # had, carrying them onto its cells took the pop from 4.4x to 2.4x (TMA 256² turned 30°), but the other
-        # crest's water moved away from under them left a crater in it for the two frames
-        moving = mine | (carried[1] & (labels == 0))
+        carried_line, cells, age = carried
+        carried_line, taken = hand_over(carried_line, cells, age, travelling_with(plan, labels, cells, i), mine,
+                                        plan.shapes[i])
+        line = np.where(np.isnan(line), carried_line, line)
+        moving = mine | (cells & (labels == 0)) | taken
     offsets = deform.row_offsets(line, plan.shapes[i])
     soft = deform.fade_for_shift(plan.soft, offsets, plan.mismatch, plan.spacing) if plan.crowded else plan.soft
     region, enclosed, dry, crest, mv = _moved(height, labels, i, plan, moving, mine, line, whole_line, offsets, soft)

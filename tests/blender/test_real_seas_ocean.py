@@ -157,11 +157,10 @@ def test_every_crest_of_a_sea_turned_30_degrees_bends_without_tearing(turned_wav
     # each frame of the bake turned 30° (its own wrap): the crests cross the rows at a slant. PM 196²'s and
     # JONSWAP 256²'s worst crests' means were 1.74x and 1.61x, where a part that had broken off the crest and
     # ran off its own way was held on the curve with it, shearing the rows between (pipeline.drifts_off; 1.46x
-    # and 1.18x now). The pops after the bend are held as the plain seas' are, but TMA 256²'s, which reaches
-    # 4.4-5.0x where two crests cross in an X and another id goes on with the lower part (the others' 2.0-2.7x;
-    # carried onto the other crest's cells, 2.4x, but with a crater in that crest: pipeline.prepare_bend)
-    _every_crest_bends_without_tearing(turned_wave_figures[case],
-                                       pop=None if case == "tma_256_chop05" else 3.0)
+    # and 1.18x now). The pops after the bend are held as the plain seas' are: TMA 256²'s reached 4.4x where two
+    # crests cross in an X and another id goes on with the lower part, its rows springing back in one frame
+    # (2.7x since they are let go of over three, pipeline.hand_over)
+    _every_crest_bends_without_tearing(turned_wave_figures[case], pop=3.0)
 
 
 @pytest.fixture(scope="session")

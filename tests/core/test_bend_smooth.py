@@ -274,6 +274,27 @@ def test_a_crest_tip_that_drops_out_of_the_mask_for_a_frame_stays_bent():
     assert step <= 0.2, step  # the crest (height 1) does not come and go
 
 
+def test_rows_another_crest_takes_over_are_let_go_of_over_frames_without_a_crater():
+    # an X crossing: from frame 4 another id (wave 2) goes on with the crest's first 20 rows. Before, they sprang
+    # back from the curve (column 52) to column 40 in one frame (pipeline.hand_over)
+    frames, rows, cols = 8, 80, 100
+    heights, labels, lines = _straight_crest_sea(frames, rows, cols, 11)
+    labels[4:, :20] = 2
+    lines[1][4:, :20] = np.nan
+    lines[2] = np.full((frames, rows), np.nan)
+    lines[2][4:, :20] = 40.0
+    sk = skeleton.SkeletonResult(labels=labels, skeletons=lines, primary=1, spacing=40.0)
+    target = np.full(rows, 52.0)
+    res = pipeline.synthesize(heights, pipeline.SwellParams(deform_frames=2), target=target, skeleton_result=sk)
+    peak = res.heights[:, :20, 30:60].argmax(axis=2) + 30  # the taken rows' crest column, frame by frame
+    med = np.median(peak, axis=1)
+    # offsets 12, 8, 4, 0 cells (the frames eased into their neighbours): 51, 49, 43, 40; before 52, 40, 40
+    assert med[3] >= 51 and med[4] >= 47 and med[7] == 40, med
+    assert np.all(np.diff(med[3:8]) <= 0) and np.abs(np.diff(med[3:8])).max() <= 6, med
+    # no crater: the fill takes only the strip the crest steps back from, and every taken row keeps a crest
+    assert res.heights[4:, :20, 30:60].max(axis=2).min() >= 0.5 * heights[4:, :20, 30:60].max(axis=2).min()
+
+
 def _swell(rows=80, cols=288, wavelength=72.0, seed=3):
     c = np.arange(cols)[None, :]
     rng = np.random.default_rng(seed)
