@@ -24,8 +24,9 @@ MODES = ("absolute", "follow")
 # moved wave's opacity is at least HOLD_ALPHA, by a penalty of HOLD_WEIGHT on moving them (the Laplacian's normal
 # equations have 20 on their diagonal; 1 or 5 let JONSWAP's crest drift off the curve)
 HOLD_ALPHA, HOLD_WEIGHT = 0.5, 20.0
-# and it runs this many cells past the fade into the water the moved wave does not cover: a fade bridging a step
-# between the two surfaces is curved ~3·step/width² whatever the fit does, and the water beyond spreads the bend
+# and it runs this many 4-connected steps past the fade into the water the moved wave does not cover: a fade
+# bridging a step between the two surfaces is curved ~3·step/width² whatever the fit does, and the water beyond
+# spreads the bend
 # (the held-out TMA 225² sea, a crest moved 41 cells: the changed cells' mean |Laplacian| 1.54x the input's, 1.44x)
 FIT_REACH = 6
 # a moved crest's offsets change by at most this many cells from one row to the next: where a crest line jumps
@@ -413,7 +414,8 @@ class Move:
         weights normalised to keep its variance, ``(a·d1 + (1-a)·d2) / sqrt(a² + (1-a)²)``: a plain linear
         mix of two unrelated textures is up to √2 smoother where they cross-fade. With ``fit``, the fade's
         curvature is then fitted to the two surfaces' own (see :func:`_keep_curvature`), the ``keep`` cells
-        (``(H, W)`` bool) held close to where they are and the ``still`` cells (``(H, W)`` bool: dry land) not moved.
+        (``(H, W)`` bool) held close to where they are; its reach past the fade never takes the ``still`` cells
+        (``(H, W)`` bool: dry land).
         """
         a = self.alpha
         out = background + a * (self.shifted - background)
@@ -449,7 +451,8 @@ def _keep_curvature(blend, top, bottom, a, keep=None, free=None):
     fitting the ring too keeps the correction's slope continuous where the fade ends (Poisson's equation
     alone, exact on the fade, leaves a kink all along its edges). The ``keep`` cells the moved wave shows on
     are moved only against a penalty of ``HOLD_WEIGHT`` per unit squared. With ``free`` (``(h, w)`` bool), the
-    correction also reaches ``FIT_REACH`` cells into the free water past the fade's outer edge.
+    correction also reaches ``FIT_REACH`` 4-connected steps into the free water past the fade's outer edge
+    (through free water only).
     """
     fade = (a > 0) & (a < 1)
     # held only where the moved wave shows more than the water under it: where the fade runs across the crest's
@@ -462,7 +465,8 @@ def _keep_curvature(blend, top, bottom, a, keep=None, free=None):
     # moved wave's side (its crest is where the curve asks)
     solve = fade
     if FIT_REACH > 0 and free is not None:
-        solve = fade | (ndi.binary_dilation(fade, structure=CROSS, iterations=FIT_REACH) & (a <= 0) & free)
+        past = (a <= 0) & free
+        solve = fade | (ndi.binary_dilation(fade, structure=CROSS, iterations=FIT_REACH, mask=fade | past) & past)
     # fitted on every cell of the fade. Fitted only where it creased the water (before: a residual over 0.3 of the
     # fade's 99th-percentile curvature), the rest of a fade across a moved wave's flank stayed as rough as the
     # cross-fade made it, twice the two surfaces' own (the displaced TMA 144²'s render: changed cells 1.54x the

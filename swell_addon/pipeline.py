@@ -886,7 +886,8 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
     first row 0, 16, 0, 11): a bend that stops moving them there shows the water they hold jump back to where
     it was and forth again (the output changed 5× as much as the input from one frame to the next). Those
     rows go on with the crest for ``frames`` frames: their line the last one seen, moved on as the crest
-    travelled since, their cells the mask they had then, whichever wave's mask holds them now.
+    travelled since, their cells the mask they had then, whichever wave's mask holds them now (the caller moves
+    the ones no wave holds, and those :func:`hand_over` passes on).
 
     Returns ``(line, cells, age)``: ``(H,)`` columns, NaN where nothing is carried, ``(H, W)`` bool, and
     ``(H,)`` int, how many frames ago each carried row was last seen (0 where none is carried); or None when no
@@ -918,9 +919,10 @@ def carried_rows(own: np.ndarray, labels, wave: int, i: int, *, frames: int = CA
 
 
 def travelling_with(plan: _Bend, labels, cells, i: int) -> np.ndarray:
-    """``(H, W)`` bool: the cells of the other waves on ``cells`` in frame ``i`` that travel with the moved crest
-    (:func:`drifts_off` says they do not go their own way from frame ``i`` on): an id that goes on with the same
-    crest, not another crest that touched it and runs off."""
+    """``(H, W)`` bool: every cell of the other waves found on ``cells`` in frame ``i`` that travel with the moved
+    crest (:func:`drifts_off` says they do not go their own way from frame ``i`` on): an id that goes on with the
+    same crest, not another crest that touched it and runs off. (Within 3 frames of the shot's end no id can be
+    seen to drift off, and every one counts as travelling with it.)"""
     ids = [int(w) for w in np.unique(labels[cells]) if w > 0 and w != plan.wave and int(w) in plan.skeletons]
     along = [w for w in ids if not drifts_off(plan.own, plan.skeletons[w], i)]
     return np.isin(labels, along) if along else np.zeros(labels.shape, bool)
@@ -981,6 +983,7 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     # (while the bend is under way every row's offset changes from frame to frame anyway, and carried rows
     # sheared the water at a render's crest ends into streaks: TMA 256² render, |Laplacian| spike 1.86x)
     carried = carried_rows(plan.own, plan.labels, wave, i) if i > params.deform_frames else None
+    taken = None
     if carried is not None:
         carried_line, cells, age = carried
         carried_line, taken = hand_over(carried_line, cells, age, travelling_with(plan, labels, cells, i), mine,
@@ -1009,6 +1012,8 @@ def prepare_bend(height, labels, i, plan: _Bend) -> _Prepared:
     t1 = time.perf_counter()
     fill = holefill.plan_fill(height, mv.hole, calm, params=params.fill, ignore=mv.ignore, cover=mv.shifted,
                               guide=own_skirt(offsets, soft))
+    if taken is not None and taken.any():  # the water moved off the other id's cells is the moved wave's now
+        mine = mine | taken
     return _Prepared(height, mine, region, dry, offsets, crest, mv, calm, fill,
                      {"deform": t1 - t0, "holefill": time.perf_counter() - t1}, pieces, enclosed)
 

@@ -50,8 +50,8 @@ def test_a_cross_fade_into_water_at_another_level_leaves_no_crease():
 
 def test_a_step_across_the_fade_is_spread_into_the_water_beyond_it(monkeypatch):
     # the moved wave stands 0.5 above the water it fades into (a crest moved half a wavelength: the held-out TMA
-    # 225² sea's 41 cells): over an 8-cell fade the fit alone cannot bend it less than ~3·step/width²; reaching
-    # FIT_REACH cells into the water beyond spreads it
+    # 225² sea's 41 cells): over the fade (soft 8: 12 cells) the fit alone cannot bend it less than ~3·step/width²;
+    # reaching FIT_REACH steps into the water beyond spreads it
     rows, cols = 60, 100
     c = np.arange(cols)[None, :]
     texture = ndi.gaussian_filter(np.random.default_rng(5).normal(size=(rows, cols)), 1.5) * 0.005
@@ -61,11 +61,15 @@ def test_a_step_across_the_fade_is_spread_into_the_water_beyond_it(monkeypatch):
     region[:, 30:70] = True
     mv = _move(top, region, soft=8.0)
     dry = np.zeros_like(region)
-    dry[:, :20] = True  # land beside the fade's outer edge: never moved
+    dry[:, :27] = True  # land within the reach of the fade's outer edge (column 30): never moved
+    reach = deform.FIT_REACH
     monkeypatch.setattr(deform, "FIT_REACH", 0)
     within = mv.composite(top, bottom, fit=True, still=dry)
-    monkeypatch.setattr(deform, "FIT_REACH", 6)
+    monkeypatch.setattr(deform, "FIT_REACH", reach)
     spread = mv.composite(top, bottom, fit=True, still=dry)
+    wet = mv.composite(top, bottom, fit=True)
+    assert not np.array_equal(wet[dry], bottom[dry])  # (without the land the fit reaches those cells)
+    dry[:, 27:] = False
     changed = ndi.binary_dilation(region, iterations=8) & ~(mv.alpha >= 1)
     a = np.clip(mv.alpha[changed], 0, 1)
     own = (a * _curvature(top)[changed] + (1 - a) * _curvature(bottom)[changed]).mean()
@@ -291,7 +295,8 @@ def test_rows_another_crest_takes_over_are_let_go_of_over_frames_without_a_crate
     # offsets 12, 8, 4, 0 cells (the frames eased into their neighbours): 51, 49, 43, 40; before 52, 40, 40
     assert med[3] >= 51 and med[4] >= 47 and med[7] == 40, med
     assert np.all(np.diff(med[3:8]) <= 0) and np.abs(np.diff(med[3:8])).max() <= 6, med
-    # no crater: the fill takes only the strip the crest steps back from, and every taken row keeps a crest
+    # no crater: every taken row keeps a crest at least half as high as the input's (a crest that touched the
+    # moved one and runs off is not taken: test_a_crest_that_touched_the_moved_one_and_runs_off_is_left_to_the_sea)
     assert res.heights[4:, :20, 30:60].max(axis=2).min() >= 0.5 * heights[4:, :20, 30:60].max(axis=2).min()
 
 
@@ -322,18 +327,23 @@ def test_a_crest_moved_a_third_of_a_wavelength_fades_into_the_sea_without_a_ridg
     # moved by a whole wavelength the moved sea is in step with the sea around it: nothing to widen
     assert deform.fade_for_shift(narrow, np.full(sea.shape[0], -72.0), mismatch, lam) == narrow
 
+    reach = deform.FIT_REACH
+
     def fade_roughness(soft):
         mv = deform.move_wave(sea, region, offsets, soft=soft)
         out = mv.composite(sea, np.where(mv.ignore, mv.shifted, sea), fit=True)
-        fade = (mv.alpha > 0) & (mv.alpha < 1)
+        # the fade and the water past it the fit may reach
+        fade = ndi.binary_dilation((mv.alpha > 0) & (mv.alpha < 1), iterations=reach + 1) & (mv.alpha < 1)
         return np.abs(ndi.laplace(out.astype(np.float64)))[fade].mean() / np.abs(ndi.laplace(sea)).mean()
 
     # the fit spread into the water past the fade (FIT_REACH) bends the step little even over the narrow fade
-    assert fade_roughness(narrow) < 1.4 and fade_roughness(wide) < 1.4
-    # fitted on the fade alone, the step from crest skirt to trough bent over a few cells is a ridge: widened, none
+    # (1.16x, widened 1.07x)
+    assert fade_roughness(narrow) < 1.25 and fade_roughness(wide) < 1.25
+    # fitted on the fade alone, the step from crest skirt to trough bent over a few cells is a ridge (1.47x);
+    # widened, 1.29x
     monkeypatch.setattr(deform, "FIT_REACH", 0)
-    assert fade_roughness(narrow) > 1.5
-    assert fade_roughness(wide) < 1.4
+    assert fade_roughness(narrow) > 1.4
+    assert fade_roughness(wide) < 1.35
 
 
 def _breaking_crest_sea(*, broken_rows=24, frames=8, rows=80, cols=100):
