@@ -769,7 +769,7 @@ def _plan_bend(heights, sk, moved, target, params, *, land=None) -> _Bend:
     margin = default_margin(params, heights.shape[1:])
     spacing = sk.spacing if sk.spacing else skeleton.wavelength(heights)
     # over calm water a linear fade creases nothing (the sample: mean |Laplacian| 1.05x with it, 1.02x with its
-    # creased part fitted), so the fade's curvature fit (about 12 ms a frame on a 256² Ocean bake, one thread)
+    # creased part fitted), so the fade's curvature fit (about 16 ms a frame on a 256² Ocean bake, one thread)
     # runs only on a crowded sea
     crowded = deform.sea_is_crowded(heights[0], sk.labels[0] > 0, margin)
     soft = deform.cross_fade_width(heights[0], sk.labels[0] > 0, margin, spacing, crowded=crowded)
