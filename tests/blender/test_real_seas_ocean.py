@@ -324,13 +324,12 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
     # jumping sideways between two en-echelon crests left a crease along the row (4.8x), and the larger of two
     # waves' weights a crease down the trough between them (the TMA 256² render: 2.2x); the grid's outermost
     # cells are left out, where the Laplacian is the slope into the edge
-    # (the TMA 144² render's frame 1: the flattened skirt of the crest moved near the grid's right side leaves a
-    # ridge on the back face it runs down, 0.043 against the input frame's 99.9th percentile of 0.0205, 2.1x, with or
-    # without the fit's reach past the fade, deform.FIT_REACH; measured against the bent frame it read 1.94x only
-    # while the bend's own creases raised that frame's percentile, 2.02x once the reach took them away: known, open)
+    # (what still bends more than 1.5x the frame's sharpest is relaxed away, decay.decay_change: the TMA 144²
+    # render's frame 1, where the flattened skirt of the crest moved near the grid's right side meets a back face
+    # running on past the ring, measured 2.02x, 1.60x relaxed; the cases' spikes are 0.43-1.60x, held to SPIKE
+    # as the bends are, under the issue's 2x, so that a relaxation letting creases through shows)
     f = figures[case, source]
-    most = 2.05 if (case, source) == ("tma_144_chop15", "video") else 2.0
-    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= most, f
+    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= SPIKE, f
 
 
 @pytest.mark.parametrize("case", SEAS)

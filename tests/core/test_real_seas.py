@@ -678,8 +678,39 @@ def test_a_long_swells_crest_is_flattened_down_to_its_troughs_not_to_a_plateau()
 
     share, spike = left(p.grow)
     assert share <= 0.05 and spike <= 1.2, (share, spike)
-    share, spike = left(decay.SKIRT_LEAST)  # the fixed skirt: a plateau half as high as the crest, creased
-    assert share >= 0.4 and spike >= 1.8, (share, spike)
+    share, spike = left(decay.SKIRT_LEAST)  # the fixed skirt: a plateau half as high as the crest (its crease,
+    assert share >= 0.4, share  # 2.1x the sea's, is relaxed away: see the test below)
+
+
+def test_a_flattened_wave_whose_skirt_ends_on_its_flanks_leaves_no_crease_at_the_rim(monkeypatch):
+    # a skirt that stops half way down a wave's flanks (here a long swell's with the least skirt; on the TMA
+    # 144² render a back face that runs on past the ring) bends the flattened sea sharply where the skirt ends:
+    # 2.1x the sea's 99.9th-percentile |Laplacian|. What bends more than 1.5x the sea's sharpest is relaxed
+    # away, on the cells the decay changes only, and every ratio of the decay is as smooth
+    from swell_addon import decay
+
+    rows, cols = 60, 240
+    rng = np.random.default_rng(3)
+    x = np.arange(cols)[None, :]
+    height = (np.cos(2 * np.pi * (x - 60) / 120.0) * np.ones((rows, 1))
+              + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)).astype(np.float32)
+    labels = np.zeros((rows, cols), np.int32)
+    labels[:, 45:76], labels[:, 165:196] = 1, 2
+    lines = {1: np.full(rows, 60.0), 2: np.full(rows, 180.0)}
+    p = decay.DecayParams(ratio=0.0, grow=decay.SKIRT_LEAST)
+
+    def spikes(flat):
+        return cc.roughness(height, flat, edges=False)[1]
+
+    relaxed = decay.decay_frame(height, labels, lines, 0.0, p)
+    half = decay.decay_frame(height, labels, lines, 0.5, p)
+    monkeypatch.setattr(decay, "CREASE_PASSES", 0)
+    creased = decay.decay_frame(height, labels, lines, 0.0, p)
+    assert spikes(creased) >= 1.8, spikes(creased)
+    assert spikes(relaxed) <= 1.55 and spikes(half) <= 1.55, (spikes(relaxed), spikes(half))
+    # the crest still comes down (the relaxation rounds the rim only), and water the decay leaves is untouched
+    assert np.abs(relaxed - creased).max() <= 0.1, np.abs(relaxed - creased).max()
+    assert np.array_equal(relaxed[creased == height], height[creased == height])
 
 
 def test_a_flattened_broad_crest_leaves_no_crease_where_its_profile_ends():
