@@ -20,7 +20,8 @@ filled hole has (``fill_relief``: its high-pass std over the sea's, lowest and m
 every frame decayed (``decay_every_*``: to 0; ``decay_half_*``: to 0.5; ``decay_over_shot_*``: to 0 over the
 whole shot; ``decay_input_*``: to 0 on the input's own masks, as without a bend): the worst frame's
 99.9th-percentile |Laplacian| over the changed cells (the grid's outermost cells left out) and the worst
-frame-to-frame change, over the undecayed sea's.
+frame-to-frame change, over the undecayed sea's; every wave flattened, also how much the sea bends along the
+crests, blurred, over the input (``decay_every_banding``, worst frame: bands across the flattened sea).
 
 ``--waves K`` bends, in heights mode, each of up to ``K`` of every case's long-lived crests in turn (the ones
 an artist could pick, corpus_checks.long_lived_waves) rather than the best one alone, and gives per case the

@@ -27,6 +27,12 @@ SCHEDULES = ("LINEAR", "SMOOTH", "EXPONENTIAL")
 SOFT_SMOOTH = 2  # cells: the decay weight is averaged over a box this many cells either side
 PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's detail holds the wave's own shape
 PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
+# rows (Gaussian sigma) a wave's ring level is smoothed over along its crest: on a crowded sea the ring crosses the
+# next crests and troughs every few rows, and a level smoothed over 4 rows jumped with them, bands across every
+# flattened wave (the sea blurred bent 2.4-3.0x as much along the crests as the input on the TMA 144² seas, every
+# wave flattened; 0.9-1.7x with 16, and the flattened shot's worst frame-to-frame change 1.94-2.38x -> 1.48-1.84x on
+# the Phillips seas; bench/RESULTS.md, thirty-first session)
+LEVEL_ALONG = 16.0
 LEAN_SMOOTH = 4.0  # rows (Gaussian sigma) a crest line's lean is smoothed over before it turns the decay's distances
 LINE_JUMP = 10.0  # cells a crest line may move sideways from one row to the next and stay one crest (_line_parts)
 RING_CLEAR = 0.1  # ring share off other waves' masks below which a level uses the whole ring (from 2x: the clear part)
@@ -558,13 +564,15 @@ def _half_width(ring, across) -> float:
     return max(float(np.abs(across[ring]).max()) if ring.any() else 1.0, 1.0)
 
 
-def _ring_level(base, ring, across, smooth: float = 4.0, *, half: float | None = None):
+def _ring_level(base, ring, across, smooth: float | None = None, *, half: float | None = None):
     """The level a wave decays to (eq. 15), taken per row and per side of the crest and blended across it.
 
     One mean over the whole ring flattens the wave to a plane, a plateau on a sea that slopes or swells
-    around it; the ring's own level on each row, in front of and behind the crest, smoothed along the crest and
-    blended linearly between the two sides, meets the water around the wave everywhere.
+    around it; the ring's own level on each row, in front of and behind the crest, smoothed along the crest (over
+    ``smooth`` rows, Gaussian sigma; None: :data:`LEVEL_ALONG`) and blended linearly between the two sides, meets
+    the water around the wave everywhere.
     """
+    smooth = LEVEL_ALONG if smooth is None else smooth
     levels, trust = [], []
     for side in (across < 0, across >= 0):
         cells = ring & side

@@ -178,6 +178,24 @@ def roughness(inp: np.ndarray, out: np.ndarray, *, edges: bool = True) -> tuple[
                                                                  / np.percentile(la, 99.9))
 
 
+def banding(inp: np.ndarray, out: np.ndarray, *, sigma: float = 2.0) -> float:
+    """How much the output bends along the crests (along the grid's columns, which crests cross: bands across
+    them) over the input, on the cells a run changed in one frame: the mean |second difference| along axis 0 of
+    both blurred by ``sigma`` (the sea's fine texture left out). A decay whose level jumps from one crest row to
+    the next leaves bands across a flattened sea that read as 1.0 or more while every wave's cross-crest bend is a
+    third of the input's. ``nan`` when under 20 cells changed.
+    """
+    changed = (np.abs(out - inp) > 1e-4 * max(float(np.ptp(inp)), 1e-9))[1:-1]
+    if changed.sum() < 20:
+        return float("nan")
+
+    def along(a):
+        b = ndi.gaussian_filter(np.asarray(a, np.float64), sigma, mode="nearest")
+        return np.abs(b[:-2] - 2 * b[1:-1] + b[2:])
+
+    return float(along(out)[changed].mean() / along(inp)[changed].mean())
+
+
 def decay_figures(inp: np.ndarray, out: np.ndarray, wave_mask: np.ndarray, sigma_base: float = 2.5):
     """``(prominence left, detail kept)`` of a decayed wave in one frame.
 
@@ -356,6 +374,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     every = np.array([roughness(res.deformed[i], flat[i], edges=False) for i in range(n)])
     figures["decay_every_lap_mean"] = float(np.nanmax(every[:, 0]))
     figures["decay_every_lap_spike"] = float(np.nanmax(every[:, 1]))
+    figures["decay_every_banding"] = float(np.nanmax([banding(res.deformed[i], flat[i]) for i in range(n)]))
     figures["decay_every_step"] = float(max(frame_step(res.deformed[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
     if dry is not None:  # the waves beside the beach flattened too, each frame eased into its neighbours
         figures["dry_cells_changed_by_decay"] = int(sum((np.abs(flat[i] - res.deformed[i]) > 0)[dry[i]].sum()

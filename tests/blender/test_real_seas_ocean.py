@@ -328,8 +328,11 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
     # render's frame 1, where the flattened skirt of the crest moved near the grid's right side meets a back face
     # running on past the ring, measured 2.02x, 1.60x relaxed; the cases' spikes are 0.43-1.60x, held to SPIKE
     # as the bends are, under the issue's 2x, so that a relaxation letting creases through shows)
+    # (and no bands across the flattened sea: with each wave's ring level smoothed over 4 crest rows, not
+    # decay.LEVEL_ALONG's 16, the sea blurred bent up to 3.0x as much along the crests as the input; 0.52-1.67x)
     f = figures[case, source]
     assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= SPIKE, f
+    assert f["decay_every_banding"] <= 1.8, f
 
 
 @pytest.mark.parametrize("case", SEAS)

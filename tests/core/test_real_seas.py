@@ -803,6 +803,34 @@ def test_two_crests_flattened_together_leave_no_crease_in_the_trough_between_the
     assert lap[:, 60].mean() <= 2 * beside.mean(), lap[:, 56:65].mean(axis=0)
 
 
+def test_a_crest_whose_ring_crosses_the_next_crests_along_it_is_flattened_without_bands_across_it(monkeypatch):
+    from swell_addon import decay
+
+    rows, cols = 160, 90
+    r = np.arange(rows)[:, None]
+    c = np.arange(cols)[None, :]
+    rng = np.random.default_rng(17)
+    texture = 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.0)
+    # a straight crest, and where its ring lies either side, the next waves' short crests every 48 rows
+    beside = np.exp(-(((c - 26.0) / 4.0) ** 2)) + np.exp(-(((c - 64.0) / 4.0) ** 2))
+    height = (np.exp(-(((c - 45.0) / 4.0) ** 2)) + 0.4 * np.sin(2 * np.pi * r / 48.0) * beside
+              + texture).astype(np.float32)
+    labels = (np.abs(c - 45) <= 3).repeat(rows, axis=0).astype(np.int32)
+    lines = {1: np.full(rows, 45.0)}
+    p = decay.DecayParams(ratio=0.0, grow=12)
+
+    def crest_rows(flat):  # the flattened crest's height, row by row (its texture left out), end rows aside
+        return (flat - texture)[30:130, 38:53].mean(axis=1)
+
+    flat = decay.decay_frame(height, labels, lines, 0.0, p)
+    assert np.ptp(crest_rows(flat)) <= 0.05 and cc.banding(height, flat) <= 1.0, (np.ptp(crest_rows(flat)),
+                                                                                   cc.banding(height, flat))
+    # the level smoothed over 4 rows followed the neighbours up and down: bands 0.38 high across the crest
+    monkeypatch.setattr(decay, "LEVEL_ALONG", 4.0)
+    banded = decay.decay_frame(height, labels, lines, 0.0, p)
+    assert np.ptp(crest_rows(banded)) >= 0.3 and cc.banding(height, banded) >= 1.5
+
+
 def test_a_crest_whose_ring_lies_on_the_next_crest_is_flattened_to_the_water_between_them():
     from swell_addon import decay
 
