@@ -46,16 +46,24 @@ def _second_differences(height: np.ndarray, *, edge: str) -> np.ndarray:
     a = a if a.dtype in (np.float32, np.float64) else a.astype(np.float64)
     out = np.zeros(a.shape, a.dtype)
     if a.shape[0] >= 3:
-        out[1:-1] += a[:-2] - 2 * a[1:-1] + a[2:]
+        out[1:-1] += _second(a[:-2], a[1:-1], a[2:])
         if edge == "inside":
             out[0] += out[1]
             out[-1] += out[-2]
     if a.shape[1] >= 3:
-        along = a[:, :-2] - 2 * a[:, 1:-1] + a[:, 2:]
+        along = _second(a[:, :-2], a[:, 1:-1], a[:, 2:])
         out[:, 1:-1] += along
         if edge == "inside":
             out[:, 0] += along[:, 0]
             out[:, -1] += along[:, -1]
+    return out
+
+
+def _second(before, at, after) -> np.ndarray:
+    """``before - 2 * at + after`` in that order, in one new array (the frame's whole check is mostly this)."""
+    out = np.multiply(at, 2)
+    np.subtract(before, out, out=out)
+    out += after
     return out
 
 
@@ -108,6 +116,16 @@ def _top(bends: np.ndarray) -> float:
     """The 99.9th percentile of ``bends`` (the nearest cell's)."""
     flat = bends.ravel()
     k = int(round(0.999 * (flat.size - 1)))
+    above = flat.size - k  # (the cells from the k-th up)
+    if flat.size >= 64 * above and not np.isnan(flat).any():  # (a NaN sorts last, the largest)
+        # the value lies among the few largest: a sample's 99th percentile bounds it from below, and only the
+        # cells over that bound are sorted (a frame's whole partition took 1 ms, as long as the rest of the check)
+        sample = flat[:: max(1, flat.size // 4096)]
+        bound = np.partition(sample, int(0.99 * (sample.size - 1)))[int(0.99 * (sample.size - 1))]
+        high = flat[flat >= bound]
+        if high.size >= above:
+            at = high.size - above
+            return float(np.partition(high, at)[at])
     return float(np.partition(flat, k)[k])
 
 

@@ -573,13 +573,13 @@ def _ring_level(base, ring, across, smooth: float | None = None, *, half: float 
     the water around the wave everywhere.
     """
     smooth = LEVEL_ALONG if smooth is None else smooth
+    sides = [ring & side for side in (across < 0, across >= 0)]
+    # the two sides' ring sums and counts, smoothed along the rows in one pass
+    sums = np.stack([np.where(cells, base, 0).sum(axis=1, dtype=np.float64) for cells in sides]
+                    + [cells.sum(axis=1).astype(np.float64) for cells in sides])
+    sums = ndi.gaussian_filter1d(sums, smooth, axis=1, mode="nearest")
     levels, trust = [], []
-    for side in (across < 0, across >= 0):
-        cells = ring & side
-        count = cells.sum(axis=1).astype(np.float64)
-        total = np.where(cells, base, 0).sum(axis=1, dtype=np.float64)
-        num = ndi.gaussian_filter1d(total, smooth, mode="nearest")
-        den = ndi.gaussian_filter1d(count, smooth, mode="nearest")
+    for num, den in zip(sums[:2], sums[2:]):
         levels.append(num / np.maximum(den, 1e-9))
         # a side with few ring cells near a row (the grid's edge, the crest's end) hands over to the other side
         # gradually: switching where it runs out put a step in the level, a crease across the decayed wave
@@ -596,8 +596,7 @@ def _ring_level(base, ring, across, smooth: float | None = None, *, half: float 
     t = np.clip(0.5 + across / np.float32(2 * half), 0, 1)
     # smoothed again after the hand-over: where the ring bends round the crest's end its two sides change fast
     # from row to row, and a kink in the level is a crease in the flattened wave
-    back = ndi.gaussian_filter1d(back, smooth, mode="nearest")
-    front = ndi.gaussian_filter1d(front, smooth, mode="nearest")
+    back, front = ndi.gaussian_filter1d(np.stack([back, front]), smooth, axis=1, mode="nearest")
     return (back[:, None] + t * (front - back)[:, None]).astype(np.float32)
 
 
@@ -623,8 +622,7 @@ def _crest_profile(detail, across, mask, reach: int = 3, along: float | None = N
         sums, counts = sums.sum(axis=0, keepdims=True), counts.sum(axis=0, keepdims=True)
     else:
         # (the grid's first and last rows are not the crest's ends: "nearest", or they would count half)
-        sums = ndi.gaussian_filter1d(sums, along, axis=0, mode="nearest")
-        counts = ndi.gaussian_filter1d(counts, along, axis=0, mode="nearest")
+        sums, counts = ndi.gaussian_filter1d(np.stack([sums, counts]), along, axis=1, mode="nearest")
     profile = np.where(counts > 0.1, sums / np.maximum(counts, 1e-9), 0.0)
     # read back at each cell's own distance, linearly between the bins and tapered to 0 at the reach: taking
     # the nearest bin put a small step along the crest wherever the rounding flips (a crease down the middle)
