@@ -653,20 +653,26 @@ def test_a_full_decay_never_changes_the_dry_beach(coastal_run):
     assert coastal_run["dry_cells_changed_by_decay"] == 0, coastal_run
 
 
-def test_a_long_swells_crest_is_flattened_down_to_its_troughs_not_to_a_plateau():
-    # a long swell's masks hold only its crests' tops and its troughs lie far past them (a held-out PM 256²: 36
-    # cells): a skirt of 12 cells ended half way down the flanks, and each crest was left a plateau at the
-    # flanks' height with a crease round its rim. The skirt is measured on the shot: the troughs' distance
-    from swell_addon import decay
-
+def _long_swell():
+    """A long swell, 120 cells from crest to crest, its masks holding only the crests' tops (30 cells across):
+    ``(height, labels, lines)``."""
     rows, cols = 60, 240
     rng = np.random.default_rng(3)
     x = np.arange(cols)[None, :]
     height = (np.cos(2 * np.pi * (x - 60) / 120.0) * np.ones((rows, 1))
               + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)).astype(np.float32)
     labels = np.zeros((rows, cols), np.int32)
-    labels[:, 45:76], labels[:, 165:196] = 1, 2  # the crests' tops, 30 cells across
-    lines = {1: np.full(rows, 60.0), 2: np.full(rows, 180.0)}
+    labels[:, 45:76], labels[:, 165:196] = 1, 2
+    return height, labels, {1: np.full(rows, 60.0), 2: np.full(rows, 180.0)}
+
+
+def test_a_long_swells_crest_is_flattened_down_to_its_troughs_not_to_a_plateau():
+    # a long swell's masks hold only its crests' tops and its troughs lie far past them (a held-out PM 256²: 36
+    # cells): a skirt of 12 cells ended half way down the flanks, and each crest was left a plateau at the
+    # flanks' height with a crease round its rim. The skirt is measured on the shot: the troughs' distance
+    from swell_addon import decay
+
+    height, labels, lines = _long_swell()
     p = decay.resolved(decay.DecayParams(ratio=0.0), height[None], labels[None], {w: v[None] for w, v in lines.items()})
     assert 36 <= p.grow <= 44, p.grow  # the trough between them is 45 cells past the masks (the ring's 4 less)
     trough = height[:, 115:126].mean()
@@ -689,14 +695,7 @@ def test_a_flattened_wave_whose_skirt_ends_on_its_flanks_leaves_no_crease_at_the
     # away, on the cells the decay changes only, and every ratio of the decay is as smooth
     from swell_addon import decay
 
-    rows, cols = 60, 240
-    rng = np.random.default_rng(3)
-    x = np.arange(cols)[None, :]
-    height = (np.cos(2 * np.pi * (x - 60) / 120.0) * np.ones((rows, 1))
-              + 0.02 * ndi.gaussian_filter(rng.normal(size=(rows, cols)), 1.5)).astype(np.float32)
-    labels = np.zeros((rows, cols), np.int32)
-    labels[:, 45:76], labels[:, 165:196] = 1, 2
-    lines = {1: np.full(rows, 60.0), 2: np.full(rows, 180.0)}
+    height, labels, lines = _long_swell()
     p = decay.DecayParams(ratio=0.0, grow=decay.SKIRT_LEAST)
 
     def spikes(flat):
