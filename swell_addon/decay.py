@@ -29,13 +29,15 @@ PROFILE_REACH = 3.5  # × sigma_base: how far either side of the crest eq. 14's 
 PROFILE_ALONG = 16.0  # rows (Gaussian sigma) the crest's profile is averaged over: its shape changes along a crest
 # rows (Gaussian sigma) a wave's ring level is smoothed over along its crest: on a crowded sea the ring crosses the
 # next crests and troughs every few rows, and a level smoothed over 4 rows jumped with them, bands across every
-# flattened wave (the sea blurred bent 2.4-3.0x as much along the crests as the input on the TMA 144² seas, every
-# wave flattened; 0.9-1.7x with 16, and the flattened shot's worst frame-to-frame change 1.94-2.38x -> 1.48-1.84x on
-# the Phillips seas; bench/RESULTS.md, thirty-first session)
+# flattened wave (the sea blurred bent 2.3-3.0x as much along the crests as the input on the TMA 144² seas, every
+# wave flattened; 0.9-1.7x with 16; the flattened shot's worst frame-to-frame change on the displaced Phillips
+# 144², 2.38x -> 1.84x; bench/RESULTS.md, thirty-first session)
 LEVEL_ALONG = 16.0
 LEAN_SMOOTH = 4.0  # rows (Gaussian sigma) a crest line's lean is smoothed over before it turns the decay's distances
 LINE_JUMP = 10.0  # cells a crest line may move sideways from one row to the next and stay one crest (_line_parts)
 RING_CLEAR = 0.1  # ring share off other waves' masks below which a level uses the whole ring (from 2x: the clear part)
+# the most relaxation steps a frame's full decay is given (0: none): the bend's own budget
+CREASE_PASSES = creases.PASSES
 
 
 @dataclass
@@ -238,9 +240,6 @@ def decay_frame(height: np.ndarray, labels: np.ndarray, skeletons: dict, ratio: 
     return height if change is None else height + np.float32(1.0 - ratio) * change.values
 
 
-CREASE_PASSES = creases.PASSES  # the most relaxation steps a frame's full decay is given (0: none)
-
-
 class Change(NamedTuple):
     """A full decay's change to one frame: ``values`` ``(H, W)`` float32 (0 where nothing changes) and the
     frame's ``dry`` cells, ``(H, W)`` bool or None."""
@@ -250,8 +249,9 @@ class Change(NamedTuple):
 
 
 def decay_change(height: np.ndarray, labels: np.ndarray, skeletons: dict, params: DecayParams) -> Change | None:
-    """What a full decay (ratio 0) changes in one frame (arguments as :func:`decay_frame`'s); None when no wave
-    decays. A decay by ``ratio`` changes the frame by ``(1 - ratio)`` times as much."""
+    """What a full decay (ratio 0) changes in one frame (arguments as :func:`decay_frame`'s), its creases relaxed
+    away (:func:`creases.smoothed`); None when no wave decays. A decay by ``ratio`` changes the frame by
+    ``(1 - ratio)`` times as much."""
     parts = decay_parts(height, labels, skeletons, 0.0, params)
     if parts is None:
         return None
@@ -575,11 +575,11 @@ def _ring_level(base, ring, across, smooth: float | None = None, *, half: float 
     smooth = LEVEL_ALONG if smooth is None else smooth
     sides = [ring & side for side in (across < 0, across >= 0)]
     # the two sides' ring sums and counts, smoothed along the rows in one pass
-    sums = np.stack([np.where(cells, base, 0).sum(axis=1, dtype=np.float64) for cells in sides]
-                    + [cells.sum(axis=1).astype(np.float64) for cells in sides])
-    sums = ndi.gaussian_filter1d(sums, smooth, axis=1, mode="nearest")
+    stacked = np.stack([np.where(cells, base, 0).sum(axis=1, dtype=np.float64) for cells in sides]
+                       + [cells.sum(axis=1).astype(np.float64) for cells in sides])
+    stacked = ndi.gaussian_filter1d(stacked, smooth, axis=1, mode="nearest")
     levels, trust = [], []
-    for num, den in zip(sums[:2], sums[2:]):
+    for num, den in zip(stacked[:2], stacked[2:]):
         levels.append(num / np.maximum(den, 1e-9))
         # a side with few ring cells near a row (the grid's edge, the crest's end) hands over to the other side
         # gradually: switching where it runs out put a step in the level, a crease across the decayed wave

@@ -326,7 +326,7 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
     # cells are left out, where the Laplacian is the slope into the edge
     # (what still bends more than 1.5x the frame's sharpest is relaxed away, decay.decay_change: the TMA 144²
     # render's frame 1, where the flattened skirt of the crest moved near the grid's right side meets a back face
-    # running on past the ring, measured 2.02x, 1.60x relaxed; the cases' spikes are 0.43-1.60x, held to SPIKE
+    # running on past the ring, measured 2.02x, 1.60x relaxed; the cases' spikes are 0.42-1.60x, held to SPIKE
     # as the bends are, under the issue's 2x, so that a relaxation letting creases through shows)
     # (and no bands across the flattened sea: with each wave's ring level smoothed over 4 crest rows, not
     # decay.LEVEL_ALONG's 16, the sea blurred bent up to 3.0x as much along the crests as the input; 0.52-1.67x)

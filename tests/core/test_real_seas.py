@@ -684,8 +684,10 @@ def test_a_long_swells_crest_is_flattened_down_to_its_troughs_not_to_a_plateau()
 
     share, spike = left(p.grow)
     assert share <= 0.05 and spike <= 1.2, (share, spike)
-    share, spike = left(decay.SKIRT_LEAST)  # the fixed skirt: a plateau half as high as the crest (its crease,
-    assert share >= 0.4, share  # 2.1x the sea's, is relaxed away: see the test below)
+    # the fixed skirt: a plateau half as high as the crest (its crease, 2.1x the sea's, is relaxed away: see the
+    # test below)
+    share, spike = left(decay.SKIRT_LEAST)
+    assert share >= 0.4, share
 
 
 def test_a_flattened_wave_whose_skirt_ends_on_its_flanks_leaves_no_crease_at_the_rim(monkeypatch):
@@ -701,13 +703,21 @@ def test_a_flattened_wave_whose_skirt_ends_on_its_flanks_leaves_no_crease_at_the
     def spikes(flat):
         return cc.roughness(height, flat, edges=False)[1]
 
+    trough = height[:, 115:126].mean()
+
+    def crest(flat):  # the crest's prominence over the trough, as a share of the input's (a plateau: 0.51)
+        return (flat[:, 55:66].mean() - trough) / (height[:, 55:66].mean() - trough)
+
     relaxed = decay.decay_frame(height, labels, lines, 0.0, p)
     half = decay.decay_frame(height, labels, lines, 0.5, p)
     monkeypatch.setattr(decay, "CREASE_PASSES", 0)
     creased = decay.decay_frame(height, labels, lines, 0.0, p)
     assert spikes(creased) >= 1.8, spikes(creased)
+    # (half way the spike was 1.36x unrelaxed already: held as a guard)
     assert spikes(relaxed) <= 1.55 and spikes(half) <= 1.55, (spikes(relaxed), spikes(half))
-    # the crest still comes down (the relaxation rounds the rim only), and water the decay leaves is untouched
+    # the relaxation rounds the rim only: the crest comes down as far as unrelaxed, no cell moves by more than
+    # 0.1, and the water the decay leaves is untouched
+    assert abs(crest(relaxed) - crest(creased)) <= 0.01 and crest(relaxed) <= 0.6, (crest(relaxed), crest(creased))
     assert np.abs(relaxed - creased).max() <= 0.1, np.abs(relaxed - creased).max()
     assert np.array_equal(relaxed[creased == height], height[creased == height])
 
@@ -821,13 +831,15 @@ def test_a_crest_whose_ring_crosses_the_next_crests_along_it_is_flattened_withou
     def crest_rows(flat):  # the flattened crest's height, row by row (its texture left out), end rows aside
         return (flat - texture)[30:130, 38:53].mean(axis=1)
 
+    # the flattened crest is as high on every row: its level is the water around it averaged along the crest
     flat = decay.decay_frame(height, labels, lines, 0.0, p)
-    assert np.ptp(crest_rows(flat)) <= 0.05 and cc.banding(height, flat) <= 1.0, (np.ptp(crest_rows(flat)),
-                                                                                   cc.banding(height, flat))
+    along = (np.ptp(crest_rows(flat)), cc.banding(height, flat))
+    assert along[0] <= 0.05 and along[1] <= 1.0, along
     # the level smoothed over 4 rows followed the neighbours up and down: bands 0.38 high across the crest
     monkeypatch.setattr(decay, "LEVEL_ALONG", 4.0)
     banded = decay.decay_frame(height, labels, lines, 0.0, p)
-    assert np.ptp(crest_rows(banded)) >= 0.3 and cc.banding(height, banded) >= 1.5
+    along = (np.ptp(crest_rows(banded)), cc.banding(height, banded))
+    assert along[0] >= 0.3 and along[1] >= 1.5, along
 
 
 def test_a_crest_whose_ring_lies_on_the_next_crest_is_flattened_to_the_water_between_them():
@@ -936,6 +948,8 @@ def test_a_narrow_decay_far_from_the_crest_stays_finite():
         flat = decay.decay_frame(height, labels, {1: np.full(rows, 40.0)}, 0.0, p)
         assert np.isfinite(flat).all(), sigma
         # and the crest line comes down. A weight this narrow leaves the crest's faces standing either side of a
-        # one-cell groove (0.46 high, |Laplacian| 2.3-5.1x the crest's own); the relaxation rounds the groove,
-        # so the line keeps 0.14-0.56 of its height
-        assert flat[:, 40].max() <= 0.6, sigma
+        # one-cell groove (0.46-0.54 high, |Laplacian| 2.3-5.1x the crest's own); the relaxation rounds the
+        # groove, so the line keeps 0.14, 0.28 and 0.56 of its height, the same on every row but the grid's
+        # outermost ones, which it relaxes differently
+        line = flat[2:-2, 40]
+        assert line.max() <= 0.6 and np.ptp(line) <= 0.05, (sigma, line.max(), np.ptp(line))
