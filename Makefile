@@ -35,13 +35,13 @@ test-core: $(VENV311)/.installed
 
 test-blender: setup $(ZIP_STAMP)
 	$(PY) -m pytest tests/blender -q
-	$(PY313) -m pytest tests/blender -q
+	$(PY313) -m pytest tests/blender -q -m "not core_on_corpus"
 
 test: setup $(ZIP_STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m pytest tests/core -q
 	$(PY) -m pytest tests/blender -q
-	$(PY313) -m pytest tests/blender -q
+	$(PY313) -m pytest tests/blender -q -m "not core_on_corpus"
 
 demo: $(VENV311)/.installed $(ZIP_STAMP)
 	$(PY) tools/demo.py
