@@ -1,6 +1,6 @@
 """The real-seas figures for every corpus case, as JSON, and one picture per case for docs/.
 
-    python bench/corpus.py [--pictures docs] [--json] [--displaced] [--turned DEG] [--waves K]
+    python bench/corpus.py [--pictures docs] [--json] [--table] [--displaced] [--turned DEG] [--waves K]
 
 Needs the Ocean seas in build/corpus/ (tools/ocean_corpus.py, or the Blender tests make them). ``--displaced``
 runs the same bakes as the surface the modifier shows, moved sideways by their choppiness, instead (made into
@@ -18,7 +18,7 @@ share within 3, frames), and the worst pop after the bend (``frame_step_after_be
 99.9th-percentile change from one frame to the next over the input's), and how much of the sea's relief the
 filled hole has (``fill_relief``: its high-pass std over the sea's, lowest and median frame). Every wave of
 every frame decayed (``decay_every_*``: to 0; ``decay_half_*``: to 0.5; ``decay_over_shot_*``: to 0 over the
-whole shot; ``decay_input_*``: to 0 on the input's own masks, as without a bend): the worst frame's
+whole shot; ``decay_input_*``: to 0 on the input's own masks, as without a bend): the worst frame's mean and
 99.9th-percentile |Laplacian| over the changed cells (the grid's outermost cells left out) and the worst
 frame-to-frame change, over the undecayed sea's; every wave flattened, also how much the sea bends along the
 crests, blurred, over the input (``decay_every_banding``, worst frame: bands across the flattened sea).
@@ -27,7 +27,9 @@ crests, blurred, over the input (``decay_every_banding``, worst frame: bands acr
 an artist could pick, corpus_checks.long_lived_waves) rather than the best one alone, and gives per case the
 crest when the bend completes (share of the curve's rows within 3 cells), the share over the rows where the
 moved crest still is, the worst mean and spike roughness and the worst pop after the bend, per wave, with
-their mean and worst.
+their mean and worst. ``--table`` prints the figures the issue's bounds are on as a Markdown table (the one in
+bench/RESULTS.md) before the JSON line. The default run adds the held-out confused sea (heights and render) and
+the held-out sea whose short crests run into each other (heights).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from corpus_checks import (  # noqa: E402
     OCEAN_CASES,
     OCEAN_DISPLACED,
     OCEAN_HELD_OUT,
+    OCEAN_MERGING,
     ensure_corpus,
     every_wave,
     load_video,
@@ -114,6 +117,8 @@ def main(argv=None) -> int:
                     help="only the Ocean bakes' heights, each frame turned DEG degrees (the bake's own wrap)")
     ap.add_argument("--waves", type=int, metavar="K",
                     help="heights only: bend each of up to K long-lived crests of every case in turn")
+    ap.add_argument("--table", action="store_true",
+                    help="also print the figures the issue's bounds are on as a Markdown table (bench/RESULTS.md)")
     args = ap.parse_args(argv)
     z = np.load(COASTAL)
     cases = [] if args.displaced or args.turned is not None else [("coastal_anuga", z["heights"], z["land"], None)]
@@ -129,10 +134,12 @@ def main(argv=None) -> int:
         cases.append((case, h, None, None))
         cases.append((case + "_video", h, None, load_video(folder / "frames")))
     if not args.displaced and args.turned is None:  # the held-out confused sea, its heights (its render's too)
-        held = ensure_corpus(ROOT / "build" / "corpus", OCEAN_HELD_OUT)
+        held = ensure_corpus(ROOT / "build" / "corpus", (*OCEAN_HELD_OUT, OCEAN_MERGING))
         for case in OCEAN_HELD_OUT:
             h = np.load(held / case / "heights.npz")["heights"]
             cases += [(case, h, None, None), (case + "_video", h, None, load_video(held / case / "frames"))]
+        # and the held-out sea whose short crests run into each other (test_a_crest_that_runs_into_another_...)
+        cases.append((OCEAN_MERGING, np.load(held / OCEAN_MERGING / "heights.npz")["heights"], None, None))
     out = {}
     if args.waves:
         for name, h, land, video in cases:
@@ -155,8 +162,50 @@ def main(argv=None) -> int:
     if args.pictures and not args.displaced and args.turned is None:
         sea = dict((name, h) for name, h, _, _ in cases)
         foam_picture([sea["coastal_anuga"], sea["tma_256_chop05"]], args.pictures)
+    if args.table:
+        print("\n".join(table(out)))
     print(json.dumps(out))
     return 0
+
+
+# the columns of --table: a heading and how its cell is made from a case's figures
+def _cell(f, *keys):
+    """The figures ``keys`` (``"name"`` or ``("name", index)``) of one case, 2 places, joined by " / "."""
+    parts = []
+    for key in keys:
+        name, i = key if isinstance(key, tuple) else (key, None)
+        v = f.get(name)
+        v = v[i] if v is not None and i is not None else v
+        parts.append("—" if v is None else f"{v:.2f}" if isinstance(v, float) else str(v))
+    return " / ".join(parts)
+
+
+TABLE = (
+    ("regions a frame (most) / cover (most)", lambda f: _cell(f, ("regions_per_frame", 1), ("cover", 1))),
+    ("moved: the curve's wave / frames", lambda f: "—" if "moved" not in f else
+        f"{'yes' if f['moved'] == f['wave'] else 'no'} / {f['moved_frames']}"),
+    ("crest when the bend completes: median cells / within 3", lambda f: _cell(f, ("crest_at_end_of_bend", 0),
+                                                                              ("crest_at_end_of_bend", 1))),
+    ("within 3 on its own rows", lambda f: _cell(f, "crest_within_3_own_rows")),
+    ("bend: mean / spike", lambda f: _cell(f, "lap_mean_max", "lap_spike_max")),
+    ("pop after the bend", lambda f: _cell(f, "frame_step_after_bend")),
+    ("moved crest flattened: mean / spike / left standing / texture kept",
+     lambda f: _cell(f, "decay_lap_mean", "decay_lap_spike", "decay_crest_prominence", "decay_texture_kept")),
+    ("every wave flattened: mean / spike / banding / pop",
+     lambda f: _cell(f, "decay_every_lap_mean", "decay_every_lap_spike", "decay_every_banding", "decay_every_step")),
+    ("at 0.5: mean / spike", lambda f: _cell(f, "decay_half_lap_mean", "decay_half_lap_spike")),
+    ("over the shot: mean / spike", lambda f: _cell(f, "decay_over_shot_lap_mean", "decay_over_shot_lap_spike")),
+    ("no bend: mean / spike", lambda f: _cell(f, "decay_input_lap_mean", "decay_input_lap_spike")),
+    ("fill relief: lowest / median", lambda f: _cell(f, ("fill_relief", 0), ("fill_relief", 1))),
+)
+
+
+def table(out: dict) -> list[str]:
+    """``out``'s cases as the rows of a Markdown table of :data:`TABLE`'s columns."""
+    lines = ["| case | " + " | ".join(head for head, _ in TABLE) + " |", "|---" * (len(TABLE) + 1) + "|"]
+    for name, f in out.items():
+        lines.append(f"| {name} | " + " | ".join(make(f) for _, make in TABLE) + " |")
+    return lines
 
 
 def round_all(v):

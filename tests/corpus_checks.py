@@ -275,8 +275,8 @@ def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> li
 
 def sea_figures(heights: np.ndarray, sk) -> dict:
     """The figures of a sea that do not depend on the wave bent: how it is tracked, and every wave of the input
-    flattened, as a decay without a bend does (the worst frame's 99.9th-percentile |Laplacian|, the grid's
-    outermost cells left out, and frame-to-frame change over the input's)."""
+    flattened, as a decay without a bend does (the worst frame's mean and 99.9th-percentile |Laplacian|, the
+    grid's outermost cells left out, and frame-to-frame change over the input's)."""
     from swell_addon import decay
 
     n = heights.shape[0]
@@ -288,8 +288,8 @@ def sea_figures(heights: np.ndarray, sk) -> dict:
                                                                  (0, 100))]
     p = decay.resolved(decay.DecayParams(ratio=0.0), heights, sk.labels, sk.skeletons)  # as a run measures it
     flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, p) for i in range(n)])
-    figures["decay_input_lap_spike"] = float(np.nanmax([roughness(heights[i], flat[i], edges=False)[1]
-                                                        for i in range(n)]))
+    rough = np.array([roughness(heights[i], flat[i], edges=False) for i in range(n)])
+    figures["decay_input_lap_mean"], figures["decay_input_lap_spike"] = (float(v) for v in np.nanmax(rough, axis=0))
     figures["decay_input_step"] = float(max(frame_step(heights[t : t + 2], flat[t : t + 2]) for t in range(n - 1)))
     return figures
 
@@ -383,8 +383,9 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     for key, p_other in (("half", replace(p, ratio=0.5)), ("over_shot", replace(p, end=n - 1))):
         other = np.stack([decay.decayed_frame(i, res.deformed, res.out_labels, res.out_skeletons, p_other,
                                               changes=changes) for i in range(n)])
-        figures[f"decay_{key}_lap_spike"] = float(np.nanmax([roughness(res.deformed[i], other[i], edges=False)[1]
-                                                             for i in range(n)]))
+        rough = np.array([roughness(res.deformed[i], other[i], edges=False) for i in range(n)])
+        figures[f"decay_{key}_lap_mean"], figures[f"decay_{key}_lap_spike"] = (float(v) for v in
+                                                                                np.nanmax(rough, axis=0))
         figures[f"decay_{key}_step"] = float(max(frame_step(res.deformed[t : t + 2], other[t : t + 2])
                                                  for t in range(n - 1)))
     del flat, other

@@ -81,7 +81,8 @@ def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, 
     if "error" in f:
         assert "lost in frame" in f["error"], f
     else:
-        assert f["moved"] > 0 and f["moved_frames"] >= 12, f
+        # the wave bent is the one the curve was drawn beside (corpus_checks.target_for), followed to the end
+        assert f["moved"] == f["wave"] and f["moved_frames"] >= 12, f
         # and in every frame it bent, the crest shows on the curve (pipeline.FAINT: the JONSWAP displaced
         # render's did not in frame 3, 0.08, until a faint frame's retry moved the other wave's cells by its line)
         assert f["faint_frames"] == [], f
@@ -316,6 +317,22 @@ def test_a_full_decay_leaves_little_of_the_crest(figures, case):
 
 @pytest.mark.parametrize("case", SEAS)
 @pytest.mark.parametrize("source", ["heights", "video"])
+def test_a_full_decay_of_the_moved_crest_meets_the_water_around_it_without_a_plateau_or_a_crease(figures, case,
+                                                                                                   source):
+    # the moved crest flattened alone in the last frame it is bent in, the issue's two roughness bounds over the
+    # cells the decay changed, and what is left standing across the crest (a render's crest line is moved to the
+    # height ridge, so it is measured there too; TMA 144²'s render follows a lit slope whose crest has died by
+    # then, and no row of its line stands above the water beside it: nothing is left to measure)
+    f = figures[case, source]
+    assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
+    if source == "video" and case.startswith("tma_144"):
+        assert np.isnan(f["decay_crest_prominence"]), f
+    else:
+        assert f["decay_crest_prominence"] <= 0.2, f
+
+
+@pytest.mark.parametrize("case", SEAS)
+@pytest.mark.parametrize("source", ["heights", "video"])
 def test_a_full_decay_keeps_the_seas_own_texture(figures, case, source):
     f = figures[case, source]
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
@@ -347,8 +364,9 @@ def test_every_wave_decayed_part_way_or_over_the_shot_leaves_no_crease_and_no_po
     # (1 - ratio) times its full one, eased into its neighbours' at their own ratios (spikes 0.64-1.30x,
     # steps 0.96-2.08x)
     f = figures[case, source]
-    assert f["decay_half_lap_spike"] <= 1.5 and f["decay_half_step"] <= 2.0, f
-    assert f["decay_over_shot_lap_spike"] <= 1.5 and f["decay_over_shot_step"] <= 2.5, f
+    assert f["decay_half_lap_mean"] <= 1.5 and f["decay_half_lap_spike"] <= 1.5 and f["decay_half_step"] <= 2.0, f
+    assert f["decay_over_shot_lap_mean"] <= 1.5 and f["decay_over_shot_lap_spike"] <= 1.5, f
+    assert f["decay_over_shot_step"] <= 2.5, f
 
 
 @pytest.mark.parametrize("case", SEAS)
@@ -358,7 +376,7 @@ def test_a_decay_without_a_bend_flattens_every_wave_without_a_crease(figures, ca
     # ring lay on the next waves' crests: decayed towards them as they were flattened, the level turned within
     # a few cells (the TMA 144² render: 2.2x; its level is now taken off the other waves' masks, 1.6x)
     f = figures[case, source]
-    assert f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 3.0, f
+    assert f["decay_input_lap_mean"] <= 1.5 and f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 3.0, f
 
 
 @pytest.mark.parametrize("case", SEAS)
@@ -412,9 +430,10 @@ def test_on_a_choppy_render_the_crest_line_finds_the_crest_past_its_wide_lit_slo
 
 @pytest.mark.parametrize("case", OCEAN_CASES)
 def test_a_render_with_no_white_water_gives_no_foam_on_its_lit_slopes(ocean_corpus, case):
-    # the corpus's Ocean bakes foam next to nothing (their foam maps stay at 0.09-0.11); their renders are lit
-    # slopes and glints only, 0.13-0.20 over the median at the 99th percentile. Foam from the video brightness covered
-    # 8-23% of these seas before its scale had a floor (VIDEO_CONTRAST)
+    # the corpus's Ocean bakes foam next to nothing (their foam maps stay at 0.11-0.39), but for TMA 144², whose
+    # map is over 0.5 on 39% of the cells: its render shows it only as a faint sheen on the crests' faces. The
+    # renders are lit slopes and glints, 0.13-0.22 over the median at the 99th percentile. Foam from the video
+    # brightness covered 8-23% of these seas before its scale had a floor (VIDEO_CONTRAST)
     from swell_addon import foam_and_velocity
 
     heights = np.load(ocean_corpus / case / "heights.npz")["heights"]

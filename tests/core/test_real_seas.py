@@ -71,9 +71,11 @@ def test_crest_lands_on_the_curve_without_tearing_and_decays_away(coastal_run):
     assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0, f
     assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= 2.0, f  # every wave, every frame
     assert f["decay_every_step"] <= 1.5, f  # and no frame springs back (0.5x the undecayed result's change)
-    assert f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 1.5, f  # the same without a bend
+    # the same without a bend
+    assert f["decay_input_lap_mean"] <= 1.5 and f["decay_input_lap_spike"] <= 2.0 and f["decay_input_step"] <= 1.5, f
     for key in ("half", "over_shot"):  # at half height, and dying down over the whole shot
-        assert f[f"decay_{key}_lap_spike"] <= 1.5 and f[f"decay_{key}_step"] <= 1.5, f
+        assert f[f"decay_{key}_lap_mean"] <= 1.5 and f[f"decay_{key}_lap_spike"] <= 1.5, f
+        assert f[f"decay_{key}_step"] <= 1.5, f
     assert f["decay_crest_prominence"] <= 0.2, f  # the crest stands no more above its sides than a fifth
     # the sea's own texture comes through the full decay (a known texture laid on the frame)
     assert 0.7 <= f["decay_texture_kept"] <= 1.5 and f["decay_texture_corr"] >= 0.85, f
