@@ -32,6 +32,32 @@ def test_an_imported_coastal_run_keeps_its_dry_land(empty_scene, tmp_path):
     assert addon_module("blender.grid").state_hash(ob) == before
 
 
+def test_a_curve_beside_a_wave_that_leaves_before_the_bend_ends_is_refused_naming_the_frame(empty_scene):
+    """Synthesize stops with the frame where the wave the curve is nearest to is lost, and leaves the grid as it
+    was: no bend that stops half way, and no silent success."""
+    import bpy
+    from blender_helpers import addon_module
+    from corpus_checks import COASTAL
+
+    assert bpy.ops.swell.import_height_fields(filepath=str(COASTAL)) == {"FINISHED"}
+    ob = bpy.context.active_object
+    assert bpy.ops.swell.extract_skeleton() == {"FINISHED"}
+    sk = addon_module("blender.skeleton_view").cached_skeleton(ob)
+    s = ob.swell
+    # a crest in view from the first frame that leaves the grid (through the beach's side) before the bend ends
+    gone = [w for w in sk.skeletons if sk.frames_of(w).size and sk.frames_of(w)[0] == 0
+            and sk.frames_of(w)[-1] + 1 < s.deform_frames and np.isfinite(sk.skeletons[w][0]).sum() >= 60]
+    assert gone, {w: sk.frames_of(w)[[0, -1]] for w in sk.skeletons if sk.frames_of(w).size}
+    wave = gone[0]
+    s.target_source, s.formula, s.formula_amplitude = "FORMULA", "LINE", 0.0
+    s.formula_column = (float(np.nanmean(sk.skeletons[wave][0])) + 3.0) / (s.cols - 1)  # a straight line beside it
+    before = addon_module("blender.grid").state_hash(ob)
+    with pytest.raises(RuntimeError, match=f"wave {wave}, first seen in frame 0\\) is lost in frame "
+                                           f"{sk.frames_of(wave)[-1] + 1}"):
+        bpy.ops.swell.synthesize()
+    assert addon_module("blender.grid").state_hash(ob) == before and not s.baked
+
+
 def _turned_coastal(tmp_path):
     """The coastal run turned a quarter, as a file: its crests run along the file's x axis."""
     from corpus_checks import COASTAL

@@ -194,6 +194,26 @@ def test_cli_reports_which_wave_moved_and_exits_2_when_nothing_would(tmp_path, c
     assert main(args) == 2
 
 
+def test_cli_exits_2_naming_the_frame_where_the_wave_to_bend_is_lost_and_writes_nothing(tmp_path, coastal, capsys):
+    from swell_addon.cli import main
+
+    heights, land = coastal
+    sk = skeleton.extract(heights, land=land)
+    # a crest in view from the first frame that leaves the grid before a 12-frame bend ends
+    gone = [w for w in sk.skeletons if sk.frames_of(w)[0] == 0 and sk.frames_of(w)[-1] < 11
+            and np.isfinite(sk.skeletons[w][0]).sum() >= 60]
+    assert gone, {w: sk.frames_of(w)[[0, -1]] for w in sk.skeletons}
+    wave = gone[0]
+    target = cc.target_for(sk.skeletons, wave)
+    rows = np.flatnonzero(~np.isnan(target))
+    (tmp_path / "t.json").write_text(json.dumps({"points": [[float(target[r]), float(r)] for r in rows]}))
+    code = main(["synth", "--heights", str(cc.COASTAL), "--target", str(tmp_path / "t.json"), "--deform-frames",
+                 "12", "--out", str(tmp_path / "o.npz"), "--json"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"(wave {wave}, first seen in frame 0) is lost in frame {sk.frames_of(wave)[-1] + 1}" in err
+    assert not (tmp_path / "o.npz").exists()
+
+
 def test_a_curve_over_the_dry_beach_is_refused(coastal):
     heights, land = coastal
     beach = np.full(heights.shape[1], heights.shape[2] - 3.0)
