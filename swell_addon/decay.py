@@ -498,14 +498,16 @@ def _add_wave(core, crest, base, detail, params, sums, others=None) -> None:
     # TMA 144² render flattened: the level turned 0.6 within a few cells, |Laplacian| 2.2x the sea's, 1.6x now)
     # (a ring with less than RING_CLEAR of it clear keeps them all, and between one and two RING_CLEAR the two
     # levels are blended: a hard switch from one frame to the next would be a pop)
-    h_end = _ring_level(base[sub], ring, across)  # eq. 15
+    use = 0.0
     if others is not None:
         clear = ring & ~others[sub]
         share = float(clear.sum()) / float(ring.sum())
         use = min(max((share - RING_CLEAR) / RING_CLEAR, 0.0), 1.0)
-        if use > 0:
-            half = _half_width(ring, across)
-            h_end = use * _ring_level(base[sub], clear, across, half=half) + (1 - use) * h_end
+    # (the whole ring's level only where it counts: most rings are clear enough for the clear part's alone)
+    h_end = _ring_level(base[sub], ring, across) if use < 1.0 else None  # eq. 15
+    if use > 0:
+        clear_level = _ring_level(base[sub], clear, across, half=_half_width(ring, across))
+        h_end = clear_level if h_end is None else use * clear_level + (1 - use) * h_end
     # the weight falls smoothly (C1) from the grown mask's inner half to the ring's outer edge: a decay that
     # stopped within a few cells left a crease all round the flattened wave
     reach = np.float32(0.5 * params.grow + params.ring)

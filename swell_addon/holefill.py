@@ -199,7 +199,9 @@ def fill(frame: np.ndarray, hole: np.ndarray, calm: np.ndarray, *, prev: np.ndar
     if params.structure > 0:
         parts = plan.parts if plan is not None else None
         held = None if cover is None or ignore is None else (ignore, cover)
-        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, held, parts=parts)
+        # (the search reads the previous frame's texture in the windows of the hole's cells only)
+        out, src_map = with_structure(out, hole, unknown, prev, params.structure, search, held, parts=parts,
+                                      reach=params.window // 2)
     else:
         out, src_map = search(out, prev)
     if params.alpha == 0.0 and prev is not None:

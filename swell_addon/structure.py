@@ -53,23 +53,44 @@ def one_blas_thread():
                 _BLAS["limiter"] = None
 
 
-def with_structure(out, hole, unknown, prev, sigma, search, held=None, parts=None):
+def with_structure(out, hole, unknown, prev, sigma, search, held=None, parts=None, *, reach=None):
     """The smooth surface continued as a membrane from the rim, plus the texture ``search`` synthesises.
 
     ``search(texture, prev_texture)`` fills the hole of the texture and returns ``(filled, extra)``; the
     result is ``(out, extra)`` with ``out``'s hole cells replaced. ``held = (cells, heights)``: more cells,
     outside the hole, where the membrane holds the given heights. ``parts``: :func:`structure_parts` of the
-    same arguments, worked out beforehand (they need nothing of ``prev``).
+    same arguments, worked out beforehand (they need nothing of ``prev``). ``reach``: how many cells past the
+    hole ``search`` reads ``prev_texture`` (None: it may read it anywhere); the texture is then made only there.
     """
     _, texture, surface = parts if parts is not None else structure_parts(out, hole, unknown, sigma, held)
     prev_texture = None
     if prev is not None:
-        prev = np.asarray(prev, np.float32)
-        prev_texture = prev - ndi.gaussian_filter(prev, sigma, mode="nearest")
+        prev_texture = texture_of(np.asarray(prev, np.float32), sigma, None if reach is None else (hole, reach))
     filled, extra = search(texture, prev_texture)
     filled = match_grain(filled, hole, ~unknown)
     out[hole] = surface[hole] + filled[hole]
     return out, extra
+
+
+def texture_of(field, sigma, near=None):
+    """``field`` less its Gaussian blur (``sigma``, edges ``"nearest"``), ``(H, W)`` float32. ``near = (mask,
+    reach)``: made only within ``reach`` cells of ``mask`` (0 elsewhere), on a box a blur's radius wider, so that
+    there it is the same to the bit as made on the whole frame (a Gaussian's value depends on the cells within
+    its radius only, and the box's edges are past them or are the frame's own)."""
+    if near is None:
+        return field - ndi.gaussian_filter(field, sigma, mode="nearest")
+    mask, reach = near
+    out = np.zeros(field.shape, np.float32)
+    inner = bbox(mask, reach)
+    if inner is None:
+        return out
+    radius = int(4.0 * sigma + 0.5)  # scipy's, at its default truncate of 4
+    r0, r1, c0, c1 = bbox(mask, reach + radius + 1)
+    sub = field[r0:r1, c0:c1]
+    made = sub - ndi.gaussian_filter(sub, sigma, mode="nearest")
+    i0, i1, j0, j1 = inner
+    out[i0:i1, j0:j1] = made[i0 - r0 : i1 - r0, j0 - c0 : j1 - c0]
+    return out
 
 
 def structure_parts(out, hole, unknown, sigma, held=None, guide=None):
