@@ -73,10 +73,12 @@ def with_structure(out, hole, unknown, prev, sigma, search, held=None, parts=Non
 
 
 def texture_of(field, sigma, near=None):
-    """``field`` less its Gaussian blur (``sigma``, edges ``"nearest"``), ``(H, W)`` float32. ``near = (mask,
-    reach)``: made only within ``reach`` cells of ``mask`` (0 elsewhere), on a box a blur's radius wider, so that
-    there it is the same to the bit as made on the whole frame (a Gaussian's value depends on the cells within
-    its radius only, and the box's edges are past them or are the frame's own)."""
+    """``field`` less its Gaussian blur (``sigma``, edges ``"nearest"``), ``(H, W)`` float32.
+
+    ``near = (mask, reach)``: made only on ``mask``'s box grown by ``reach`` cells (0 elsewhere), from a box a
+    blur's radius wider, so that there it is the same to the bit as made on the whole frame (a Gaussian's value
+    depends on the cells within its radius only, and the wider box's edges are past them or are the frame's own).
+    """
     if near is None:
         return field - ndi.gaussian_filter(field, sigma, mode="nearest")
     mask, reach = near

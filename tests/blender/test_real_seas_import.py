@@ -1,6 +1,6 @@
-"""Import Height Fields on real seas in Blender: a coastal run's dry land, and a sea whose crests run along the
-file's rows (turned on import, or refused when not). The core's figures on the Ocean corpus are in
-test_real_seas_ocean.py."""
+"""Real seas in Blender: a coastal run's dry land, a curve beside a crest that leaves before the bend ends
+(refused, the frame named), and a sea whose crests run along the file's rows (turned on import, or refused when
+not). The core's figures on the Ocean corpus are in test_real_seas_ocean.py."""
 
 import numpy as np
 import pytest

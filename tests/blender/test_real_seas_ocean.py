@@ -29,7 +29,7 @@ from corpus_checks import (
 )
 
 # every test here runs the core alone (no bpy) on the Blender-made corpus: `make test` runs them on one Blender
-# line, as it does tests/core, and every test that drives Blender on both (Makefile, README "Tests")
+# line, as it does tests/core, and every test that drives Blender on both (Makefile, README "Two commands")
 pytestmark = pytest.mark.core_on_corpus
 
 CORPUS = ROOT / "build" / "corpus"
@@ -81,7 +81,7 @@ def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, 
     if "error" in f:
         assert "lost in frame" in f["error"], f
     else:
-        # the wave bent is the one the curve was drawn beside (corpus_checks.target_for), followed to the end
+        # the wave bent is the one the curve was drawn beside (corpus_checks.target_for), bent in 12 frames or more
         assert f["moved"] == f["wave"] and f["moved_frames"] >= 12, f
         # and in every frame it bent, the crest shows on the curve (pipeline.FAINT: the JONSWAP displaced
         # render's did not in frame 3, 0.08, until a faint frame's retry moved the other wave's cells by its line)
@@ -361,8 +361,8 @@ def test_flattening_every_wave_of_every_frame_leaves_no_step_and_no_crease(figur
 @pytest.mark.parametrize("source", ["heights", "video"])
 def test_every_wave_decayed_part_way_or_over_the_shot_leaves_no_crease_and_no_pop(figures, case, source):
     # the slider at 0.5, and at 0 reached over the whole shot (the smooth schedule): each frame's change is
-    # (1 - ratio) times its full one, eased into its neighbours' at their own ratios (spikes 0.64-1.30x,
-    # steps 0.96-2.08x)
+    # (1 - ratio) times its full one, eased into its neighbours' at their own ratios (means 0.60-1.00x, spikes
+    # 0.65-1.41x, steps 0.94-1.77x; thirty-second session)
     f = figures[case, source]
     assert f["decay_half_lap_mean"] <= 1.5 and f["decay_half_lap_spike"] <= 1.5 and f["decay_half_step"] <= 2.0, f
     assert f["decay_over_shot_lap_mean"] <= 1.5 and f["decay_over_shot_lap_spike"] <= 1.5, f

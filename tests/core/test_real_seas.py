@@ -200,9 +200,9 @@ def test_cli_exits_2_naming_the_frame_where_the_wave_to_bend_is_lost_and_writes_
     heights, land = coastal
     sk = skeleton.extract(heights, land=land)
     # a crest in view from the first frame that leaves the grid before a 12-frame bend ends
-    gone = [w for w in sk.skeletons if sk.frames_of(w)[0] == 0 and sk.frames_of(w)[-1] < 11
+    gone = [w for w in sk.skeletons if sk.frames_of(w).size and sk.frames_of(w)[0] == 0 and sk.frames_of(w)[-1] < 11
             and np.isfinite(sk.skeletons[w][0]).sum() >= 60]
-    assert gone, {w: sk.frames_of(w)[[0, -1]] for w in sk.skeletons}
+    assert gone, {w: sk.frames_of(w)[[0, -1]] for w in sk.skeletons if sk.frames_of(w).size}
     wave = gone[0]
     target = cc.target_for(sk.skeletons, wave)
     rows = np.flatnonzero(~np.isnan(target))
