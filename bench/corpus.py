@@ -120,6 +120,8 @@ def main(argv=None) -> int:
     ap.add_argument("--table", action="store_true",
                     help="also print the figures the issue's bounds are on as a Markdown table (bench/RESULTS.md)")
     args = ap.parse_args(argv)
+    if args.table and args.waves:
+        ap.error("--table tabulates the best-followed crest of each case; --waves gives per-crest figures instead")
     z = np.load(COASTAL)
     cases = [] if args.displaced or args.turned is not None else [("coastal_anuga", z["heights"], z["land"], None)]
     oceans = OCEAN_DISPLACED if args.displaced else OCEAN_CASES
