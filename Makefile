@@ -37,10 +37,15 @@ test-blender: setup $(ZIP_STAMP)
 	$(PY) -m pytest tests/blender -q
 	$(PY313) -m pytest tests/blender -q -m "not core_on_corpus"
 
+# the core tests (no Blender, no corpus, ~3 minutes) run beside the 4.5 line's Blender tests, their report
+# printed after; the 5.3 line runs after both, once the corpus is baked (both lines read it)
 test: setup $(ZIP_STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest tests/core -q
-	$(PY) -m pytest tests/blender -q
+	@mkdir -p build
+	$(PY) -m pytest tests/core -q > build/core-tests.log 2>&1 & core=$$!; \
+	$(PY) -m pytest tests/blender -q; blender=$$?; \
+	wait $$core; status=$$?; echo "tests/core:"; cat build/core-tests.log; \
+	test $$blender -eq 0 && test $$status -eq 0
 	$(PY313) -m pytest tests/blender -q -m "not core_on_corpus"
 
 demo: $(VENV311)/.installed $(ZIP_STAMP)

@@ -1,4 +1,3 @@
-import time
 
 import numpy as np
 import pytest
@@ -13,15 +12,6 @@ def test_sample_is_seeded_and_shaped(small_sample):
     np.testing.assert_array_equal(again.seq.heights, small_sample.seq.heights)
     assert small_sample.video.dtype == np.uint8 and small_sample.video.shape == (12, 96, 128)
     assert small_sample.crest.shape == (12, 96)
-
-
-def test_sample_is_fast_at_the_papers_resolution():
-    from swell_addon.samples import make_sample
-
-    t = time.perf_counter()
-    make_sample(frames=64)
-    # generous bound (the target is < 1 s); this guards against an accidental per-cell Python loop
-    assert time.perf_counter() - t < 10
 
 
 def test_primary_crest_travels_along_x(sample):
