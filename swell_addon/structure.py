@@ -86,11 +86,12 @@ def texture_of(field, sigma, near=None):
     inner = bbox(mask, reach)
     if inner is None:
         return out
-    radius = int(4.0 * sigma + 0.5)  # scipy's, at its default truncate of 4
-    r0, r1, c0, c1 = bbox(mask, reach + radius + 1)
+    i0, i1, j0, j1 = inner
+    wider = int(4.0 * sigma + 0.5) + 1  # scipy's radius, at its default truncate of 4, and a cell
+    rows, cols = field.shape
+    r0, r1, c0, c1 = max(i0 - wider, 0), min(i1 + wider, rows), max(j0 - wider, 0), min(j1 + wider, cols)
     sub = field[r0:r1, c0:c1]
     made = sub - ndi.gaussian_filter(sub, sigma, mode="nearest")
-    i0, i1, j0, j1 = inner
     out[i0:i1, j0:j1] = made[i0 - r0 : i1 - r0, j0 - c0 : j1 - c0]
     return out
 
