@@ -21,7 +21,9 @@ every frame decayed (``decay_every_*``: to 0; ``decay_half_*``: to 0.5; ``decay_
 whole shot; ``decay_input_*``: to 0 on the input's own masks, as without a bend): the worst frame's mean and
 99.9th-percentile |Laplacian| over the changed cells (the grid's outermost cells left out) and the worst
 frame-to-frame change, over the undecayed sea's; every wave flattened, also how much the sea bends along the
-crests, blurred, over the input (``decay_every_banding``, worst frame: bands across the flattened sea).
+crests, blurred, over the input (``decay_every_banding``, worst frame: bands across the flattened sea). How
+often a region reaches over a trough to the next crest, on the heights (``two_crest_rows``, the worst frame's
+and the whole shot's share of region rows; corpus_checks.rows_on_two_crests).
 
 ``--waves K`` bends, in heights mode, each of up to ``K`` of every case's long-lived crests in turn (the ones
 an artist could pick, corpus_checks.long_lived_waves) rather than the best one alone, and gives per case the
@@ -184,6 +186,8 @@ def _cell(f, *keys):
 
 TABLE = (
     ("regions a frame (most) / cover (most)", lambda f: _cell(f, ("regions_per_frame", 1), ("cover", 1))),
+    ("region rows over two crests, %: worst frame / shot", lambda f: "—" if "two_crest_rows" not in f else
+        " / ".join(f"{100 * v:.1f}" for v in f["two_crest_rows"])),
     ("moved: the curve's wave / frames", lambda f: "—" if "moved" not in f else
         f"{'yes' if f['moved'] == f['wave'] else 'no'} / {f['moved_frames']}"),
     ("crest when the bend completes: median cells / within 3", lambda f: _cell(f, ("crest_at_end_of_bend", 0),

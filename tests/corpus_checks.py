@@ -273,11 +273,41 @@ def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> li
     return [float(np.min(ratios)), float(np.median(ratios))] if ratios else [float("nan")] * 2
 
 
-def sea_figures(heights: np.ndarray, sk) -> dict:
+def rows_on_two_crests(heights: np.ndarray, labels, *, spacing: float, land=None, drop: float = 0.2) -> list[float]:
+    """How often a wave's region reaches over a trough to the next crest, measured on the heights (not on the
+    masks): the share of a frame's region rows on which one region holds two height maxima of the row at least
+    half the crest ``spacing`` apart, with the row dipping between them by more than ``drop`` of the frame's
+    wave height (its 5th to 95th percentile, on the water). ``[worst frame, all frames]``; 0 when no region
+    spans two crests. Maxima nearer each other are the short waves riding on one crest."""
+    worst, hits_all, rows_all = 0.0, 0, 0
+    for t in range(heights.shape[0]):
+        h = np.asarray(heights[t], np.float64)
+        lab = np.asarray(labels[t])
+        wet = h if land is None else h[~np.asarray(land[t])]
+        lo, hi = np.percentile(wet, (5, 95))
+        peak = np.zeros(h.shape, bool)
+        peak[:, 1:-1] = (h[:, 1:-1] > h[:, :-2]) & (h[:, 1:-1] >= h[:, 2:])
+        peak &= lab > 0
+        hits = 0
+        for r in np.flatnonzero(peak.sum(axis=1) >= 2):
+            cols = np.flatnonzero(peak[r])
+            ids = lab[r, cols]
+            for w in np.unique(ids):
+                c = cols[ids == w]
+                if any(b - a >= 0.5 * spacing and min(h[r, a], h[r, b]) - h[r, a : b + 1].min() > drop * (hi - lo)
+                       for a, b in zip(c[:-1], c[1:])):
+                    hits += 1
+        rows = sum(len(np.unique(row[row > 0])) for row in lab)
+        worst = max(worst, hits / rows if rows else 0.0)
+        hits_all, rows_all = hits_all + hits, rows_all + rows
+    return [float(worst), float(hits_all / rows_all) if rows_all else 0.0]
+
+
+def sea_figures(heights: np.ndarray, sk, land=None) -> dict:
     """The figures of a sea that do not depend on the wave bent: how it is tracked, and every wave of the input
     flattened, as a decay without a bend does (the worst frame's mean and 99.9th-percentile |Laplacian|, the
     grid's outermost cells left out, and frame-to-frame change over the input's)."""
-    from swell_addon import decay
+    from swell_addon import decay, skeleton
 
     n = heights.shape[0]
     lens = [len(sk.frames_of(w)) for w in sk.skeletons]
@@ -286,6 +316,9 @@ def sea_figures(heights: np.ndarray, sk) -> dict:
                                                                    (0, 100))]
     figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
                                                                  (0, 100))]
+    dry = skeleton.dry_cells(heights, land, skeleton.SkeletonParams())
+    spacing = skeleton.wavelength(heights, None if dry is None else ~np.asarray(dry[:4]))  # (a video's sk.spacing
+    figures["two_crest_rows"] = rows_on_two_crests(heights, sk.labels, spacing=spacing, land=dry)  # is its renders')
     p = decay.resolved(decay.DecayParams(ratio=0.0), heights, sk.labels, sk.skeletons)  # as a run measures it
     flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, p) for i in range(n)])
     rough = np.array([roughness(heights[i], flat[i], edges=False) for i in range(n)])
@@ -311,7 +344,7 @@ def run_case(heights: np.ndarray, *, video=None, land=None, deform_frames: int |
     frames = deform_frames or min(12, n // 2)
     sk = skeleton_result if skeleton_result is not None else skeleton.extract(heights, video=video, land=land)
     wave = longest_lived(sk, frames) if wave is None else wave
-    figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)} | (sea_figures(heights, sk) if sea
+    figures = {"frames": n, "shape": list(heights.shape), "wave": int(wave)} | (sea_figures(heights, sk, land) if sea
                                                                                 else {})
     if wave == 0:
         return figures

@@ -76,6 +76,20 @@ def test_every_frame_has_its_crests_and_one_is_followed_through_the_shot(figures
 
 @pytest.mark.parametrize("case", SEAS)
 @pytest.mark.parametrize("source", ["heights", "video"])
+def test_no_region_reaches_over_a_trough_to_the_next_crest(figures, case, source):
+    # measured on the heights, not on the masks: a region row that holds two of the row's height maxima half a
+    # crest spacing apart or more, with the row dipping between them by a fifth of the wave height
+    # (corpus_checks.rows_on_two_crests). Where short crests join end to end a region can take a neighbour's
+    # tip for a few rows: the most in one frame, 5.1% of a frame's region rows (heights, the displaced JONSWAP
+    # 256²), and 9.5% on its render in the first frames, where one lit patch covers two crests until the
+    # tracker's predictions part them (frame 8); over the whole shot at most 0.6% and 1.8%
+    worst, shot = figures[case, source]["two_crest_rows"]
+    assert worst <= (0.06 if source == "heights" else 0.1) and shot <= (0.01 if source == "heights" else 0.025), (
+        worst, shot)
+
+
+@pytest.mark.parametrize("case", SEAS)
+@pytest.mark.parametrize("source", ["heights", "video"])
 def test_a_run_either_bends_the_nearest_wave_or_says_where_it_was_lost(figures, case, source):
     f = figures[case, source]
     if "error" in f:

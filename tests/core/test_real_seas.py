@@ -36,9 +36,10 @@ def test_every_crest_is_its_own_region_and_no_frame_is_dropped(coastal):
     heights, land = coastal
     spacing = skeleton.wavelength(heights, ~land)
     assert 15 <= spacing <= 40  # the crests are ~27 cells (40 m) apart offshore
-    narrow = []
+    narrow, two = [], []
     for given in (land, None):
         res = skeleton.extract(heights, land=given)
+        two.append(cc.rows_on_two_crests(heights, res.labels, spacing=spacing, land=land))
         for t in range(len(heights)):
             lab = res.labels[t]
             assert not (lab[land[t]] > 0).any()  # the dry beach is never part of a wave
@@ -53,6 +54,11 @@ def test_every_crest_is_its_own_region_and_no_frame_is_dropped(coastal):
                 narrow.extend(extent < 0.75 * spacing)
     # where two crests meet near the inlet a region can join them for a few rows: 3% of region rows at HEAD
     assert np.mean(narrow) >= 0.95, np.mean(narrow)
+    # and on the heights themselves (not by the region's width): a region row holding two crests with a trough
+    # between them (corpus_checks.rows_on_two_crests), 0.5% of a frame's region rows at most, 0.01% over the shot
+    assert all(worst <= 0.02 and shot <= 0.005 for worst, shot in two), two
+    # (the figure sees a region that spans the sea: one region over all the water holds two crests on most rows)
+    assert cc.rows_on_two_crests(heights, (~land).astype(np.int32), spacing=spacing, land=land)[1] >= 0.5
 
 
 def test_a_crest_keeps_its_id_for_its_whole_life(coastal):
