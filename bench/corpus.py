@@ -31,7 +31,8 @@ crest when the bend completes (share of the curve's rows within 3 cells), the sh
 moved crest still is, the worst mean and spike roughness and the worst pop after the bend, per wave, with
 their mean and worst. ``--table`` prints the figures the issue's bounds are on as a Markdown table (the one in
 bench/RESULTS.md) before the JSON line. The default run adds the held-out confused sea (heights and render) and
-the held-out sea whose short crests run into each other (heights).
+the held-out sea whose short crests run into each other (heights), and the sea whose sharpest crests are white
+with foam (heights and render; its picture shows the render too).
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from corpus_checks import (  # noqa: E402
     OCEAN_DISPLACED,
     OCEAN_HELD_OUT,
     OCEAN_MERGING,
+    OCEAN_WHITECAPS,
     ensure_corpus,
     every_wave,
     load_video,
@@ -73,14 +75,16 @@ def shade(h: np.ndarray) -> np.ndarray:
     return (255 * np.clip(base * (0.35 + 0.65 * lit[..., None]), 0, 1)).astype(np.uint8)
 
 
-def picture(name, heights, kept: dict, out_dir: Path):
-    """Input and output at the end of the deformation, side by side, the curve in red."""
+def picture(name, heights, kept: dict, out_dir: Path, *, video=None):
+    """Input and output at the end of the deformation, side by side, the curve in red; with ``video``, the
+    frame the run read first."""
     from PIL import Image
 
     res, target, t = kept["result"], kept["target"], kept["deform_frames"]
     tiles = []
-    for img in (heights[t], res.heights[t]):
-        rgb = shade(img)
+    shown = [] if video is None else [np.repeat((255 * np.clip(video[t], 0, 1)).astype(np.uint8)[..., None], 3, 2)]
+    for img in (*shown, heights[t], res.heights[t]):
+        rgb = shade(img) if img.ndim == 2 else img.copy()
         rows = np.flatnonzero(~np.isnan(target))
         rgb[rows, np.clip(np.rint(target[rows]).astype(int), 0, img.shape[1] - 1)] = (255, 60, 40)
         tiles.append(np.pad(rgb, ((3, 3), (3, 3), (0, 0)), constant_values=255))
@@ -138,12 +142,16 @@ def main(argv=None) -> int:
         cases.append((case, h, None, None))
         cases.append((case + "_video", h, None, load_video(folder / "frames")))
     if not args.displaced and args.turned is None:  # the held-out confused sea, its heights (its render's too)
-        held = ensure_corpus(ROOT / "build" / "corpus", (*OCEAN_HELD_OUT, OCEAN_MERGING))
+        held = ensure_corpus(ROOT / "build" / "corpus", (*OCEAN_HELD_OUT, OCEAN_MERGING, OCEAN_WHITECAPS))
         for case in OCEAN_HELD_OUT:
             h = np.load(held / case / "heights.npz")["heights"]
             cases += [(case, h, None, None), (case + "_video", h, None, load_video(held / case / "frames"))]
         # and the held-out sea whose short crests run into each other (test_a_crest_that_runs_into_another_...)
         cases.append((OCEAN_MERGING, np.load(held / OCEAN_MERGING / "heights.npz")["heights"], None, None))
+        # and the sea whose sharpest crests are white with foam, its render as video (and its heights)
+        h = np.load(held / OCEAN_WHITECAPS / "heights.npz")["heights"]
+        cases += [(OCEAN_WHITECAPS, h, None, None),
+                  (OCEAN_WHITECAPS + "_video", h, None, load_video(held / OCEAN_WHITECAPS / "frames"))]
     out = {}
     if args.waves:
         for name, h, land, video in cases:
@@ -159,8 +167,8 @@ def main(argv=None) -> int:
         f = run_case(h, land=land, video=video, keep=kept)
         f["seconds"] = round(time.perf_counter() - t0, 2)
         out[name] = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in f.items()}
-        if args.pictures and video is None and kept:
-            picture(name, h, kept, args.pictures)
+        if args.pictures and kept and (video is None or name == OCEAN_WHITECAPS + "_video"):
+            picture(name, h, kept, args.pictures, video=video)
         if not args.json:
             print(name, out[name], flush=True)
     if args.pictures and not args.displaced and args.turned is None:

@@ -24,6 +24,8 @@ OCEAN_DISPLACED = tuple(case + "_displaced" for case in OCEAN_CASES)
 OCEAN_HELD_OUT = ("phillips_144_confused",)
 # a held-out sea whose short crests run into each other side by side for a few frames
 OCEAN_MERGING = "tma_256_align03"
+# a choppy sea rendered with the modifier's foam white on its sharpest crests, the paper's kind of video
+OCEAN_WHITECAPS = "jonswap_196_whitecaps"
 
 
 def load_video(folder: Path) -> np.ndarray:
@@ -31,6 +33,15 @@ def load_video(folder: Path) -> np.ndarray:
 
     files = sorted(folder.glob("frame_*.png"))
     return np.stack([np.asarray(Image.open(f).convert("L")) for f in files]).astype(np.float32) / 255.0
+
+
+def whitecap_cells(folder: Path) -> np.ndarray:
+    """``(T, H, W)`` bool: where a whitecaps case's render shows its foam white (more than half way from the
+    water's gray to white; tools/ocean_corpus.py, ``WHITECAPS``)."""
+    import json
+
+    lo, hi = json.loads(str(np.load(folder / "heights.npz")["settings"]))["whitecaps"]
+    return (np.load(folder / "foam.npy") - lo) / (hi - lo) > 0.5
 
 
 def target_for(skeletons: dict, wave: int, *, shift: float = 4.0, amplitude: float = 3.0):

@@ -17,8 +17,10 @@ The cases cover four spectra, three choppiness settings and three resolutions (t
 12 → 144², 14 → 196², 16 → 256² cells); ``pm_196_chop10`` (Pierson–Moskowitz) was held out while the code was
 tuned on the others, and ``phillips_144_confused`` (the modifier's default wave alignment, 0: waves from every
 direction) after that; ``tma_256_align03`` (wave alignment 0.3 over 10 m of water: short crests that run into each
-other side by side for a few frames) is a held-out sea one test bends. ``pm_196_chop10``'s wind is 4 m/s: at
-11 m/s the spectrum's peak wavelength, about 0.83 U² m (100 m), is twice the bake's 50 m, and one crest fills the
+other side by side for a few frames) is a held-out sea one test bends; ``jonswap_196_whitecaps`` (choppiness 2)
+is rendered with its foam white on its sharpest crests (``WHITECAPS``), as the paper's video shows breaking
+crests. ``pm_196_chop10``'s wind is 4 m/s: at 11 m/s the spectrum's peak wavelength, about 0.83 U² m (100 m), is
+twice the bake's 50 m, and one crest fills the
 grid. ``HELD_OUT`` lists more seas, each tried once after the code was tuned; they are made only when named.
 The case ``coastal_anuga`` renders
 the committed coastal run the same way (no foam), with its heights and dry land copied beside the frames.
@@ -55,6 +57,11 @@ CASES = {
     # wave alignment 0.3 over shallow water: short crests that run into each other side by side for a few frames
     "tma_256_align03": dict(spectrum="TEXEL_MARSEN_ARSLOE", resolution=16, choppiness=1.0, wind_velocity=11.0,
                             wave_alignment=0.3, depth=10.0, random_seed=32),
+    # whitecaps: a choppy sea whose sharpest crests carry the modifier's foam, rendered white (WHITECAPS), the
+    # paper's video. No foam is carried over from frame to frame (fade 0): the foam is where the surface folds now
+    "jonswap_196_whitecaps": dict(spectrum="JONSWAP", resolution=14, choppiness=2.0, wind_velocity=12.0,
+                                  wave_alignment=0.8, fetch_jonswap=60.0, random_seed=71, foam_coverage=0.3,
+                                  bake_foam_fade=0.0),
     # held-out seas, each tried once after the code was tuned (bench/RESULTS.md gives their figures; HELD_OUT)
     "phillips_168_chop20": dict(spectrum="PHILLIPS", resolution=13, choppiness=2.0, wind_velocity=10.0,
                                 wave_alignment=0.85, random_seed=41),
@@ -77,6 +84,17 @@ HELD_OUT = ("phillips_168_chop20", "jonswap_224_align05", "tma_196_deep", "pm_25
             "tma_225_shallow")
 COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
               bake_foam_fade=0.9)
+# the cases whose render shows the bake's foam as an artist's shader would, the bake's foam from the first
+# percentile of the shot's foam (water) to the second (white): the modifier's foam varies little (JONSWAP 196²,
+# choppiness 2: 0.2955-0.2980), so drawn as it is it only tints the sea; so drawn, 4% of the sea is white, on
+# the crests. The two foam values are kept in the case's settings ("whitecaps")
+WHITECAPS = {"jonswap_196_whitecaps": (90.0, 99.0)}
+
+
+def whitecaps(foam: np.ndarray, span) -> np.ndarray:
+    """The foam a render shows, in [0, 1]: ``foam`` from ``span[0]`` (none) to ``span[1]`` (white), linearly."""
+    lo, hi = span
+    return np.clip((np.asarray(foam, np.float32) - lo) / (hi - lo), 0.0, 1.0)
 
 
 def bake(case: str, folder: Path) -> dict:
@@ -285,14 +303,18 @@ def make_case(case: str, root: Path) -> Path:
         foam.append(fo)
     heights, foam = np.stack(heights).astype(np.float32), np.stack(foam).astype(np.float32)
     fps = FPS
+    shown = foam
+    if case in WHITECAPS:
+        settings = dict(settings, whitecaps=[float(v) for v in np.percentile(foam, WHITECAPS[case])])
+        shown = whitecaps(foam, settings["whitecaps"])
     np.savez_compressed(out / "heights.npz", heights=heights, cell_size=np.float32(cell), fps=np.float32(fps),
                         settings=np.array(json.dumps(dict(settings, displaced=displaced))))
     np.save(out / "foam.npy", foam)
-    render_video(heights, foam, cell, out)
+    render_video(heights, shown, cell, out)
     for f in bake_dir.iterdir():
         f.unlink()
     bake_dir.rmdir()
-    print(f"{case}: {heights.shape} cells of {cell:.3f} m, foam {np.mean(foam > 0.5):.1%}, {time.time() - t0:.0f} s")
+    print(f"{case}: {heights.shape} cells of {cell:.3f} m, foam {np.mean(shown > 0.5):.1%}, {time.time() - t0:.0f} s")
     return out
 
 

@@ -16,6 +16,7 @@ from corpus_checks import (
     OCEAN_DISPLACED,
     OCEAN_HELD_OUT,
     OCEAN_MERGING,
+    OCEAN_WHITECAPS,
     ROOT,
     crest_distance,
     crest_distances,
@@ -26,6 +27,7 @@ from corpus_checks import (
     rotated,
     run_case,
     target_for,
+    whitecap_cells,
 )
 
 # every test here runs the core alone (no bpy) on the Blender-made corpus: `make test` runs them on one Blender
@@ -220,6 +222,37 @@ def _synth_cli(heights_file, target, out, *extra):
         code = main(["synth", "--heights", str(heights_file), "--target", str(curve), "--deform-frames", "12",
                      "--out", str(out), "--json", *extra])
     return code, json.loads(stdout.getvalue().strip().splitlines()[-1]), stderr.getvalue()
+
+
+def test_breaking_crests_white_with_foam_are_found_and_bent_in_video_mode():
+    # the paper's kind of video: a choppy JONSWAP sea (choppiness 2) whose sharpest crests carry the Ocean
+    # modifier's foam, rendered white (tools/ocean_corpus.py, WHITECAPS): 4% of the sea, short bright streaks
+    # beside the troughs' shadows. Tried once when it was made (thirty-third session), nothing tuned on it
+    from swell_addon import skeleton
+
+    folder = ensure_corpus(CORPUS, (OCEAN_WHITECAPS,)) / OCEAN_WHITECAPS
+    heights = np.load(folder / "heights.npz")["heights"]
+    video = load_video(folder / "frames")
+    sk = skeleton.extract(heights, video=video)
+    white = whitecap_cells(folder)
+    assert 0.01 <= white.mean() <= 0.1, white.mean()
+    # every whitecap lies in a crest's region (94%, and 99.9% within 2 cells of one)
+    assert (sk.labels > 0)[white].mean() >= 0.9, (sk.labels > 0)[white].mean()
+    f = run_case(heights, video=video, skeleton_result=sk)
+    assert f["regions_per_frame"][0] >= 2 and f["cover"][1] <= 0.6 and f["longest_track"] >= f["frames"] - 2, f
+    worst, shot = f["two_crest_rows"]
+    assert worst <= 0.1 and shot <= 0.025, f
+    # the curve's wave bent in every frame, its crest on the curve when the bend completes (median 1.2 cells,
+    # 0.73 of the rows within 3); short-crested, it shortens over the shot, 0.70 of its own rows within 3 cells
+    assert f["moved"] == f["wave"] and f["moved_frames"] >= 12 and f["faint_frames"] == [], f
+    median, within = f["crest_at_end_of_bend"]
+    assert median <= 1.5 and within >= 0.65 and f["crest_within_3_own_rows"] >= 0.6, f
+    assert f["lap_mean_max"] <= 1.5 and f["lap_spike_max"] <= SPIKE and f["frame_step_after_bend"] <= 3.0, f
+    assert f["decay_lap_mean"] <= 1.5 and f["decay_lap_spike"] <= 2.0 and f["decay_crest_prominence"] <= 0.2, f
+    # and the slider: every wave flattened, at 0.5, and over the shot, as on the other seas
+    assert f["decay_every_lap_mean"] <= 1.5 and f["decay_every_lap_spike"] <= SPIKE, f
+    assert f["decay_half_lap_mean"] <= 1.5 and f["decay_half_lap_spike"] <= 1.5 and f["decay_half_step"] <= 2.0, f
+    assert f["decay_over_shot_lap_mean"] <= 1.5 and f["decay_over_shot_lap_spike"] <= 1.5, f
 
 
 def test_a_crest_that_runs_into_another_stays_on_the_curve(tmp_path):
