@@ -286,15 +286,23 @@ def fill_relief(heights: np.ndarray, res, dry=None, *, sigma: float = 4.0) -> li
 
 def rows_on_two_crests(heights: np.ndarray, labels, *, spacing: float, land=None, drop: float = 0.2) -> list[float]:
     """How often a wave's region reaches over a trough to the next crest, measured on the heights (not on the
-    masks): the share of a frame's region rows on which one region holds two height maxima of the row at least
-    half the crest ``spacing`` apart, with the row dipping between them by more than ``drop`` of the frame's
-    wave height (its 5th to 95th percentile, on the water). ``[worst frame, all frames]``; 0 when no region
-    spans two crests. Maxima nearer each other are the short waves riding on one crest."""
+    masks).
+
+    ``heights`` and ``labels`` are ``(T, H, W)``, ``land`` ``(H, W)`` or ``(T, H, W)`` bool (dry) or None. A region
+    row counts when the region holds two height maxima of the row at least half the crest ``spacing`` apart,
+    with the row dipping between them by more than ``drop`` of the frame's wave height (its 5th to 95th
+    percentile, on the water); any two of its maxima, so a ripple in the trough between does not hide the
+    span. Maxima nearer each other are the short waves riding on one crest. Returns ``[worst frame, all
+    frames]``: the share of region rows (a row counted once per region on it) that reach over; 0 when none does.
+    """
+    dry = None if land is None else np.broadcast_to(np.asarray(land, bool), heights.shape)
     worst, hits_all, rows_all = 0.0, 0, 0
     for t in range(heights.shape[0]):
         h = np.asarray(heights[t], np.float64)
         lab = np.asarray(labels[t])
-        wet = h if land is None else h[~np.asarray(land[t])]
+        wet = h if dry is None else h[~dry[t]]
+        if wet.size == 0:
+            continue
         lo, hi = np.percentile(wet, (5, 95))
         peak = np.zeros(h.shape, bool)
         peak[:, 1:-1] = (h[:, 1:-1] > h[:, :-2]) & (h[:, 1:-1] >= h[:, 2:])
@@ -305,8 +313,9 @@ def rows_on_two_crests(heights: np.ndarray, labels, *, spacing: float, land=None
             ids = lab[r, cols]
             for w in np.unique(ids):
                 c = cols[ids == w]
-                if any(b - a >= 0.5 * spacing and min(h[r, a], h[r, b]) - h[r, a : b + 1].min() > drop * (hi - lo)
-                       for a, b in zip(c[:-1], c[1:])):
+                if any(c[j] - c[i] >= 0.5 * spacing
+                       and min(h[r, c[i]], h[r, c[j]]) - h[r, c[i] : c[j] + 1].min() > drop * (hi - lo)
+                       for i in range(len(c)) for j in range(i + 1, len(c))):
                     hits += 1
         rows = sum(len(np.unique(row[row > 0])) for row in lab)
         worst = max(worst, hits / rows if rows else 0.0)
@@ -315,9 +324,11 @@ def rows_on_two_crests(heights: np.ndarray, labels, *, spacing: float, land=None
 
 
 def sea_figures(heights: np.ndarray, sk, land=None) -> dict:
-    """The figures of a sea that do not depend on the wave bent: how it is tracked, and every wave of the input
-    flattened, as a decay without a bend does (the worst frame's mean and 99.9th-percentile |Laplacian|, the
-    grid's outermost cells left out, and frame-to-frame change over the input's)."""
+    """The figures of a sea that do not depend on the wave bent: how it is tracked, how often a region reaches
+    over a trough to the next crest (:func:`rows_on_two_crests`, off the dry cells of ``land`` and the heights'
+    own plateaus), and every wave of the input flattened, as a decay without a bend does (the worst frame's mean
+    and 99.9th-percentile |Laplacian|, the grid's outermost cells left out, and frame-to-frame change over the
+    input's)."""
     from swell_addon import decay, skeleton
 
     n = heights.shape[0]
@@ -328,8 +339,9 @@ def sea_figures(heights: np.ndarray, sk, land=None) -> dict:
     figures["cover"] = [round(float(v), 3) for v in np.percentile(sk.labels.reshape(n, -1).astype(bool).mean(1),
                                                                  (0, 100))]
     dry = skeleton.dry_cells(heights, land, skeleton.SkeletonParams())
-    spacing = skeleton.wavelength(heights, None if dry is None else ~np.asarray(dry[:4]))  # (a video's sk.spacing
-    figures["two_crest_rows"] = rows_on_two_crests(heights, sk.labels, spacing=spacing, land=dry)  # is its renders')
+    # the heights' own crest spacing: a video's sk.spacing is its renders'
+    spacing = skeleton.wavelength(heights, None if dry is None else ~np.asarray(dry[:4]))
+    figures["two_crest_rows"] = rows_on_two_crests(heights, sk.labels, spacing=spacing, land=dry)
     p = decay.resolved(decay.DecayParams(ratio=0.0), heights, sk.labels, sk.skeletons)  # as a run measures it
     flat = np.stack([decay.decayed_frame(i, heights, sk.labels, sk.skeletons, p) for i in range(n)])
     rough = np.array([roughness(heights[i], flat[i], edges=False) for i in range(n)])

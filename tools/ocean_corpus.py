@@ -84,10 +84,10 @@ HELD_OUT = ("phillips_168_chop20", "jonswap_224_align05", "tma_196_deep", "pm_25
             "tma_225_shallow")
 COMMON = dict(spatial_size=int(SPATIAL_SIZE), wave_scale=1.5, use_foam=True, foam_coverage=0.1,
               bake_foam_fade=0.9)
-# the cases whose render shows the bake's foam as an artist's shader would, the bake's foam from the first
-# percentile of the shot's foam (water) to the second (white): the modifier's foam varies little (JONSWAP 196²,
-# choppiness 2: 0.2955-0.2980), so drawn as it is it only tints the sea; so drawn, 4% of the sea is white, on
-# the crests. The two foam values are kept in the case's settings ("whitecaps")
+# the cases whose render shows the bake's foam as an artist's shader would: the bake's foam from the first of
+# the two percentiles of the shot's foam (water) to the second (white). The modifier's foam varies little
+# (JONSWAP 196², choppiness 2: 0.2944-0.2983, min to max), so drawn as it is it only tints the sea; so drawn, 4%
+# of the sea is white, on the crests. The two foam values are kept in the case's settings ("whitecaps")
 WHITECAPS = {"jonswap_196_whitecaps": (90.0, 99.0)}
 
 
@@ -304,8 +304,9 @@ def make_case(case: str, root: Path) -> Path:
     heights, foam = np.stack(heights).astype(np.float32), np.stack(foam).astype(np.float32)
     fps = FPS
     shown = foam
-    if case in WHITECAPS:
-        settings = dict(settings, whitecaps=[float(v) for v in np.percentile(foam, WHITECAPS[case])])
+    if case.removesuffix(DISPLACED) in WHITECAPS:
+        span = WHITECAPS[case.removesuffix(DISPLACED)]
+        settings = dict(settings, whitecaps=[float(v) for v in np.percentile(foam, span)])
         shown = whitecaps(foam, settings["whitecaps"])
     np.savez_compressed(out / "heights.npz", heights=heights, cell_size=np.float32(cell), fps=np.float32(fps),
                         settings=np.array(json.dumps(dict(settings, displaced=displaced))))

@@ -29,6 +29,7 @@ from corpus_checks import (
     target_for,
     whitecap_cells,
 )
+from scipy import ndimage as ndi
 
 # every test here runs the core alone (no bpy) on the Blender-made corpus: `make test` runs them on one Blender
 # line, as it does tests/core, and every test that drives Blender on both (Makefile, README "Two commands")
@@ -83,8 +84,8 @@ def test_no_region_reaches_over_a_trough_to_the_next_crest(figures, case, source
     # crest spacing apart or more, with the row dipping between them by a fifth of the wave height
     # (corpus_checks.rows_on_two_crests). Where short crests join end to end a region can take a neighbour's
     # tip for a few rows: the most in one frame, 5.1% of a frame's region rows (heights, the displaced JONSWAP
-    # 256²), and 9.5% on its render in the first frames, where one lit patch covers two crests until the
-    # tracker's predictions part them (frame 8); over the whole shot at most 0.6% and 1.8%
+    # 256²), and 9.6% on its render in the first frames, where one lit patch covers two crests until the
+    # tracker's predictions part them (frame 8); over the whole shot at most 0.6% and 2.1% (the Phillips render)
     worst, shot = figures[case, source]["two_crest_rows"]
     assert worst <= (0.06 if source == "heights" else 0.1) and shot <= (0.01 if source == "heights" else 0.025), (
         worst, shot)
@@ -236,14 +237,16 @@ def test_breaking_crests_white_with_foam_are_found_and_bent_in_video_mode():
     sk = skeleton.extract(heights, video=video)
     white = whitecap_cells(folder)
     assert 0.01 <= white.mean() <= 0.1, white.mean()
-    # every whitecap lies in a crest's region (94%, and 99.9% within 2 cells of one)
+    # nearly every whitecap lies in a crest's region (94%), and all but a few within 2 cells of one (99.9%)
     assert (sk.labels > 0)[white].mean() >= 0.9, (sk.labels > 0)[white].mean()
+    near = np.stack([ndi.binary_dilation(frame > 0, iterations=2) for frame in sk.labels])
+    assert near[white].mean() >= 0.99, near[white].mean()
     f = run_case(heights, video=video, skeleton_result=sk)
     assert f["regions_per_frame"][0] >= 2 and f["cover"][1] <= 0.6 and f["longest_track"] >= f["frames"] - 2, f
     worst, shot = f["two_crest_rows"]
     assert worst <= 0.1 and shot <= 0.025, f
     # the curve's wave bent in every frame, its crest on the curve when the bend completes (median 1.2 cells,
-    # 0.73 of the rows within 3); short-crested, it shortens over the shot, 0.70 of its own rows within 3 cells
+    # 0.73 of the rows within 3); short-crested, it shortens over the shot, 0.71 of its own rows within 3 cells
     assert f["moved"] == f["wave"] and f["moved_frames"] >= 12 and f["faint_frames"] == [], f
     median, within = f["crest_at_end_of_bend"]
     assert median <= 1.5 and within >= 0.65 and f["crest_within_3_own_rows"] >= 0.6, f
