@@ -76,8 +76,8 @@ def shade(h: np.ndarray) -> np.ndarray:
 
 
 def picture(name, heights, kept: dict, out_dir: Path, *, video=None):
-    """Input and output at the end of the deformation, side by side, the curve in red; with ``video``, the
-    frame the run read first."""
+    """Input and output at the end of the deformation, side by side, the curve in red; with ``video``, that
+    frame of the video before them."""
     from PIL import Image
 
     res, target, t = kept["result"], kept["target"], kept["deform_frames"]
